@@ -1,0 +1,96 @@
+//! Bad robot files give one-line errors naming field, value and range.
+
+use vine_config::{ConfigError, load_robot, parse_robot};
+
+fn err(text: &str) -> String {
+    let e = parse_robot(text, "r.toml").unwrap_err().to_string();
+    assert!(!e.contains('\n'), "error must be one line: {e}");
+    e
+}
+
+#[test]
+fn preset_loads_by_name() {
+    let p = load_robot("ucsb2021").unwrap();
+    assert_eq!(p.name, "ucsb2021");
+}
+
+#[test]
+fn missing_file() {
+    let e = load_robot("no/such/robot.toml").unwrap_err();
+    assert!(matches!(e, ConfigError::Io { .. }), "{e}");
+    assert!(e.to_string().starts_with("no/such/robot.toml: cannot read"), "{e}");
+    let e = load_robot("ucsb2022").unwrap_err().to_string();
+    assert!(e.contains("not a preset") && e.contains("ucsb2021"), "{e}");
+}
+
+#[test]
+fn malformed_toml_gives_line_and_column() {
+    let e = err("preset = \"ucsb2021\"\n[body\ndiameter = \"2 mm\"\n");
+    assert!(e.starts_with("r.toml:2:"), "{e}");
+    assert!(e.contains("malformed TOML"), "{e}");
+}
+
+#[test]
+fn unknown_fields_are_errors() {
+    let e = err("preset = \"ucsb2021\"\n[body]\ndiamter = \"23 mm\"\n");
+    assert!(e.contains("unknown field `body.diamter`") && e.contains("diameter"), "{e}");
+    let e = err("preset = \"ucsb2021\"\ncolour = \"green\"\n");
+    assert!(e.contains("unknown field `colour`") && e.contains("[body]"), "{e}");
+    let e = err("preset = \"ucsb2021\"\n[bodyy]\n");
+    assert!(e.contains("unknown field `bodyy`"), "{e}");
+}
+
+#[test]
+fn negative_length() {
+    let e = err("preset = \"ucsb2021\"\n[body]\ntendon_offset = \"-16 mm\"\n");
+    assert_eq!(e, "r.toml: body.tendon_offset: -16 mm is not allowed; allowed: a finite value > 0 mm");
+}
+
+#[test]
+fn rho_outside_unit_interval() {
+    for v in ["0", "1", "1.5", "-0.2"] {
+        let e = err(&format!("preset = \"ucsb2021\"\n[body]\nmin_side_arc_ratio = {v}\n"));
+        assert!(e.contains("body.min_side_arc_ratio") && e.contains("strictly between 0 and 1"), "{e}");
+    }
+}
+
+#[test]
+fn nan_is_refused() {
+    let e = err("preset = \"ucsb2021\"\n[body]\nmin_side_arc_ratio = nan\n");
+    assert!(e.contains("body.min_side_arc_ratio") && e.contains("not finite"), "{e}");
+    let e = err("preset = \"ucsb2021\"\n[body]\ndiameter = \"NaN mm\"\n");
+    assert!(e.contains("body.diameter") && e.contains("not finite"), "{e}");
+}
+
+#[test]
+fn unit_that_does_not_fit() {
+    let e = err("preset = \"ucsb2021\"\n[body]\ndiameter = \"23 kPa\"\n");
+    assert!(e.contains("body.diameter") && e.contains("is a pressure but a length is needed"), "{e}");
+    let e = err("preset = \"ucsb2021\"\n[body]\ndiameter = 23\n");
+    assert!(e.contains("body.diameter") && e.contains("a string with a unit"), "{e}");
+    let e = err("preset = \"ucsb2021\"\n[locking]\nfriction_c = \"0.376 N/cm\"\n");
+    assert!(e.contains("locking.friction_c") && e.contains("a force per length but a pressure"), "{e}");
+}
+
+#[test]
+fn missing_field_without_preset() {
+    let e = err("name = \"mine\"\n[body]\ndiameter = \"23 mm\"\n");
+    assert!(e.contains("missing field `body.tendon_offset`"), "{e}");
+}
+
+#[test]
+fn cross_field_limits() {
+    let e = err("preset = \"ucsb2021\"\n[operation]\nhold_pressure = \"40 kPa\"\n");
+    assert!(
+        e.contains("operation.hold_pressure: 40 kPa") && e.contains("< growth.threshold_pressure (34.5 kPa)"),
+        "{e}"
+    );
+}
+
+#[test]
+fn derived_half_width_follows_diameter() {
+    let p = parse_robot("preset = \"ucsb2021\"\n[body]\ndiameter = \"30 mm\"\n", "r.toml").unwrap();
+    assert!((p.half_width() - 0.026).abs() < 1e-15);
+    let p = parse_robot("preset = \"ucsb2021\"\n[body]\nhalf_width = \"20 mm\"\n", "r.toml").unwrap();
+    assert!((p.half_width() - 0.020).abs() < 1e-15);
+}

@@ -1,0 +1,27 @@
+//! `vine`: the command-line front of the vine toolkit. Every subcommand is a
+//! thin function over a validated configuration that calls the libraries.
+
+mod args;
+mod cmd;
+mod output;
+mod quantity;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let cli = match args::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return args::report_clap_error(e),
+    };
+    match cmd::run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line: the chain of causes joined, outermost first.
+            let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+            eprintln!("error: {}", msg.join(": "));
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,162 @@
+//! The `vine` binary as a user runs it: figures, exit codes, one-line errors.
+
+use std::process::{Command, Output};
+
+fn vine(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vine")).args(args).output().expect("vine runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A failing run: non-zero exit, exactly one line on stderr, no panic.
+fn fails(args: &[&str]) -> String {
+    let o = vine(args);
+    assert!(!o.status.success(), "{args:?} should fail");
+    let e = stderr(&o);
+    assert_eq!(e.trim_end().lines().count(), 1, "{args:?}: not one line:\n{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    e
+}
+
+fn temp_file(name: &str, text: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("vine-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+#[test]
+fn hold_prints_the_discussion_figures() {
+    let o = vine(&["hold", "--pressure", "28kPa", "--bend", "15deg", "--span", "2cm"]);
+    assert!(o.status.success());
+    let s = stdout(&o);
+    for want in ["8.26 N", "4.13 N/cm", "13.1 1/m", "20.9 kPa"] {
+        assert!(s.contains(want), "missing {want} in\n{s}");
+    }
+}
+
+#[test]
+fn hold_json_carries_full_precision() {
+    let o = vine(&[
+        "hold",
+        "--pressure",
+        "28kPa",
+        "--bend",
+        "15deg",
+        "--span",
+        "2cm",
+        "--locking-pressure",
+        "25kPa",
+        "--json",
+    ]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!((v["required_tension_n"].as_f64().unwrap() - 8.2595).abs() < 1e-3);
+    assert!((v["min_locking_pressure_kpa"].as_f64().unwrap() - 20.875).abs() < 1e-2);
+    assert_eq!(v["holds"], serde_json::Value::Bool(true));
+}
+
+#[test]
+fn fk_quarter_circle() {
+    let robot = temp_file("long.toml", "preset = \"ucsb2021\"\n[body]\nmax_length = \"3 m\"\n");
+    let o = vine(&["fk", "--robot", &robot, "--arc", "90deg,1m", "--arc", "0deg,1m", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let pi = std::f64::consts::PI;
+    assert!((v["tip"]["x_m"].as_f64().unwrap() - (2.0 / pi + 1.0)).abs() < 1e-12);
+    assert!((v["tip"]["y_m"].as_f64().unwrap() - 2.0 / pi).abs() < 1e-12);
+    assert!((v["approach_angle_deg"].as_f64().unwrap() - 90.0).abs() < 1e-9);
+    let pts = v["body_points"].as_array().unwrap();
+    assert!((pts.last().unwrap()["x_m"].as_f64().unwrap() - (2.0 / pi + 1.0)).abs() < 1e-12);
+}
+
+#[test]
+fn fk_from_tendons_and_file_agree() {
+    let file = temp_file(
+        "segs.toml",
+        "[[segment]]\nlength = \"200 mm\"\ntendon_a = \"0 mm\"\ntendon_b = \"-20 mm\"\n[[segment]]\nlength = \"100 mm\"\ntendon_a = \"-10 mm\"\ntendon_b = \"0 mm\"\n",
+    );
+    let a = vine(&["fk", "--segment", "200mm,0mm,-20mm", "--segment", "100mm,-10mm,0mm", "--json"]);
+    let b = vine(&["fk", "--file", &file, "--json"]);
+    assert!(a.status.success() && b.status.success(), "{}", stderr(&b));
+    let va: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    let vb: serde_json::Value = serde_json::from_slice(&b.stdout).unwrap();
+    assert_eq!(va["tip"], vb["tip"]);
+    // theta = (dA - dB)/2r: 0.02/0.032 - 0.01/0.032 rad.
+    let want = (0.01f64 / 0.032).to_degrees();
+    assert!((va["approach_angle_deg"].as_f64().unwrap() - want).abs() < 1e-9);
+}
+
+#[test]
+fn robot_show_and_check() {
+    let o = vine(&["robot", "show", "ucsb2021"]);
+    assert!(o.status.success());
+    assert!(stdout(&o).contains("body.tendon_offset") && stdout(&o).contains("16 mm"));
+    let o = vine(&["robot", "show", "ucsb2021", "--toml"]);
+    let file = temp_file("full.toml", &stdout(&o));
+    let o = vine(&["robot", "check", &file]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_robot_files() {
+    let missing = fails(&["robot", "check", "/no/such/robot.toml"]);
+    assert!(missing.contains("/no/such/robot.toml: cannot read"), "{missing}");
+    let cases = [
+        ("malformed.toml", "preset = \"ucsb2021\"\n[body\n", "malformed TOML"),
+        ("unknown.toml", "preset = \"ucsb2021\"\n[body]\ncolour = \"red\"\n", "unknown field `body.colour`"),
+        (
+            "negative.toml",
+            "preset = \"ucsb2021\"\n[body]\nmax_length = \"-1 m\"\n",
+            "body.max_length: -1000 mm is not allowed",
+        ),
+        (
+            "rho.toml",
+            "preset = \"ucsb2021\"\n[body]\nmin_side_arc_ratio = 1.2\n",
+            "body.min_side_arc_ratio: 1.2 is not allowed",
+        ),
+        ("nan.toml", "preset = \"ucsb2021\"\n[wrinkle]\noffset = \"nan N\"\n", "wrinkle.offset"),
+        (
+            "unit.toml",
+            "preset = \"ucsb2021\"\n[growth]\nthreshold_pressure = \"34.5 mm\"\n",
+            "is a length but a pressure is needed",
+        ),
+    ];
+    for (name, text, want) in cases {
+        let f = temp_file(name, text);
+        let e = fails(&["robot", "check", &f]);
+        assert!(e.contains(want), "{name}: {e}");
+        // The same file is refused wherever a robot is taken.
+        fails(&["hold", "--robot", &f, "--pressure", "28kPa", "--bend", "15deg", "--span", "2cm"]);
+    }
+}
+
+#[test]
+fn bad_cli_values() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["hold", "--pressure", "28", "--bend", "15deg", "--span", "2cm"], "has no unit"),
+        (&["hold", "--pressure", "28mm", "--bend", "15deg", "--span", "2cm"], "is a length but a pressure is needed"),
+        (&["hold", "--pressure", "NaN kPa", "--bend", "15deg", "--span", "2cm"], "not finite"),
+        (&["hold", "--pressure", "-3kPa", "--bend", "15deg", "--span", "2cm"], "negative"),
+        (&["hold", "--pressure", "28kPa", "--bend", "15deg", "--span", "0cm"], "not positive"),
+        (&["hold", "--pressure", "28kPa", "--bend", "15deg"], "--span"),
+        (&["fk", "--segment", "100mm,0mm,-60mm"], "side arc B"),
+        (&["fk", "--segment", "100mm,0mm,5mm"], "tendons only shorten"),
+        (&["fk", "--segment", "-100mm,0mm,0mm"], "segment length"),
+        (&["fk", "--segment", "700mm,0mm,0mm"], "L_max"),
+        (&["fk", "--segment", "100mm,0mm"], "L,dA,dB"),
+        (&["fk"], "no segments"),
+        (&["fk", "--robot", "nosuch", "--segment", "1mm,0mm,0mm"], "not a preset"),
+    ];
+    for (args, want) in cases {
+        let e = fails(args);
+        assert!(e.contains(want), "{args:?}: {e}");
+    }
+}
