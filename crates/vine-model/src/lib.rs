@@ -13,6 +13,8 @@
 //!   hold check;
 //! - [`growth`]: the threshold growth law and reel kinematics;
 //! - [`params`]: robot parameters with the `ucsb2021` preset and validation;
+//! - [`scene`]: obstacles, base pose and region of interest, with the
+//!   reference point tests; [`collision`]: exact arc-vs-obstacle intervals;
 //! - [`units`]: reading "16 mm", "28 kPa", "15 deg" into SI;
 //! - [`math`]: the planar types and numeric primitives all engines share.
 //!
@@ -42,6 +44,7 @@ pub mod growth;
 pub mod kinematics;
 pub mod math;
 pub mod params;
+pub mod scene;
 pub mod state;
 pub mod statics;
 pub mod units;
@@ -50,4 +53,5 @@ pub use growth::GrowthLaw;
 pub use kinematics::{Arc, Segment, TendonDisplacement, body_pose, tip_pose};
 pub use math::{Point2, Pose};
 pub use params::{ParamError, RobotParams};
+pub use scene::{Obstacle, Region, Scene};
 pub use state::{RobotState, Side, StateError};

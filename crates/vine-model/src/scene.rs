@@ -1,0 +1,318 @@
+//! Scenes: obstacles, the base pose and the region of interest
+//! (MODEL.md sections 7 and 8), and the point tests the reference collision
+//! check uses.
+//!
+//! Obstacles are closed sets: line segments, axis-aligned rectangles and
+//! simple polygons (filled). A body point is clear of an obstacle when its
+//! distance to it is at least the body half-width w; a point at exactly w is
+//! allowed. Floating point cannot tell "exactly w" from a rounding error
+//! away, so the test allows [`DISTANCE_TOLERANCE`] (1 pm) below w: a point
+//! exactly at w in exact arithmetic stays allowed.
+
+use alloc::string::{String, ToString};
+use alloc::vec::Vec;
+
+use crate::math::{Point2, Pose};
+
+/// Distance below w still counted as "at distance w" (m).
+pub const DISTANCE_TOLERANCE: f64 = 1e-12;
+
+/// One obstacle.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "kind", rename_all = "snake_case"))]
+pub enum Obstacle {
+    /// A line segment from `a` to `b` (a wall seen edge-on).
+    Segment {
+        /// One end (m).
+        a: Point2,
+        /// The other end (m).
+        b: Point2,
+    },
+    /// A filled axis-aligned rectangle.
+    Rectangle {
+        /// Lower-left corner (m).
+        min: Point2,
+        /// Upper-right corner (m).
+        max: Point2,
+    },
+    /// A filled simple polygon (vertices in order, not repeated at the end).
+    Polygon {
+        /// Vertices (m).
+        vertices: Vec<Point2>,
+    },
+}
+
+/// Squared distance from `p` to the segment `a`-`b`.
+#[inline]
+pub fn segment_distance_squared(p: Point2, a: Point2, b: Point2) -> f64 {
+    let abx = b.x - a.x;
+    let aby = b.y - a.y;
+    let apx = p.x - a.x;
+    let apy = p.y - a.y;
+    let len2 = abx * abx + aby * aby;
+    let mut t = if len2 > 0.0 { (apx * abx + apy * aby) / len2 } else { 0.0 };
+    t = t.clamp(0.0, 1.0);
+    let dx = apx - t * abx;
+    let dy = apy - t * aby;
+    dx * dx + dy * dy
+}
+
+/// Whether `p` is inside the polygon (even-odd rule; boundary points may go
+/// either way, which does not matter here because the boundary is at
+/// distance 0).
+pub fn polygon_contains(vertices: &[Point2], p: Point2) -> bool {
+    let mut inside = false;
+    let n = vertices.len();
+    let mut j = n.wrapping_sub(1);
+    for i in 0..n {
+        let (vi, vj) = (vertices[i], vertices[j]);
+        if (vi.y > p.y) != (vj.y > p.y) {
+            let x = vj.x + (p.y - vj.y) * (vi.x - vj.x) / (vi.y - vj.y);
+            if p.x < x {
+                inside = !inside;
+            }
+        }
+        j = i;
+    }
+    inside
+}
+
+impl Obstacle {
+    /// Squared distance from `p` to the obstacle (0 inside a filled one).
+    pub fn distance_squared(&self, p: Point2) -> f64 {
+        match self {
+            Obstacle::Segment { a, b } => segment_distance_squared(p, *a, *b),
+            Obstacle::Rectangle { min, max } => {
+                let dx = (min.x - p.x).max(p.x - max.x).max(0.0);
+                let dy = (min.y - p.y).max(p.y - max.y).max(0.0);
+                dx * dx + dy * dy
+            }
+            Obstacle::Polygon { vertices } => {
+                if polygon_contains(vertices, p) {
+                    return 0.0;
+                }
+                let n = vertices.len();
+                (0..n)
+                    .map(|i| segment_distance_squared(p, vertices[i], vertices[(i + 1) % n]))
+                    .fold(f64::INFINITY, f64::min)
+            }
+        }
+    }
+
+    /// Distance from `p` (m).
+    pub fn distance(&self, p: Point2) -> f64 {
+        libm::sqrt(self.distance_squared(p))
+    }
+
+    /// The boundary as segments (a segment obstacle is its own boundary).
+    pub fn edges(&self) -> Vec<(Point2, Point2)> {
+        match self {
+            Obstacle::Segment { a, b } => alloc::vec![(*a, *b)],
+            Obstacle::Rectangle { min, max } => {
+                let c = [*min, Point2::new(max.x, min.y), *max, Point2::new(min.x, max.y)];
+                (0..4).map(|i| (c[i], c[(i + 1) % 4])).collect()
+            }
+            Obstacle::Polygon { vertices } => {
+                let n = vertices.len();
+                (0..n).map(|i| (vertices[i], vertices[(i + 1) % n])).collect()
+            }
+        }
+    }
+
+    /// Whether the obstacle has an inside (rectangles and polygons).
+    pub fn is_filled(&self) -> bool {
+        !matches!(self, Obstacle::Segment { .. })
+    }
+
+    /// Axis-aligned bounds (min, max).
+    pub fn bounds(&self) -> (Point2, Point2) {
+        let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (a, _) in self.edges() {
+            lo = Point2::new(lo.x.min(a.x), lo.y.min(a.y));
+            hi = Point2::new(hi.x.max(a.x), hi.y.max(a.y));
+        }
+        if let Obstacle::Segment { b, .. } = self {
+            lo = Point2::new(lo.x.min(b.x), lo.y.min(b.y));
+            hi = Point2::new(hi.x.max(b.x), hi.y.max(b.y));
+        }
+        (lo, hi)
+    }
+}
+
+/// Which tip positions count (MODEL.md section 7). Tests are strict: a tip
+/// on the boundary does not count.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "kind", rename_all = "snake_case"))]
+pub enum Region {
+    /// Every tip counts.
+    All,
+    /// x_min < x < x_max and y_min < y < y_max; infinite bounds allowed.
+    Box {
+        /// Lower x bound (m), may be -inf.
+        x_min: f64,
+        /// Upper x bound (m), may be +inf.
+        x_max: f64,
+        /// Lower y bound (m), may be -inf.
+        y_min: f64,
+        /// Upper y bound (m), may be +inf.
+        y_max: f64,
+    },
+    /// Strictly inside a simple polygon.
+    Polygon {
+        /// Vertices (m).
+        vertices: Vec<Point2>,
+    },
+}
+
+impl Region {
+    /// Whether a tip at `p` counts.
+    #[inline]
+    pub fn contains(&self, p: Point2) -> bool {
+        match self {
+            Region::All => true,
+            Region::Box { x_min, x_max, y_min, y_max } => p.x > *x_min && p.x < *x_max && p.y > *y_min && p.y < *y_max,
+            Region::Polygon { vertices } => {
+                polygon_contains(vertices, p)
+                    && (0..vertices.len())
+                        .all(|i| segment_distance_squared(p, vertices[i], vertices[(i + 1) % vertices.len()]) > 0.0)
+            }
+        }
+    }
+
+    /// Axis-aligned bounds (infinite where unbounded).
+    pub fn bounds(&self) -> (Point2, Point2) {
+        match self {
+            Region::All => (Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY), Point2::new(f64::INFINITY, f64::INFINITY)),
+            Region::Box { x_min, x_max, y_min, y_max } => (Point2::new(*x_min, *y_min), Point2::new(*x_max, *y_max)),
+            Region::Polygon { vertices } => vertices.iter().fold(
+                (Point2::new(f64::INFINITY, f64::INFINITY), Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY)),
+                |(lo, hi), v| (Point2::new(lo.x.min(v.x), lo.y.min(v.y)), Point2::new(hi.x.max(v.x), hi.y.max(v.y))),
+            ),
+        }
+    }
+
+    /// How far `p` is inside the region (m): the distance to the nearest
+    /// boundary for a box or polygon, negative outside; infinite for `All`.
+    /// Figures use it to pick a body shape "deep in the region".
+    pub fn depth(&self, p: Point2) -> f64 {
+        match self {
+            Region::All => f64::INFINITY,
+            Region::Box { x_min, x_max, y_min, y_max } => {
+                (p.x - x_min).min(x_max - p.x).min(p.y - y_min).min(y_max - p.y)
+            }
+            Region::Polygon { vertices } => {
+                let n = vertices.len();
+                let d = (0..n)
+                    .map(|i| segment_distance_squared(p, vertices[i], vertices[(i + 1) % n]))
+                    .fold(f64::INFINITY, f64::min);
+                let d = libm::sqrt(d);
+                if polygon_contains(vertices, p) { d } else { -d }
+            }
+        }
+    }
+}
+
+/// A scene: obstacles in the base frame's parent ("world") frame, the robot's
+/// base pose in it, and the region of interest.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Scene {
+    /// A name for reports.
+    pub name: String,
+    /// The robot's base pose in the world frame.
+    pub base: Pose,
+    /// Obstacles (world frame).
+    pub obstacles: Vec<Obstacle>,
+    /// Which tip poses count (world frame).
+    pub region: Region,
+}
+
+impl Scene {
+    /// Names of the built-in scenes.
+    pub const BUILT_IN: &'static [&'static str] = &["free", "wall_gap", "overhead"];
+
+    /// A built-in scene by name (MODEL.md section 8).
+    pub fn built_in(name: &str) -> Option<Scene> {
+        let seg = |ax, ay, bx, by| Obstacle::Segment { a: Point2::new(ax, ay), b: Point2::new(bx, by) };
+        let inf = f64::INFINITY;
+        let (obstacles, region) = match name {
+            "free" => (Vec::new(), Region::All),
+            "wall_gap" => (
+                alloc::vec![seg(-0.15, -0.10, -0.15, 0.20), seg(-0.15, 0.30, -0.15, 0.80)],
+                Region::Box { x_min: -inf, x_max: -0.15, y_min: -inf, y_max: inf },
+            ),
+            "overhead" => (
+                alloc::vec![seg(-0.10, 0.25, 0.10, 0.25)],
+                Region::Box { x_min: -inf, x_max: inf, y_min: 0.25, y_max: inf },
+            ),
+            _ => return None,
+        };
+        Some(Scene { name: name.to_string(), base: Pose::BASE, obstacles, region })
+    }
+
+    /// Whether a world point is at distance >= w from every obstacle.
+    #[inline]
+    pub fn point_clear(&self, p: Point2, w: f64) -> bool {
+        let lim = clearance_limit(w);
+        self.obstacles.iter().all(|o| o.distance_squared(p) >= lim)
+    }
+
+    /// Distance from a world point to the nearest obstacle (m; infinite
+    /// when there is none).
+    pub fn distance(&self, p: Point2) -> f64 {
+        libm::sqrt(self.obstacles.iter().map(|o| o.distance_squared(p)).fold(f64::INFINITY, f64::min))
+    }
+
+    /// The reference collision test of a chain of arcs (robot frame): every
+    /// sample point of every segment (MODEL.md section 7) clear by w.
+    pub fn chain_clear(&self, arcs: &[crate::Arc], w: f64, spacing: f64) -> bool {
+        if self.obstacles.is_empty() {
+            return true;
+        }
+        crate::kinematics::body_sample_points(arcs, spacing).all(|p| self.point_clear(self.base.transform_point(p), w))
+    }
+}
+
+/// The squared-distance threshold of a clear point: (w - 1 pm)^2, or 0.
+#[inline]
+pub fn clearance_limit(w: f64) -> f64 {
+    let d = (w - DISTANCE_TOLERANCE).max(0.0);
+    d * d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distances() {
+        let s = Obstacle::Segment { a: Point2::new(0.0, 0.0), b: Point2::new(1.0, 0.0) };
+        assert_eq!(s.distance(Point2::new(0.5, 2.0)), 2.0);
+        assert_eq!(s.distance(Point2::new(-3.0, 4.0)), 5.0);
+        let r = Obstacle::Rectangle { min: Point2::new(0.0, 0.0), max: Point2::new(1.0, 1.0) };
+        assert_eq!(r.distance(Point2::new(0.5, 0.5)), 0.0);
+        assert_eq!(r.distance(Point2::new(4.0, 5.0)), 5.0);
+        let tri = Obstacle::Polygon { vertices: alloc::vec![Point2::new(0.0, 0.0), Point2::new(2.0, 0.0), Point2::new(0.0, 2.0)] };
+        assert_eq!(tri.distance(Point2::new(0.2, 0.2)), 0.0);
+        assert!((tri.distance(Point2::new(2.0, 2.0)) - 2f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn exactly_w_is_allowed() {
+        let scene = Scene::built_in("overhead").unwrap();
+        // Straight up x = 0: y = 0.25 - 0.0225 is exactly w below the bar.
+        assert!(scene.point_clear(Point2::new(0.0, 0.25 - 0.0225), 0.0225));
+        assert!(!scene.point_clear(Point2::new(0.0, 0.25 - 0.0224), 0.0225));
+    }
+
+    #[test]
+    fn regions_are_strict() {
+        let s = Scene::built_in("wall_gap").unwrap();
+        assert!(!s.region.contains(Point2::new(-0.15, 0.25)));
+        assert!(s.region.contains(Point2::new(-0.1500001, 0.25)));
+        assert!(s.region.depth(Point2::new(-0.2, 0.0)) > 0.049);
+    }
+}
