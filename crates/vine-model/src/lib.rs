@@ -40,6 +40,7 @@
 
 extern crate alloc;
 
+pub mod collision;
 pub mod growth;
 pub mod kinematics;
 pub mod math;

@@ -107,15 +107,27 @@ impl Obstacle {
 
     /// The boundary as segments (a segment obstacle is its own boundary).
     pub fn edges(&self) -> Vec<(Point2, Point2)> {
+        let mut out = Vec::new();
+        self.for_each_edge(|a, b| out.push((a, b)));
+        out
+    }
+
+    /// Call `f` with each boundary segment, without allocating.
+    #[inline]
+    pub fn for_each_edge(&self, mut f: impl FnMut(Point2, Point2)) {
         match self {
-            Obstacle::Segment { a, b } => alloc::vec![(*a, *b)],
+            Obstacle::Segment { a, b } => f(*a, *b),
             Obstacle::Rectangle { min, max } => {
                 let c = [*min, Point2::new(max.x, min.y), *max, Point2::new(min.x, max.y)];
-                (0..4).map(|i| (c[i], c[(i + 1) % 4])).collect()
+                for i in 0..4 {
+                    f(c[i], c[(i + 1) % 4]);
+                }
             }
             Obstacle::Polygon { vertices } => {
                 let n = vertices.len();
-                (0..n).map(|i| (vertices[i], vertices[(i + 1) % n])).collect()
+                for i in 0..n {
+                    f(vertices[i], vertices[(i + 1) % n]);
+                }
             }
         }
     }
@@ -129,14 +141,10 @@ impl Obstacle {
     pub fn bounds(&self) -> (Point2, Point2) {
         let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
         let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for (a, _) in self.edges() {
-            lo = Point2::new(lo.x.min(a.x), lo.y.min(a.y));
-            hi = Point2::new(hi.x.max(a.x), hi.y.max(a.y));
-        }
-        if let Obstacle::Segment { b, .. } = self {
-            lo = Point2::new(lo.x.min(b.x), lo.y.min(b.y));
-            hi = Point2::new(hi.x.max(b.x), hi.y.max(b.y));
-        }
+        self.for_each_edge(|a, b| {
+            lo = Point2::new(lo.x.min(a.x).min(b.x), lo.y.min(a.y).min(b.y));
+            hi = Point2::new(hi.x.max(a.x).max(b.x), hi.y.max(a.y).max(b.y));
+        });
         (lo, hi)
     }
 }
@@ -185,7 +193,9 @@ impl Region {
     /// Axis-aligned bounds (infinite where unbounded).
     pub fn bounds(&self) -> (Point2, Point2) {
         match self {
-            Region::All => (Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY), Point2::new(f64::INFINITY, f64::INFINITY)),
+            Region::All => {
+                (Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY), Point2::new(f64::INFINITY, f64::INFINITY))
+            }
             Region::Box { x_min, x_max, y_min, y_max } => (Point2::new(*x_min, *y_min), Point2::new(*x_max, *y_max)),
             Region::Polygon { vertices } => vertices.iter().fold(
                 (Point2::new(f64::INFINITY, f64::INFINITY), Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY)),
@@ -295,7 +305,9 @@ mod tests {
         let r = Obstacle::Rectangle { min: Point2::new(0.0, 0.0), max: Point2::new(1.0, 1.0) };
         assert_eq!(r.distance(Point2::new(0.5, 0.5)), 0.0);
         assert_eq!(r.distance(Point2::new(4.0, 5.0)), 5.0);
-        let tri = Obstacle::Polygon { vertices: alloc::vec![Point2::new(0.0, 0.0), Point2::new(2.0, 0.0), Point2::new(0.0, 2.0)] };
+        let tri = Obstacle::Polygon {
+            vertices: alloc::vec![Point2::new(0.0, 0.0), Point2::new(2.0, 0.0), Point2::new(0.0, 2.0)],
+        };
         assert_eq!(tri.distance(Point2::new(0.2, 0.2)), 0.0);
         assert!((tri.distance(Point2::new(2.0, 2.0)) - 2f64.sqrt()).abs() < 1e-15);
     }

@@ -1,0 +1,476 @@
+//! Arcs against obstacles, exactly.
+//!
+//! For an arc of constant curvature grown from a start pose, the set of arc
+//! lengths s at which the body centre is closer than a radius to some
+//! obstacle is a union of intervals. [`forbidden_intervals`] computes it in
+//! closed form: the boundary of the forbidden zone (an obstacle grown by the
+//! radius) is made of lines offset from the obstacle's edges and circles
+//! around its vertices, so the interval ends are among the arc's crossings
+//! with those lines and circles; each piece between crossings is classified
+//! by its midpoint.
+//!
+//! [`ArcScreen`] uses the intervals of one "master" arc (a start pose and a
+//! curvature, the longest length of interest) to answer, for every shorter
+//! arc of the same curvature, the question of MODEL.md section 7's sampled
+//! reference test: are all of its sample points clear? It evaluates the
+//! reference predicate only at the few sample points that fall near a
+//! forbidden interval, so the answer is exactly the reference test's, at a
+//! fraction of the cost. It also gives the exact (continuous) answer: is the
+//! whole arc clear?
+
+use alloc::vec::Vec;
+use core::f64::consts::PI;
+
+use crate::kinematics::{Arc, sample_intervals};
+use crate::math::{Point2, Pose, sin_cos};
+use crate::scene::{Obstacle, Scene, clearance_limit};
+
+/// Radius margin between the over- and under-approximations (m).
+const RADIUS_MARGIN: f64 = 1e-9;
+/// Padding of interval ends in arc length (m).
+const S_PAD: f64 = 1e-9;
+
+/// The point at arc length `s` of the arc with curvature `kappa` from
+/// `start`, as MODEL.md computes it: the end point of (kappa s, s).
+#[inline]
+fn point_on(start: &Pose, s_phi: f64, c_phi: f64, kappa: f64, s: f64) -> Point2 {
+    start.transform_point_sc(s_phi, c_phi, Arc::new(kappa * s, s).end_point())
+}
+
+/// All θ = base + 2πk in [0, theta_max], pushed as arc lengths θ / kappa.
+#[inline]
+fn push_angles(base: f64, theta_max: f64, kappa: f64, out: &mut Vec<f64>) {
+    let k0 = libm::ceil(-base / (2.0 * PI));
+    let mut t = base + 2.0 * PI * k0;
+    while t <= theta_max {
+        if t >= 0.0 {
+            out.push(t / kappa);
+        }
+        t += 2.0 * PI;
+    }
+}
+
+/// θ solving cos(θ - beta) = 1 - one_minus, i.e. θ = beta ± 2 asin(sqrt(one_minus / 2)).
+#[inline]
+fn push_cos_solutions(beta: f64, one_minus: f64, theta_max: f64, kappa: f64, out: &mut Vec<f64>) {
+    if !(0.0..=2.0).contains(&one_minus) {
+        return;
+    }
+    let g = 2.0 * libm::asin(libm::sqrt(one_minus / 2.0));
+    push_angles(beta + g, theta_max, kappa, out);
+    if g > 0.0 {
+        push_angles(beta - g, theta_max, kappa, out);
+    }
+}
+
+/// Crossings of the local arc (kappa >= 0) with the lines n·P = e0 ± radius
+/// (n a unit vector, local frame), for each radius.
+fn line_crossings(n: Point2, e0: f64, kappa: f64, len: f64, radii: &[f64], out: &mut [Vec<f64>]) {
+    if kappa == 0.0 {
+        // P(s) = (0, s).
+        if n.y != 0.0 {
+            for (r, o) in radii.iter().zip(out.iter_mut()) {
+                for e in [e0 + r, e0 - r] {
+                    let s = e / n.y;
+                    if (0.0..=len).contains(&s) {
+                        o.push(s);
+                    }
+                }
+            }
+        }
+        return;
+    }
+    // n.x (1 - cos θ) + n.y sin θ = kappa e  <=>  cos(θ - beta) = 1 - one_minus,
+    // (A, B) = (-n.x, n.y), beta = atan2(B, A), one_minus = 1 - A - kappa e.
+    let one_minus_a = if n.x > -0.5 { 1.0 + n.x } else { n.y * n.y / (1.0 - n.x) };
+    let beta = libm::atan2(n.y, -n.x);
+    for (r, o) in radii.iter().zip(out.iter_mut()) {
+        for e in [e0 + r, e0 - r] {
+            push_cos_solutions(beta, one_minus_a - kappa * e, kappa * len, kappa, o);
+        }
+    }
+}
+
+/// Crossings of the local arc with the circles |P - v| = radius (local
+/// frame), for each radius.
+fn circle_crossings(v: Point2, kappa: f64, len: f64, radii: &[f64], out: &mut [Vec<f64>]) {
+    let v2 = v.x * v.x + v.y * v.y;
+    if kappa == 0.0 {
+        for (rho, o) in radii.iter().zip(out.iter_mut()) {
+            let d2 = rho * rho - v.x * v.x;
+            if d2 >= 0.0 {
+                let d = libm::sqrt(d2);
+                for s in [v.y - d, v.y + d] {
+                    if (0.0..=len).contains(&s) {
+                        o.push(s);
+                    }
+                }
+            }
+        }
+        return;
+    }
+    // (1 - k vx)(1 - cos θ) - k vy sin θ + k^2 (|v|^2 - rho^2)/2 = 0
+    //   <=> A cos θ + B sin θ = A + E,  A = 1 - k vx, B = k vy.
+    let a = 1.0 - kappa * v.x;
+    let b = kappa * v.y;
+    let r = libm::hypot(a, b);
+    if r == 0.0 {
+        return;
+    }
+    let r_minus_a = if a > 0.0 { b * b / (r + a) } else { r - a };
+    let beta = libm::atan2(b, a);
+    for (rho, o) in radii.iter().zip(out.iter_mut()) {
+        if *rho > 0.0 {
+            let e = kappa * kappa * (v2 - rho * rho) / 2.0;
+            push_cos_solutions(beta, (r_minus_a - e) / r, kappa * len, kappa, o);
+        }
+    }
+}
+
+/// The forbidden intervals of arc length along the arc of curvature `kappa`
+/// and length `len` from `start` (world frame): the s where the distance to
+/// some obstacle is below `radius`. Sorted, disjoint, within [0, len];
+/// written to `out`. `scratch` is reused storage.
+pub fn forbidden_intervals(
+    start: Pose,
+    kappa: f64,
+    len: f64,
+    obstacles: &[Obstacle],
+    radius: f64,
+    scratch: &mut Vec<f64>,
+    out: &mut Vec<(f64, f64)>,
+) {
+    let mut s = [core::mem::take(scratch)];
+    let mut o = [core::mem::take(out)];
+    forbidden_intervals_multi(start, kappa, len, obstacles, &[radius], &mut s, &mut o);
+    let [s] = s;
+    let [o] = o;
+    *scratch = s;
+    *out = o;
+}
+
+/// [`forbidden_intervals`] for several radii at once, sharing the work that
+/// does not depend on the radius.
+pub fn forbidden_intervals_multi<const N: usize>(
+    start: Pose,
+    kappa: f64,
+    len: f64,
+    obstacles: &[Obstacle],
+    radii: &[f64; N],
+    scratch: &mut [Vec<f64>; N],
+    out: &mut [Vec<(f64, f64)>; N],
+) {
+    for i in 0..N {
+        out[i].clear();
+        scratch[i].clear();
+    }
+    if obstacles.is_empty() || len.is_nan() || len < 0.0 {
+        return;
+    }
+    let (s_phi, c_phi) = sin_cos(start.phi);
+    // Work with kappa >= 0: a negative curvature is the mirror image in the
+    // arc's local x.
+    let flip = kappa < 0.0;
+    let k = kappa.abs();
+    let local = |p: Point2| {
+        let dx = p.x - start.x;
+        let dy = p.y - start.y;
+        let q = Point2::new(c_phi * dx - s_phi * dy, s_phi * dx + c_phi * dy);
+        if flip { Point2::new(-q.x, q.y) } else { q }
+    };
+    // A disk holding the whole arc: centre at its midpoint, radius len / 2.
+    let mid = point_on(&start, s_phi, c_phi, kappa, len / 2.0);
+    let r_max = radii.iter().fold(0.0f64, |a, &b| a.max(b));
+    let reach = len / 2.0 + r_max;
+    let reach2 = reach * reach;
+    let mut any = false;
+    for o in obstacles {
+        let (lo, hi) = o.bounds();
+        let dx = (lo.x - mid.x).max(mid.x - hi.x).max(0.0);
+        let dy = (lo.y - mid.y).max(mid.y - hi.y).max(0.0);
+        if dx * dx + dy * dy > reach2 && !(o.is_filled() && o.distance_squared(mid) == 0.0) {
+            continue;
+        }
+        any = true;
+        let filled = o.is_filled();
+        o.for_each_edge(|a, b| {
+            let (la, lb) = (local(a), local(b));
+            let d = Point2::new(lb.x - la.x, lb.y - la.y);
+            let l = libm::hypot(d.x, d.y);
+            if l > 0.0 {
+                let n = Point2::new(-d.y / l, d.x / l);
+                let e0 = n.x * la.x + n.y * la.y;
+                line_crossings(n, e0, k, len, radii, scratch);
+            }
+            // Each vertex once: a closed boundary's edges share them.
+            circle_crossings(la, k, len, radii, scratch);
+            if !filled {
+                circle_crossings(lb, k, len, radii, scratch);
+            }
+        });
+    }
+    if !any {
+        return;
+    }
+    for i in 0..N {
+        let sc = &mut scratch[i];
+        sc.push(0.0);
+        sc.push(len);
+        sc.sort_unstable_by(f64::total_cmp);
+        let r2 = radii[i] * radii[i];
+        let forbidden = |s: f64| {
+            let p = point_on(&start, s_phi, c_phi, kappa, s);
+            obstacles.iter().any(|o| o.distance_squared(p) < r2)
+        };
+        let out = &mut out[i];
+        let mut prev = sc[0];
+        for &s in sc.iter().skip(1) {
+            if s <= prev {
+                continue;
+            }
+            if forbidden(0.5 * (prev + s)) {
+                match out.last_mut() {
+                    Some(last) if last.1 >= prev => last.1 = s,
+                    _ => out.push((prev, s)),
+                }
+            }
+            prev = s;
+        }
+        // A zero-length arc leaves its one point to check.
+        if out.is_empty() && len == 0.0 && forbidden(0.0) {
+            out.push((0.0, 0.0));
+        }
+    }
+}
+
+/// Collision screening of all arcs of one curvature grown from one start
+/// pose, up to a longest length: the reference (sampled) verdict and the
+/// exact verdict for any of them.
+#[derive(Clone, Debug, Default)]
+pub struct ArcScreen {
+    /// Start pose in the robot (base) frame.
+    start: Pose,
+    sin_cos: (f64, f64),
+    /// Where the forbidden zone might be (radius w + margin, padded): no
+    /// sample point outside these can collide.
+    maybe: Vec<(f64, f64)>,
+    /// Where it certainly is (radius w - margin, shrunk).
+    sure: Vec<(f64, f64)>,
+    /// From this neutral length on, the sampled test certainly fails.
+    blocked_from: f64,
+    scratch2: Vec<f64>,
+}
+
+impl ArcScreen {
+    /// Screen the arcs of curvature `kappa` from `start` (robot frame) up
+    /// to length `max_len`, in `scene`, for half-width `w` and the reference
+    /// sample spacing `spacing`.
+    pub fn new(scene: &Scene, start: Pose, kappa: f64, max_len: f64, w: f64, spacing: f64) -> Self {
+        let mut s = ArcScreen::default();
+        let mut scratch = Vec::new();
+        s.reset(scene, start, kappa, max_len, w, spacing, &mut scratch);
+        s
+    }
+
+    /// Reuse this screen's storage for a new master arc.
+    #[allow(clippy::too_many_arguments)]
+    pub fn reset(
+        &mut self,
+        scene: &Scene,
+        start: Pose,
+        kappa: f64,
+        max_len: f64,
+        w: f64,
+        spacing: f64,
+        scratch: &mut Vec<f64>,
+    ) {
+        self.start = start;
+        self.sin_cos = sin_cos(start.phi);
+        let world = scene.base.compose(start);
+        let inner = (w - RADIUS_MARGIN).max(0.0);
+        let mut sc = [core::mem::take(scratch), core::mem::take(&mut self.scratch2)];
+        let mut out = [core::mem::take(&mut self.maybe), core::mem::take(&mut self.sure)];
+        forbidden_intervals_multi(
+            world,
+            kappa,
+            max_len,
+            &scene.obstacles,
+            &[w + RADIUS_MARGIN, inner],
+            &mut sc,
+            &mut out,
+        );
+        let [s0, s1] = sc;
+        *scratch = s0;
+        self.scratch2 = s1;
+        let [maybe, sure] = out;
+        self.maybe = maybe;
+        self.sure = sure;
+        for iv in &mut self.maybe {
+            iv.0 = (iv.0 - S_PAD).max(0.0);
+            iv.1 += S_PAD;
+        }
+        self.sure.retain_mut(|iv| {
+            iv.0 += S_PAD;
+            iv.1 -= S_PAD;
+            iv.1 > iv.0
+        });
+        // An interval longer than the largest sample gap, lying inside an
+        // arc, always holds one of its sample points.
+        let gap = spacing * (1.0 + 1e-6);
+        self.blocked_from =
+            self.sure.iter().filter(|(a, b)| b - a > gap).map(|&(_, b)| b).fold(f64::INFINITY, f64::min);
+    }
+
+    /// Nothing within this length can collide.
+    #[inline]
+    pub fn clear_below(&self) -> f64 {
+        self.maybe.first().map_or(f64::INFINITY, |iv| iv.0)
+    }
+
+    /// From this length on, the sampled test certainly fails.
+    #[inline]
+    pub fn blocked_from(&self) -> f64 {
+        self.blocked_from
+    }
+
+    /// The exact (continuous) verdict: the arc of neutral length `ell` stays
+    /// at least w (less 1 nm) from every obstacle.
+    #[inline]
+    pub fn exact_clear(&self, ell: f64) -> bool {
+        self.sure.first().is_none_or(|iv| iv.0 > ell)
+    }
+
+    /// The reference verdict (MODEL.md section 7) of `arc`, which must have
+    /// this screen's curvature and a length within its longest: every sample
+    /// point s = ell q / Q is clear of every obstacle by `w`. Exactly the
+    /// answer of [`Scene::chain_clear`] for this segment.
+    pub fn sampled_clear(&self, scene: &Scene, arc: &Arc, w: f64, spacing: f64) -> bool {
+        let ell = arc.length;
+        if ell < self.clear_below() {
+            return true;
+        }
+        if ell >= self.blocked_from {
+            return false;
+        }
+        let q_max = sample_intervals(ell, spacing);
+        let qf = q_max as f64;
+        let lim = clearance_limit(w);
+        let (s, c) = self.sin_cos;
+        // A sample point strictly inside a certain interval collides: the
+        // reference's own rounding moves it far less than the margin.
+        if ell > 0.0 {
+            for &(a, b) in &self.sure {
+                if a >= ell {
+                    break;
+                }
+                let q = libm::ceil(a * qf / ell).max(0.0);
+                for q in [q - 1.0, q, q + 1.0] {
+                    let at = ell * q / qf;
+                    if q >= 0.0 && q <= qf && at > a && at < b {
+                        return false;
+                    }
+                }
+            }
+        }
+        for &(a, b) in &self.maybe {
+            if a > ell {
+                break;
+            }
+            let (lo, hi) = if ell > 0.0 {
+                (libm::ceil(a * qf / ell).max(0.0), libm::floor(b * qf / ell).min(qf))
+            } else {
+                (0.0, qf)
+            };
+            let mut q = lo;
+            while q <= hi {
+                let at = ell * q / qf;
+                let p = scene.base.transform_point(self.start.transform_point_sc(s, c, arc.point_at(at)));
+                if scene.obstacles.iter().any(|o| o.distance_squared(p) < lim) {
+                    return false;
+                }
+                q += 1.0;
+            }
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::arc_sample_points;
+
+    fn brute_intervals(start: Pose, kappa: f64, len: f64, obstacles: &[Obstacle], radius: f64) -> Vec<bool> {
+        let n = 4000;
+        let (s, c) = sin_cos(start.phi);
+        (0..=n)
+            .map(|i| {
+                let at = len * i as f64 / n as f64;
+                let p = point_on(&start, s, c, kappa, at);
+                obstacles.iter().any(|o| o.distance_squared(p) < radius * radius)
+            })
+            .collect()
+    }
+
+    fn inside(iv: &[(f64, f64)], s: f64) -> bool {
+        iv.iter().any(|&(a, b)| s >= a - 1e-9 && s <= b + 1e-9)
+    }
+
+    #[test]
+    fn intervals_match_dense_sampling() {
+        let obstacles = [
+            Obstacle::Segment { a: Point2::new(-0.15, -0.1), b: Point2::new(-0.15, 0.2) },
+            Obstacle::Segment { a: Point2::new(-0.15, 0.3), b: Point2::new(-0.15, 0.8) },
+            Obstacle::Rectangle { min: Point2::new(0.1, 0.3), max: Point2::new(0.2, 0.35) },
+            Obstacle::Polygon {
+                vertices: alloc::vec![Point2::new(0.0, 0.5), Point2::new(0.1, 0.55), Point2::new(-0.05, 0.6)],
+            },
+        ];
+        let mut scratch = Vec::new();
+        let mut out = Vec::new();
+        let n = 4000;
+        for (start, kappa, len) in [
+            (Pose::BASE, 0.0, 0.6),
+            (Pose::BASE, -3.0, 0.6),
+            (Pose::BASE, 5.0, 0.6),
+            (Pose::new(0.02, 0.1, -0.4), -12.0, 0.5),
+            (Pose::new(-0.05, 0.2, -1.2), 20.0, 0.6),
+            (Pose::new(0.0, 0.25, 0.3), 1e-7, 0.5),
+        ] {
+            for radius in [0.0, 0.0225, 0.05] {
+                forbidden_intervals(start, kappa, len, &obstacles, radius, &mut scratch, &mut out);
+                let brute = brute_intervals(start, kappa, len, &obstacles, radius);
+                for (i, &f) in brute.iter().enumerate() {
+                    let s = len * i as f64 / n as f64;
+                    if f {
+                        assert!(inside(&out, s), "k={kappa} r={radius} s={s} missing from {out:?}");
+                    } else {
+                        let strict = out.iter().any(|&(a, b)| s > a + 1e-6 && s < b - 1e-6);
+                        assert!(!strict, "k={kappa} r={radius} s={s} wrongly in {out:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn screen_reproduces_the_sampled_test() {
+        let scene = Scene::built_in("wall_gap").unwrap();
+        let w = 0.0225;
+        let spacing = 0.005;
+        for &phi in &[-0.8, -0.3, 0.0] {
+            for &c in &[-0.5, -0.3, -0.1, 0.0, 0.2] {
+                let r = 0.016;
+                let start = Pose::new(-0.05, 0.1, phi);
+                let kappa = Arc::from_contraction(0.5, c, r).curvature();
+                let screen = ArcScreen::new(&scene, start, kappa, 0.5 * (1.0 - f64::abs(c) / 2.0), w, spacing);
+                for j in 0..=100 {
+                    let arc = Arc::from_contraction(0.005 * j as f64, c, r);
+                    let brute = arc_sample_points(start, arc, spacing)
+                        .all(|p| scene.point_clear(scene.base.transform_point(p), w));
+                    assert_eq!(screen.sampled_clear(&scene, &arc, w, spacing), brute, "phi={phi} c={c} j={j}");
+                }
+            }
+        }
+    }
+}

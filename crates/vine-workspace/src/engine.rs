@@ -1,0 +1,558 @@
+//! The fast engine for MODEL.md section 7's enumeration: exact counts, far
+//! fewer operations than the reference loop.
+//!
+//! How it keeps the counts exact while skipping work:
+//! - Every segment's end point, bend and curvature are tabulated once per
+//!   (length step, fraction); a segment grown from a pose is one rotation
+//!   and a translation of a table entry, the same floating-point operations
+//!   `vine_model::tip_pose` performs, so tips are bit-identical.
+//! - Samples stream into a per-thread bitset over (cell, heading bin); memory
+//!   does not grow with the number of samples. Threads take work items
+//!   dynamically and their bitsets are OR-ed; the serial path runs the same
+//!   items on one thread, so counts are identical.
+//! - All arcs of one fraction grown from one pose share a curvature: each is
+//!   a prefix of the longest. One [`ArcScreen`] per (pose, fraction) finds
+//!   where obstacles are along it, after which each length's sampled
+//!   verdict costs a comparison, or a few reference point tests when a
+//!   sample point falls near an obstacle (see `vine_model::collision`).
+//!   Arcs from the base are screened once for all work items.
+//! - A body that collides makes every longer chain through it collide, so
+//!   the depth-first enumeration prunes colliding prefixes.
+//! - A segment of length zero is the same for every fraction: it is
+//!   enumerated once and counted n_c times (`samples` and `kept` count
+//!   duplicates, as MODEL.md asks).
+//! - In scenes with a region of interest, an arc whose bounding disk misses
+//!   the region is skipped before any tip is computed.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use vine_model::collision::ArcScreen;
+use vine_model::math::{Point2, sin_cos};
+use vine_model::scene::Region;
+use vine_model::{Arc, Pose};
+
+use crate::kernel::{Isa, KernelBins, KernelPose, padded, tip_indices, tips_into_set};
+use crate::poseset::{Metrics, PoseSet};
+use crate::problem::Problem;
+use crate::spec::CollisionMode;
+
+/// Receives progress from a run (called from worker threads).
+pub trait Progress: Sync {
+    /// The run has `total` work items.
+    fn start(&self, total: u64);
+    /// `n` more items are done.
+    fn advance(&self, n: u64);
+}
+
+/// How to run.
+#[derive(Clone, Copy, Default)]
+pub struct RunOptions<'a> {
+    /// Use every core (rayon); the serial path gives identical results.
+    pub parallel: bool,
+    /// Track a representative kept sample (the tip deepest in the region).
+    pub representative: bool,
+    /// Progress observer.
+    pub progress: Option<&'a dyn Progress>,
+}
+
+/// A kept sample chosen to show: the one whose tip is deepest inside the
+/// region of interest (farthest from the base in free space); ties go to
+/// the smallest (j, m) sequence, so the choice is deterministic.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Representative {
+    /// (length step, fraction index) of each segment, base first.
+    pub steps: Vec<(u32, u32)>,
+    /// The segments' arcs (robot frame).
+    pub arcs: Vec<Arc>,
+    /// The tip in the world frame.
+    pub tip: Pose,
+    /// How deep the tip is inside the region (m).
+    pub depth: f64,
+}
+
+/// What a run produces.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// MODEL.md section 7's metrics.
+    pub metrics: Metrics,
+    /// The reached (cell, bin) pairs.
+    pub poses: PoseSet,
+    /// The representative sample, when asked for.
+    pub representative: Option<Representative>,
+}
+
+/// Something that should not happen happened.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// A counted tip fell outside the cell window (a bug).
+    #[error("internal error: counted tips fell outside the cell window ({0})")]
+    OutsideWindow(u64),
+}
+
+/// Per (length step, fraction) tables of the final-segment arcs.
+struct Tables {
+    nl1: usize,
+    px: Vec<f64>,
+    py: Vec<f64>,
+    th: Vec<f64>,
+    ell: Vec<f64>,
+    /// Local point at half the arc's length (bounding-disk centre).
+    mx: Vec<f64>,
+    my: Vec<f64>,
+    kappa: Vec<f64>,
+}
+
+impl Tables {
+    fn new(p: &Problem) -> Self {
+        let nl = p.spec.nl;
+        let nc = p.spec.nc;
+        // Rows padded past n_L so a kernel may compute whole vectors.
+        let nl1 = padded(nl as usize + 1) + crate::kernel::LANES;
+        let n = nl1 * nc as usize;
+        let (mut px, mut py, mut th, mut ell) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let (mut mx, mut my) = (vec![0.0; n], vec![0.0; n]);
+        let mut kappa = vec![0.0; nc as usize];
+        for m in 0..nc {
+            for jj in 0..nl1 as u32 {
+                let j = jj.min(nl);
+                let arc = p.grid.arc(j, m);
+                let e = arc.end_point();
+                let i = m as usize * nl1 + jj as usize;
+                (px[i], py[i], th[i], ell[i]) = (e.x, e.y, arc.bend, arc.length);
+                let h = arc.point_at(arc.length / 2.0);
+                (mx[i], my[i]) = (h.x, h.y);
+            }
+            kappa[m as usize] = p.grid.arc(nl, m).curvature();
+        }
+        Tables { nl1, px, py, th, ell, mx, my, kappa }
+    }
+
+    #[inline(always)]
+    fn row(&self, m: u32) -> usize {
+        m as usize * self.nl1
+    }
+}
+
+struct Ctx<'a> {
+    p: &'a Problem<'a>,
+    t: Tables,
+    top: Vec<ArcScreen>,
+    obstacles: bool,
+    free_kernel: bool,
+    base_identity: bool,
+    exact: bool,
+    rep: bool,
+    region_lo: Point2,
+    region_hi: Point2,
+    isa: Isa,
+    bins: KernelBins,
+    base_sc: (f64, f64),
+    /// The region's bounding box, tested in the kernel.
+    region_box: Option<[f64; 4]>,
+    region_polygon: bool,
+}
+
+enum Item {
+    /// The first segment empty (one enumeration for n_c fractions).
+    Empty,
+    /// The first segment (j, m).
+    Seg(u32, u32),
+}
+
+struct Worker {
+    set: PoseSet,
+    kept: u64,
+    outside: u64,
+    screen: ArcScreen,
+    scratch: Vec<f64>,
+    path: Vec<(u32, u32)>,
+    best: Best,
+    idx: Vec<i64>,
+}
+
+/// Run the enumeration.
+pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
+    let t = Tables::new(p);
+    let obstacles = p.has_obstacles();
+    let spec = p.spec;
+    let base = p.scene.base;
+    let top: Vec<ArcScreen> = if obstacles && spec.locks >= 1 {
+        (0..spec.nc)
+            .map(|m| {
+                let len = t.ell[t.row(m) + spec.nl as usize];
+                ArcScreen::new(p.scene, Pose::BASE, t.kappa[m as usize], len, p.w, spec.spacing)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let (region_lo, region_hi) = p.scene.region.bounds();
+    let ctx = Ctx {
+        p,
+        t,
+        top,
+        obstacles,
+        free_kernel: !obstacles && p.scene.region == Region::All && !opts.representative,
+        base_identity: base == Pose::BASE,
+        exact: spec.collision == CollisionMode::Exact,
+        rep: opts.representative,
+        region_lo,
+        region_hi,
+        isa: Isa::detect(),
+        bins: KernelBins {
+            inv_h: 1.0 / spec.cell,
+            inv_delta: 1.0 / spec.bin_deg,
+            nb: p.binner.nb as f64,
+            half: (p.binner.nb / 2) as f64,
+            ix0: p.window.ix0 as f64,
+            iy0: p.window.iy0 as f64,
+            nx: p.window.nx as f64,
+            ny: p.window.ny as f64,
+            trash: (p.window.nx * p.window.ny * p.binner.nb as usize) as f64,
+        },
+        base_sc: sin_cos(base.phi),
+        region_box: (p.scene.region != Region::All).then_some([region_lo.x, region_hi.x, region_lo.y, region_hi.y]),
+        region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
+    };
+    let items: Vec<Item> = if spec.locks == 0 {
+        (0..spec.nc).map(|m| Item::Seg(0, m)).collect()
+    } else {
+        let mut v = vec![Item::Empty];
+        for j in 1..=spec.nl {
+            for m in 0..spec.nc {
+                v.push(Item::Seg(j, m));
+            }
+        }
+        v
+    };
+    if let Some(pr) = opts.progress {
+        pr.start(items.len() as u64);
+    }
+    let next = AtomicUsize::new(0);
+    let work = |_: usize| {
+        let mut wk = Worker {
+            set: p.pose_set(),
+            kept: 0,
+            outside: 0,
+            screen: ArcScreen::default(),
+            scratch: Vec::new(),
+            path: Vec::with_capacity(spec.locks as usize + 1),
+            best: None,
+            idx: vec![0; padded(spec.nl as usize)],
+        };
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(item) = items.get(i) else { break };
+            ctx.item(&mut wk, item);
+            if let Some(pr) = opts.progress {
+                pr.advance(1);
+            }
+        }
+        wk
+    };
+    let workers: Vec<Worker> = if opts.parallel { rayon::broadcast(|c| work(c.index())) } else { vec![work(0)] };
+    let mut iter = workers.into_iter();
+    let mut acc = iter.next().expect("at least one worker");
+    for w in iter {
+        acc.set.union_with(&w.set);
+        acc.kept += w.kept;
+        acc.outside += w.outside;
+        acc.best = better(acc.best, w.best);
+    }
+    if acc.set.trash_hits() {
+        acc.outside += 1;
+    }
+    if acc.outside > 0 {
+        return Err(EngineError::OutsideWindow(acc.outside));
+    }
+    let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
+    let metrics = Metrics::of(&acc.set, samples, acc.kept, spec.cell, spec.bin_deg);
+    let representative = acc.best.map(|(depth, steps, tip)| Representative {
+        arcs: steps.iter().map(|&(j, m)| p.grid.arc(j, m)).collect(),
+        steps,
+        tip,
+        depth,
+    });
+    Ok(Outcome { metrics, poses: acc.set, representative })
+}
+
+type Best = Option<(f64, Vec<(u32, u32)>, Pose)>;
+
+fn better(a: Best, b: Best) -> Best {
+    match (a, b) {
+        (Some(a), Some(b)) => {
+            if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                Some(b)
+            } else {
+                Some(a)
+            }
+        }
+        (a, None) => a,
+        (None, b) => b,
+    }
+}
+
+impl Ctx<'_> {
+    /// The world pose of a robot-frame pose: `base.compose(p)` with the
+    /// base's trig computed once (bit-identical).
+    #[inline(always)]
+    fn world(&self, p: Pose) -> Pose {
+        if self.base_identity {
+            return p;
+        }
+        let b = self.p.scene.base;
+        let q = b.transform_point_sc(self.base_sc.0, self.base_sc.1, p.position());
+        Pose::new(q.x, q.y, b.phi + p.phi)
+    }
+
+    #[inline(always)]
+    fn start_clear(&self, pose: Pose) -> bool {
+        !self.obstacles || self.p.scene.point_clear(self.world(pose).position(), self.p.w)
+    }
+
+    #[inline(always)]
+    fn verdict(&self, screen: &ArcScreen, arc: &Arc) -> bool {
+        if self.exact {
+            screen.exact_clear(arc.length)
+        } else {
+            screen.sampled_clear(self.p.scene, arc, self.p.w, self.p.spec.spacing)
+        }
+    }
+
+    #[inline(always)]
+    fn child(&self, pose: Pose, s: f64, c: f64, i: usize) -> Pose {
+        let q = pose.transform_point_sc(s, c, Point2::new(self.t.px[i], self.t.py[i]));
+        Pose::new(q.x, q.y, pose.phi + self.t.th[i])
+    }
+
+    fn item(&self, wk: &mut Worker, item: &Item) {
+        let spec = self.p.spec;
+        if spec.locks == 0 {
+            if let Item::Seg(_, m) = *item
+                && self.start_clear(Pose::BASE)
+            {
+                self.final_fraction(wk, Pose::BASE, 0, 1, m, None);
+            }
+            return;
+        }
+        if !self.start_clear(Pose::BASE) {
+            return;
+        }
+        match *item {
+            Item::Empty => {
+                let child = self.child(Pose::BASE, 0.0, 1.0, self.t.row(0));
+                wk.path.push((0, 0));
+                self.visit(wk, 1, child, 0, spec.nc as u64);
+                wk.path.pop();
+            }
+            Item::Seg(j, m) => {
+                let arc = self.p.grid.arc(j, m);
+                if self.obstacles && !self.verdict(&self.top[m as usize], &arc) {
+                    return;
+                }
+                let child = self.child(Pose::BASE, 0.0, 1.0, self.t.row(m) + j as usize);
+                wk.path.push((j, m));
+                self.visit(wk, 1, child, j, 1);
+                wk.path.pop();
+            }
+        }
+    }
+
+    /// Segments `depth + 1 ..` from `pose` with `used` length steps spent;
+    /// `weight` identical enumerations stand behind this prefix.
+    fn visit(&self, wk: &mut Worker, depth: u32, pose: Pose, used: u32, weight: u64) {
+        let spec = self.p.spec;
+        if depth == spec.locks {
+            self.final_segment(wk, pose, used, weight);
+            return;
+        }
+        if !self.start_clear(pose) {
+            return;
+        }
+        let (s, c) = sin_cos(pose.phi);
+        // The empty segment, once for all fractions.
+        let child = self.child(pose, s, c, self.t.row(0));
+        wk.path.push((0, 0));
+        self.visit(wk, depth + 1, child, used, weight * spec.nc as u64);
+        wk.path.pop();
+        let jmax = spec.nl - used;
+        for m in 0..spec.nc {
+            let row = self.t.row(m);
+            if self.obstacles {
+                let len = self.t.ell[row + jmax as usize];
+                let mut screen = std::mem::take(&mut wk.screen);
+                screen.reset(
+                    self.p.scene,
+                    pose,
+                    self.t.kappa[m as usize],
+                    len,
+                    self.p.w,
+                    spec.spacing,
+                    &mut wk.scratch,
+                );
+                for j in 1..=jmax {
+                    let arc = self.p.grid.arc(j, m);
+                    if !self.verdict(&screen, &arc) {
+                        if arc.length >= screen.blocked_from() {
+                            break;
+                        }
+                        continue;
+                    }
+                    let child = self.child(pose, s, c, row + j as usize);
+                    wk.path.push((j, m));
+                    // The recursion reuses wk.screen; this level keeps its own.
+                    self.visit(wk, depth + 1, child, used + j, weight);
+                    wk.path.pop();
+                }
+                wk.screen = screen;
+            } else {
+                for j in 1..=jmax {
+                    let child = self.child(pose, s, c, row + j as usize);
+                    wk.path.push((j, m));
+                    self.visit(wk, depth + 1, child, used + j, weight);
+                    wk.path.pop();
+                }
+            }
+        }
+    }
+
+    /// The last segment from `pose`: every (j, m) left, into the pose set.
+    fn final_segment(&self, wk: &mut Worker, pose: Pose, used: u32, weight: u64) {
+        let spec = self.p.spec;
+        if !self.start_clear(pose) {
+            return;
+        }
+        if used >= 1 {
+            // The empty last segment: the tip is the prefix's end.
+            wk.path.push((0, 0));
+            self.count(wk, pose, weight * spec.nc as u64);
+            wk.path.pop();
+        }
+        if used == spec.nl {
+            return;
+        }
+        let sc = sin_cos(pose.phi);
+        for m in 0..spec.nc {
+            self.final_fraction(wk, pose, used, weight, m, Some(sc));
+        }
+    }
+
+    /// Count a kept tip (robot frame) `weight` times.
+    #[inline(always)]
+    fn count(&self, wk: &mut Worker, tip: Pose, weight: u64) {
+        let tip = self.world(tip);
+        if !self.p.scene.region.contains(tip.position()) {
+            return;
+        }
+        wk.kept += weight;
+        let b = &self.p.binner;
+        if !wk.set.insert(b.cell(tip.x), b.cell(tip.y), b.bin(tip.phi)) {
+            wk.outside += 1;
+        }
+        if self.rep {
+            self.consider(wk, tip);
+        }
+    }
+
+    /// Keep `tip` (world) as the representative if it is deeper.
+    fn consider(&self, wk: &mut Worker, tip: Pose) {
+        {
+            let depth = match self.p.scene.region {
+                Region::All => tip.position().distance(self.p.scene.base.position()),
+                ref r => r.depth(tip.position()),
+            };
+            let beats = match &wk.best {
+                None => true,
+                Some((d, path, _)) => depth > *d || (depth == *d && wk.path < *path),
+            };
+            if beats {
+                wk.best = Some((depth, wk.path.clone(), tip));
+            }
+        }
+    }
+
+    /// Final segments of fraction `m`, lengths 1..=nl-used, from `pose`.
+    fn final_fraction(&self, wk: &mut Worker, pose: Pose, used: u32, weight: u64, m: u32, sc: Option<(f64, f64)>) {
+        let spec = self.p.spec;
+        let jmax = (spec.nl - used) as usize;
+        if jmax == 0 {
+            return;
+        }
+        let (s, c) = sc.unwrap_or_else(|| sin_cos(pose.phi));
+        let row = self.t.row(m);
+        let t = &self.t;
+        if self.free_kernel {
+            wk.kept += weight * jmax as u64;
+            let r = row + 1..row + self.t.nl1;
+            let at = KernelPose {
+                start: pose,
+                s,
+                c,
+                base: (!self.base_identity).then_some((self.p.scene.base, self.base_sc.0, self.base_sc.1)),
+                region: None,
+            };
+            tips_into_set(self.isa, &mut wk.set, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], jmax);
+            return;
+        }
+        let len = t.ell[row + jmax];
+        if self.region_box.is_some() {
+            // The arc lies within len/2 of its midpoint: skip it when that
+            // disk misses the region's bounds.
+            let i = row + jmax;
+            let mid = pose.transform_point_sc(s, c, Point2::new(t.mx[i], t.my[i]));
+            let mid = self.world(Pose::new(mid.x, mid.y, 0.0)).position();
+            let r = len / 2.0 + 1e-9;
+            let (lo, hi) = (self.region_lo, self.region_hi);
+            if mid.x + r <= lo.x || mid.x - r >= hi.x || mid.y + r <= lo.y || mid.y - r >= hi.y {
+                return;
+            }
+        }
+        let at = KernelPose {
+            start: pose,
+            s,
+            c,
+            base: (!self.base_identity).then_some((self.p.scene.base, self.base_sc.0, self.base_sc.1)),
+            region: self.region_box,
+        };
+        let r = row + 1..row + 1 + padded(jmax);
+        let mut idx = std::mem::take(&mut wk.idx);
+        tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..padded(jmax)]);
+        let trash = self.bins.trash as i64;
+        let mut screened = false;
+        let mut screen = std::mem::take(&mut wk.screen);
+        for j in 1..=jmax {
+            let bit = idx[j - 1];
+            if bit == trash {
+                continue;
+            }
+            let tip = if self.region_polygon || self.rep { Some(self.child(pose, s, c, row + j)) } else { None };
+            if self.region_polygon && !self.p.scene.region.contains(self.world(tip.expect("tip")).position()) {
+                continue;
+            }
+            if self.obstacles {
+                if !screened {
+                    screen.reset(self.p.scene, pose, t.kappa[m as usize], len, self.p.w, spec.spacing, &mut wk.scratch);
+                    screened = true;
+                }
+                let arc = self.p.grid.arc(j as u32, m);
+                if !self.verdict(&screen, &arc) {
+                    if arc.length >= screen.blocked_from() {
+                        break;
+                    }
+                    continue;
+                }
+            }
+            wk.kept += weight;
+            // SAFETY: the kernel gives a non-negative index only inside the
+            // window.
+            unsafe { wk.set.set_unchecked(bit as usize) };
+            if self.rep {
+                wk.path.push((j as u32, m));
+                self.consider(wk, self.world(tip.expect("tip")));
+                wk.path.pop();
+            }
+        }
+        wk.idx = idx;
+        wk.screen = screen;
+    }
+}

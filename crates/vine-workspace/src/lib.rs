@@ -1,0 +1,34 @@
+//! # vine-workspace
+//!
+//! Reachable tip positions and approach angles of a shape-locking vine
+//! robot, with and without lock events, in free space and around obstacles:
+//! MODEL.md section 7's reference sampling and metrics, computed exactly and
+//! fast.
+//!
+//! ```
+//! use vine_model::{RobotParams, Scene};
+//! use vine_workspace::{Problem, RunOptions, WorkspaceSpec, run};
+//!
+//! let robot = RobotParams::ucsb2021();
+//! let scene = Scene::built_in("free").unwrap();
+//! let spec = WorkspaceSpec { locks: 1, nl: 12, nc: 9, ..Default::default() };
+//! let problem = Problem::new(&robot, &scene, &spec)?;
+//! let out = run(&problem, &RunOptions::default())?;
+//! assert_eq!(out.metrics.samples, 7_290);
+//! assert_eq!(out.metrics, vine_workspace::reference::reference_metrics(&problem));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod engine;
+pub mod grid;
+pub mod kernel;
+pub mod poseset;
+pub mod problem;
+pub mod reference;
+pub mod spec;
+
+pub use engine::{EngineError, Outcome, Progress, Representative, RunOptions, run};
+pub use poseset::{CellWindow, Metrics, PoseSet};
+pub use problem::Problem;
+pub use spec::{CollisionMode, Method, SpecError, WorkspaceSpec};

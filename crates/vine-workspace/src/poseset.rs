@@ -1,0 +1,268 @@
+//! The set of reached (cell, heading bin) pairs, as a bitset over a bounded
+//! window of cells, and the metrics MODEL.md section 7 defines over it.
+
+use serde::Serialize;
+
+/// A window of cells [ix0, ix0 + nx) x [iy0, iy0 + ny).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct CellWindow {
+    /// First column index.
+    pub ix0: i64,
+    /// First row index.
+    pub iy0: i64,
+    /// Columns.
+    pub nx: usize,
+    /// Rows.
+    pub ny: usize,
+}
+
+/// Reached (cell, heading bin) pairs: one bit each.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseSet {
+    /// The cells covered.
+    pub window: CellWindow,
+    /// Heading bins per cell.
+    pub nb: usize,
+    words: Vec<u64>,
+}
+
+impl PoseSet {
+    /// An empty set over `window` with `nb` bins per cell.
+    pub fn new(window: CellWindow, nb: usize) -> Self {
+        let bits = window.nx * window.ny * nb;
+        // One spare word past the last bit: the "trash" bit `len_bits()`
+        // takes writes of samples that fall outside, so the hot loop needs no
+        // branch; `trash_hits` reports them.
+        PoseSet { window, nb, words: vec![0; bits / 64 + 2] }
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.words.len() * 8
+    }
+
+    /// The flat bit index of (ix, iy, bin), or `None` outside the window.
+    #[inline(always)]
+    pub fn index(&self, ix: i64, iy: i64, bin: i64) -> Option<usize> {
+        let cx = ix.wrapping_sub(self.window.ix0) as u64;
+        let cy = iy.wrapping_sub(self.window.iy0) as u64;
+        if cx >= self.window.nx as u64 || cy >= self.window.ny as u64 {
+            return None;
+        }
+        Some(self.slot(cx as usize, cy as usize) * self.nb + bin as usize)
+    }
+
+    /// The storage slot of window cell (cx, cy): column-major. (Tiled and
+    /// bin-major layouts were measured; neither had fewer cache misses.)
+    #[inline(always)]
+    pub fn slot(&self, cx: usize, cy: usize) -> usize {
+        cx * self.window.ny + cy
+    }
+
+    /// The window cell (cx, cy) of a storage slot.
+    #[inline]
+    pub fn unslot(&self, slot: usize) -> (usize, usize) {
+        (slot / self.window.ny, slot % self.window.ny)
+    }
+
+    /// Set one bit by flat index.
+    #[inline(always)]
+    pub fn set(&mut self, bit: usize) {
+        self.words[bit >> 6] |= 1u64 << (bit & 63);
+    }
+
+    /// Number of bits (cells x bins).
+    #[inline(always)]
+    pub fn len_bits(&self) -> usize {
+        self.window.nx * self.window.ny * self.nb
+    }
+
+    /// Whether any write went to the trash bit (a sample outside the window).
+    pub fn trash_hits(&self) -> bool {
+        let t = self.len_bits();
+        self.words[t >> 6] >> (t & 63) & 1 == 1
+    }
+
+    /// Set one bit by flat index without a bounds check.
+    ///
+    /// # Safety
+    /// `bit <= self.len_bits()` (the last is the trash bit).
+    #[inline(always)]
+    pub unsafe fn set_unchecked(&mut self, bit: usize) {
+        // SAFETY: the caller guarantees bit < len_bits <= 64 * words.len().
+        unsafe { *self.words.get_unchecked_mut(bit >> 6) |= 1u64 << (bit & 63) };
+    }
+
+    /// Insert (ix, iy, bin); false when outside the window.
+    #[inline(always)]
+    pub fn insert(&mut self, ix: i64, iy: i64, bin: i64) -> bool {
+        match self.index(ix, iy, bin) {
+            Some(b) => {
+                self.set(b);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Whether (ix, iy, bin) is in the set.
+    pub fn contains(&self, ix: i64, iy: i64, bin: i64) -> bool {
+        self.index(ix, iy, bin).is_some_and(|b| self.words[b >> 6] >> (b & 63) & 1 == 1)
+    }
+
+    /// Add every element of `other` (same window and bins).
+    pub fn union_with(&mut self, other: &PoseSet) {
+        assert_eq!(self.window, other.window);
+        for (a, b) in self.words.iter_mut().zip(&other.words) {
+            *a |= *b;
+        }
+        let t = self.len_bits();
+        // Keep the trash bit out of the counts.
+        debug_assert!(t / 64 < self.words.len());
+    }
+
+    /// Number of bins set in cell (ix, iy).
+    pub fn bins_in_cell(&self, ix: i64, iy: i64) -> u32 {
+        let Some(start) = self.index(ix, iy, 0) else { return 0 };
+        count_bits(&self.words, start, self.nb)
+    }
+
+    /// Bins set per cell, column-major over the window
+    /// (`[(ix - ix0) * ny + (iy - iy0)]`).
+    pub fn bins_per_cell(&self) -> Vec<u32> {
+        let (nx, ny) = (self.window.nx, self.window.ny);
+        let mut out = vec![0; nx * ny];
+        for cx in 0..nx {
+            for cy in 0..ny {
+                out[cx * ny + cy] = count_bits(&self.words, self.slot(cx, cy) * self.nb, self.nb);
+            }
+        }
+        out
+    }
+
+    /// Every (ix, iy, bin) in the set.
+    pub fn iter(&self) -> impl Iterator<Item = (i64, i64, i64)> + '_ {
+        let w = self.window;
+        let nb = self.nb;
+        let len = self.len_bits();
+        self.words.iter().enumerate().flat_map(move |(wi, &word)| {
+            let mut bits = word;
+            std::iter::from_fn(move || {
+                if bits == 0 {
+                    return None;
+                }
+                let t = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let b = wi * 64 + t;
+                if b >= len {
+                    return None;
+                }
+                let (cx, cy) = self.unslot(b / nb);
+                Some((w.ix0 + cx as i64, w.iy0 + cy as i64, (b % nb) as i64))
+            })
+        })
+    }
+
+    /// (cells, pose_bins, dexterous_cells) with `dexterous_bins` bins
+    /// making a cell dexterous.
+    pub fn counts(&self, dexterous_bins: u32) -> (u64, u64, u64) {
+        let mut cells = 0;
+        let mut bins = 0;
+        let mut dexterous = 0;
+        let slots = self.window.nx * self.window.ny;
+        for n in (0..slots).map(|c| count_bits(&self.words, c * self.nb, self.nb)) {
+            if n > 0 {
+                cells += 1;
+                bins += n as u64;
+                if n >= dexterous_bins {
+                    dexterous += 1;
+                }
+            }
+        }
+        (cells, bins, dexterous)
+    }
+}
+
+fn count_bits(words: &[u64], start: usize, len: usize) -> u32 {
+    let mut n = 0;
+    let mut b = start;
+    let end = start + len;
+    while b < end {
+        let w = words[b >> 6] >> (b & 63);
+        let take = (64 - (b & 63)).min(end - b);
+        let mask = if take == 64 { u64::MAX } else { (1u64 << take) - 1 };
+        n += (w & mask).count_ones();
+        b += take;
+    }
+    n
+}
+
+/// MODEL.md section 7's metrics of one run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Samples enumerated (duplicates included).
+    pub samples: u64,
+    /// Samples whose body is clear and whose tip is in the region.
+    pub kept: u64,
+    /// Distinct cells.
+    pub cells: u64,
+    /// cells * h^2.
+    pub area_m2: f64,
+    /// Distinct (cell, heading bin) pairs.
+    pub pose_bins: u64,
+    /// delta * pose_bins / cells (degrees).
+    pub mean_heading_span_deg: f64,
+    /// Cells holding >= 90 deg of headings (18 bins of 5 deg).
+    pub dexterous_cells: u64,
+}
+
+impl Metrics {
+    /// The metrics of a pose set.
+    pub fn of(set: &PoseSet, samples: u64, kept: u64, h: f64, bin_deg: f64) -> Metrics {
+        let (cells, pose_bins, dexterous_cells) = set.counts(dexterous_bins(bin_deg));
+        Metrics {
+            samples,
+            kept,
+            cells,
+            area_m2: cells as f64 * h * h,
+            pose_bins,
+            mean_heading_span_deg: if cells > 0 { bin_deg * pose_bins as f64 / cells as f64 } else { 0.0 },
+            dexterous_cells,
+        }
+    }
+}
+
+/// Bins that make 90 deg of headings: ceil(90 / delta).
+pub fn dexterous_bins(bin_deg: f64) -> u32 {
+    (90.0 / bin_deg - 1e-9).ceil() as u32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bits_round_trip() {
+        let w = CellWindow { ix0: -3, iy0: -2, nx: 16, ny: 8 };
+        let mut s = PoseSet::new(w, 72);
+        assert!(s.insert(-3, -2, 0));
+        assert!(s.insert(12, 5, 71));
+        assert!(s.insert(0, 0, 5));
+        assert!(s.insert(0, 0, 6));
+        assert!(!s.insert(13, 0, 0));
+        assert!(!s.insert(0, -3, 0));
+        assert_eq!(s.bins_in_cell(0, 0), 2);
+        let mut all: Vec<_> = s.iter().collect();
+        all.sort();
+        assert_eq!(all, vec![(-3, -2, 0), (0, 0, 5), (0, 0, 6), (12, 5, 71)]);
+        assert_eq!(s.counts(2), (3, 4, 1));
+        let per = s.bins_per_cell();
+        assert_eq!(per[3 * 8 + 2], 2);
+        for cx in 0..16 {
+            for cy in 0..8 {
+                assert_eq!(s.unslot(s.slot(cx, cy)), (cx, cy));
+            }
+        }
+        assert_eq!(dexterous_bins(5.0), 18);
+    }
+}

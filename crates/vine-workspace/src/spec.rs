@@ -1,0 +1,191 @@
+//! What to compute: the sampling grid, the metric binning, the collision rule.
+
+use std::fmt;
+
+use serde::Serialize;
+
+/// How a body is tested against obstacles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionMode {
+    /// MODEL.md section 7: points every `spacing` along every segment at
+    /// distance >= w from every obstacle. The default; comparable with other
+    /// tools.
+    #[default]
+    Reference,
+    /// The continuous body: every point of every arc at distance >= w
+    /// (less 1 nm). Stricter than the sampled test, which can step over a
+    /// thin obstacle corner.
+    Exact,
+}
+
+/// How the enumeration is done.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Every sample of MODEL.md section 7's grid (exact counts); the cost
+    /// grows as (nl nc)^(k+1).
+    #[default]
+    Enumerate,
+    /// Pose-set propagation on a discretised SE(2) grid (see `dp`); cost
+    /// grows gently with k; an inner approximation of `Enumerate`.
+    Propagate,
+}
+
+/// A workspace computation: MODEL.md section 7's grid and metrics.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct WorkspaceSpec {
+    /// Lock events k (k + 1 segments).
+    pub locks: u32,
+    /// Length steps n_L: lengths j L_max / n_L.
+    pub nl: u32,
+    /// Contraction fractions n_c on [-c_max, c_max].
+    pub nc: u32,
+    /// Metric cell size h (m).
+    pub cell: f64,
+    /// Heading bin width delta (degrees); must divide 180.
+    pub bin_deg: f64,
+    /// Collision sample spacing along each segment (m).
+    pub spacing: f64,
+    /// Collision rule.
+    pub collision: CollisionMode,
+    /// Enumeration or propagation.
+    pub method: Method,
+    /// Propagation: cell size of the intermediate pose grid (m).
+    pub dp_cell: f64,
+    /// Propagation: heading bin of the intermediate pose grid (degrees).
+    pub dp_bin_deg: f64,
+}
+
+impl Default for WorkspaceSpec {
+    fn default() -> Self {
+        WorkspaceSpec {
+            locks: 1,
+            nl: 120,
+            nc: 81,
+            cell: 0.005,
+            bin_deg: 5.0,
+            spacing: 0.005,
+            collision: CollisionMode::Reference,
+            method: Method::Enumerate,
+            dp_cell: 0.005,
+            dp_bin_deg: 5.0,
+        }
+    }
+}
+
+/// A spec field outside its allowed range.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpecError {
+    /// The field.
+    pub field: &'static str,
+    /// Its value as given.
+    pub value: String,
+    /// What is allowed.
+    pub allowed: String,
+}
+
+impl fmt::Display for SpecError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {} is not allowed; allowed: {}", self.field, self.value, self.allowed)
+    }
+}
+
+impl std::error::Error for SpecError {}
+
+/// Largest n_L and n_c (indices are 16-bit in the propagation).
+pub const MAX_STEPS: u32 = 65_535;
+
+/// Largest number of locks accepted.
+pub const MAX_LOCKS: u32 = 8;
+
+impl WorkspaceSpec {
+    /// Heading bins per turn (360 / delta).
+    pub fn bins(&self) -> u32 {
+        (360.0 / self.bin_deg).round() as u32
+    }
+
+    /// Check every field; the message names the field, value and range.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        let err = |field, value: String, allowed: &str| Err(SpecError { field, value, allowed: allowed.into() });
+        if self.locks > MAX_LOCKS {
+            return err("locks", self.locks.to_string(), "0 to 8");
+        }
+        if self.nl < 1 || self.nl > MAX_STEPS {
+            return err("nl", self.nl.to_string(), "1 to 65535");
+        }
+        if self.nc < 2 || self.nc > MAX_STEPS {
+            return err("nc", self.nc.to_string(), "2 to 65535");
+        }
+        if !(self.cell.is_finite() && self.cell > 0.0) {
+            return err("h", format!("{} mm", self.cell * 1e3), "a finite cell size > 0 mm");
+        }
+        if !divides_180(self.bin_deg) {
+            return err(
+                "delta",
+                format!("{} deg", self.bin_deg),
+                "a bin width that divides 180 deg (1, 2, 2.5, 3, 4, 5, 6, 9, 10, 12, 15, ... deg)",
+            );
+        }
+        if !(self.spacing.is_finite() && self.spacing > 0.0) {
+            return err("spacing", format!("{} mm", self.spacing * 1e3), "a finite spacing > 0 mm");
+        }
+        if !(self.dp_cell.is_finite() && self.dp_cell > 0.0) {
+            return err("dp-cell", format!("{} mm", self.dp_cell * 1e3), "a finite cell size > 0 mm");
+        }
+        if !divides_180(self.dp_bin_deg) {
+            return err("dp-bin", format!("{} deg", self.dp_bin_deg), "a bin width that divides 180 deg");
+        }
+        if self.method == Method::Propagate && (self.nl > 1023 || self.nc > 1023) {
+            return err("nl/nc", format!("{}/{}", self.nl, self.nc), "at most 1023 each with --method propagate");
+        }
+        Ok(())
+    }
+
+    /// Number of samples the grid enumerates: with lengths summing to 1..=n_L
+    /// over k + 1 segments (j >= 1 for k = 0) times n_c^(k+1), duplicates
+    /// included (MODEL.md section 7).
+    pub fn samples(&self) -> u128 {
+        let k = self.locks as u128;
+        let nl = self.nl as u128;
+        let nc = self.nc as u128;
+        // Non-negative (k+1)-tuples with sum <= nl: C(nl + k + 1, k + 1).
+        let mut tuples: u128 = 1;
+        for i in 1..=k + 1 {
+            tuples = tuples * (nl + i) / i;
+        }
+        (tuples - 1) * nc.pow(self.locks + 1)
+    }
+}
+
+fn divides_180(d: f64) -> bool {
+    if !(d.is_finite() && d > 0.0 && d <= 180.0) {
+        return false;
+    }
+    let n = 180.0 / d;
+    (n - n.round()).abs() < 1e-9 * n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sample_counts_match_the_issue() {
+        let k0 = WorkspaceSpec { locks: 0, nl: 600, nc: 401, ..Default::default() };
+        assert_eq!(k0.samples(), 240_600);
+        let k1 = WorkspaceSpec { locks: 1, nl: 120, nc: 81, ..Default::default() };
+        assert_eq!(k1.samples(), 48_420_180);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let s = WorkspaceSpec { bin_deg: 7.0, ..Default::default() };
+        assert_eq!(s.validate().unwrap_err().field, "delta");
+        let s = WorkspaceSpec { nc: 1, ..Default::default() };
+        assert!(s.validate().unwrap_err().to_string().starts_with("nc: 1 is not allowed"));
+        let s = WorkspaceSpec { cell: f64::NAN, ..Default::default() };
+        assert_eq!(s.validate().unwrap_err().field, "h");
+        assert!(WorkspaceSpec::default().validate().is_ok());
+    }
+}
