@@ -21,6 +21,14 @@ pub enum ConfigError {
         /// The presets there are.
         presets: String,
     },
+    /// Neither a built-in scene name nor an existing file.
+    #[error("scene \"{name}\": no such file and not a built-in scene (built-in scenes: {built_in})")]
+    NoSuchScene {
+        /// What was given.
+        name: String,
+        /// The built-in scene names.
+        built_in: String,
+    },
     /// The TOML does not parse (one line with line:column).
     #[error("{0}")]
     Toml(String),

@@ -1,6 +1,6 @@
 //! # vine-config
 //!
-//! Robot files (and, with the workspace engine, scene files): TOML whose
+//! Robot files and scene files: TOML whose
 //! values carry units, read into the SI types of `vine-model`. Every error is
 //! one line naming the file, the field, the value and what is allowed;
 //! unknown fields are errors, not ignored.
@@ -20,14 +20,38 @@
 //!
 //! or gives every field (see `vine robot show ucsb2021 --toml` for a complete
 //! file to start from).
+//!
+//! A scene file places `[[obstacle]]` tables (segments, axis-aligned
+//! rectangles, closed simple polygons), an optional `[base]` pose and an
+//! optional `[region]` of interest in the world frame; [`load_scene`] also
+//! takes the built-in scene names, and [`scene_to_toml`] writes a complete
+//! file to start from:
+//!
+//! ```
+//! let scene = vine_config::parse_scene(r#"
+//!     [[obstacle]]
+//!     kind = "segment"
+//!     from = ["-150 mm", "-100 mm"]
+//!     to = ["-150 mm", "200 mm"]
+//!     [region]
+//!     kind = "box"
+//!     x_max = "-150 mm"
+//! "#, "wall.toml").unwrap();
+//! assert_eq!(scene.name, "wall");
+//! assert_eq!(scene.obstacles.len(), 1);
+//! let text = vine_config::scene_to_toml(&vine_model::Scene::built_in("wall_gap").unwrap());
+//! assert_eq!(vine_config::parse_scene(&text, "wall_gap.toml").unwrap().obstacles.len(), 2);
+//! ```
 #![deny(missing_docs)]
 
 mod error;
 mod robot;
+mod scene;
 mod segments;
 
 pub use error::ConfigError;
 pub use robot::{load_robot, parse_robot, robot_to_toml};
+pub use scene::{load_scene, parse_scene, scene_to_toml};
 pub use segments::{load_segments, parse_segments};
 
 /// One line from a TOML parse error: `origin:line:col: message`.

@@ -1,7 +1,8 @@
-//! Time one workspace case: `cargo run --release --example quick -- SCENE K NL NC [REPS]`.
+//! Time one workspace case:
+//! `cargo run --release --example quick -- SCENE K NL NC [REPS] [dp DP_CELL_MM DP_BIN_DEG]`.
 use std::time::Instant;
 use vine_model::{RobotParams, Scene};
-use vine_workspace::{Problem, RunOptions, WorkspaceSpec, run};
+use vine_workspace::{Method, Problem, RunOptions, WorkspaceSpec, dp, run};
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let scene = Scene::built_in(&args[1]).expect("scene");
@@ -10,26 +11,42 @@ fn main() {
     let nc: u32 = args[4].parse().unwrap();
     let reps: usize = args.get(5).map_or(5, |s| s.parse().unwrap());
     let robot = RobotParams::ucsb2021();
-    let spec = WorkspaceSpec { locks, nl, nc, ..Default::default() };
+    let mut spec = WorkspaceSpec { locks, nl, nc, ..Default::default() };
+    let use_dp = args.get(6).is_some_and(|s| s == "dp");
+    if use_dp {
+        spec.method = Method::Propagate;
+        spec.dp_cell = args[7].parse::<f64>().unwrap() * 1e-3;
+        spec.dp_bin_deg = args[8].parse().unwrap();
+    }
     let p = Problem::new(&robot, &scene, &spec).unwrap();
     for parallel in [false, true] {
         let mut best = f64::INFINITY;
         let mut m = None;
         for _ in 0..reps {
             let t = Instant::now();
-            let out = run(&p, &RunOptions { parallel, ..Default::default() }).unwrap();
+            let opts = RunOptions { parallel, ..Default::default() };
+            let out = if use_dp {
+                let r = dp::run(&p, &opts).unwrap();
+                if parallel {
+                    eprintln!("layers {:?} evaluated {}", r.layer_sizes, r.evaluated);
+                }
+                r.outcome
+            } else {
+                run(&p, &opts).unwrap()
+            };
             best = best.min(t.elapsed().as_secs_f64());
             m = Some(out.metrics);
         }
         let m = m.unwrap();
         println!(
-            "{} k={locks} parallel={parallel}: min {:.4} s, {:.3e} samples/s, kept {} cells {} pose_bins {}",
+            "{} k={locks} parallel={parallel}: min {:.4} s, {:.3e} samples/s, kept {} cells {} pose_bins {} dexterous {}",
             args[1],
             best,
             m.samples as f64 / best,
             m.kept,
             m.cells,
-            m.pose_bins
+            m.pose_bins,
+            m.dexterous_cells
         );
     }
 }

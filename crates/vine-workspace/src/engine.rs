@@ -84,22 +84,25 @@ pub struct Outcome {
 /// Something that should not happen happened.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
+    /// The spec does not fit this method.
+    #[error("{0}")]
+    Spec(crate::spec::SpecError),
     /// A counted tip fell outside the cell window (a bug).
     #[error("internal error: counted tips fell outside the cell window ({0})")]
     OutsideWindow(u64),
 }
 
 /// Per (length step, fraction) tables of the final-segment arcs.
-struct Tables {
-    nl1: usize,
-    px: Vec<f64>,
-    py: Vec<f64>,
-    th: Vec<f64>,
-    ell: Vec<f64>,
+pub(crate) struct Tables {
+    pub(crate) nl1: usize,
+    pub(crate) px: Vec<f64>,
+    pub(crate) py: Vec<f64>,
+    pub(crate) th: Vec<f64>,
+    pub(crate) ell: Vec<f64>,
     /// Local point at half the arc's length (bounding-disk centre).
-    mx: Vec<f64>,
-    my: Vec<f64>,
-    kappa: Vec<f64>,
+    pub(crate) mx: Vec<f64>,
+    pub(crate) my: Vec<f64>,
+    pub(crate) kappa: Vec<f64>,
 }
 
 impl Tables {
@@ -128,28 +131,28 @@ impl Tables {
     }
 
     #[inline(always)]
-    fn row(&self, m: u32) -> usize {
+    pub(crate) fn row(&self, m: u32) -> usize {
         m as usize * self.nl1
     }
 }
 
-struct Ctx<'a> {
-    p: &'a Problem<'a>,
-    t: Tables,
-    top: Vec<ArcScreen>,
-    obstacles: bool,
-    free_kernel: bool,
-    base_identity: bool,
-    exact: bool,
-    rep: bool,
-    region_lo: Point2,
-    region_hi: Point2,
-    isa: Isa,
-    bins: KernelBins,
-    base_sc: (f64, f64),
+pub(crate) struct Ctx<'a> {
+    pub(crate) p: &'a Problem<'a>,
+    pub(crate) t: Tables,
+    pub(crate) top: Vec<ArcScreen>,
+    pub(crate) obstacles: bool,
+    pub(crate) free_kernel: bool,
+    pub(crate) base_identity: bool,
+    pub(crate) exact: bool,
+    pub(crate) rep: bool,
+    pub(crate) region_lo: Point2,
+    pub(crate) region_hi: Point2,
+    pub(crate) isa: Isa,
+    pub(crate) bins: KernelBins,
+    pub(crate) base_sc: (f64, f64),
     /// The region's bounding box, tested in the kernel.
-    region_box: Option<[f64; 4]>,
-    region_polygon: bool,
+    pub(crate) region_box: Option<[f64; 4]>,
+    pub(crate) region_polygon: bool,
 }
 
 enum Item {
@@ -159,61 +162,23 @@ enum Item {
     Seg(u32, u32),
 }
 
-struct Worker {
-    set: PoseSet,
-    kept: u64,
-    outside: u64,
-    screen: ArcScreen,
-    scratch: Vec<f64>,
-    path: Vec<(u32, u32)>,
-    best: Best,
-    idx: Vec<i64>,
+pub(crate) struct Worker {
+    pub(crate) set: PoseSet,
+    pub(crate) kept: u64,
+    pub(crate) outside: u64,
+    pub(crate) screen: ArcScreen,
+    pub(crate) scratch: Vec<f64>,
+    pub(crate) path: Vec<(u32, u32)>,
+    pub(crate) best: Best,
+    pub(crate) idx: Vec<i64>,
+    /// Propagation: this worker's map of the next layer.
+    pub(crate) dp: Vec<u64>,
 }
 
 /// Run the enumeration.
 pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
-    let t = Tables::new(p);
-    let obstacles = p.has_obstacles();
     let spec = p.spec;
-    let base = p.scene.base;
-    let top: Vec<ArcScreen> = if obstacles && spec.locks >= 1 {
-        (0..spec.nc)
-            .map(|m| {
-                let len = t.ell[t.row(m) + spec.nl as usize];
-                ArcScreen::new(p.scene, Pose::BASE, t.kappa[m as usize], len, p.w, spec.spacing)
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let (region_lo, region_hi) = p.scene.region.bounds();
-    let ctx = Ctx {
-        p,
-        t,
-        top,
-        obstacles,
-        free_kernel: !obstacles && p.scene.region == Region::All && !opts.representative,
-        base_identity: base == Pose::BASE,
-        exact: spec.collision == CollisionMode::Exact,
-        rep: opts.representative,
-        region_lo,
-        region_hi,
-        isa: Isa::detect(),
-        bins: KernelBins {
-            inv_h: 1.0 / spec.cell,
-            inv_delta: 1.0 / spec.bin_deg,
-            nb: p.binner.nb as f64,
-            half: (p.binner.nb / 2) as f64,
-            ix0: p.window.ix0 as f64,
-            iy0: p.window.iy0 as f64,
-            nx: p.window.nx as f64,
-            ny: p.window.ny as f64,
-            trash: (p.window.nx * p.window.ny * p.binner.nb as usize) as f64,
-        },
-        base_sc: sin_cos(base.phi),
-        region_box: (p.scene.region != Region::All).then_some([region_lo.x, region_hi.x, region_lo.y, region_hi.y]),
-        region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
-    };
+    let ctx = Ctx::new(p, opts);
     let items: Vec<Item> = if spec.locks == 0 {
         (0..spec.nc).map(|m| Item::Seg(0, m)).collect()
     } else {
@@ -225,13 +190,63 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
         }
         v
     };
-    if let Some(pr) = opts.progress {
-        pr.start(items.len() as u64);
+    let acc = ctx.drive(items.len(), opts, |wk, i| ctx.item(wk, &items[i]));
+    let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
+    ctx.finish(acc, samples)
+}
+
+impl<'a> Ctx<'a> {
+    /// Tables, screens from the base and kernel constants for `p`.
+    pub(crate) fn new(p: &'a Problem<'a>, opts: &RunOptions) -> Self {
+        let t = Tables::new(p);
+        let obstacles = p.has_obstacles();
+        let spec = p.spec;
+        let base = p.scene.base;
+        let top: Vec<ArcScreen> = if obstacles && spec.locks >= 1 {
+            (0..spec.nc)
+                .map(|m| {
+                    let len = t.ell[t.row(m) + spec.nl as usize];
+                    ArcScreen::new(p.scene, Pose::BASE, t.kappa[m as usize], len, p.w, spec.spacing)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (region_lo, region_hi) = p.scene.region.bounds();
+        Ctx {
+            p,
+            t,
+            top,
+            obstacles,
+            free_kernel: !obstacles && p.scene.region == Region::All && !opts.representative,
+            base_identity: base == Pose::BASE,
+            exact: spec.collision == CollisionMode::Exact,
+            rep: opts.representative,
+            region_lo,
+            region_hi,
+            isa: Isa::detect(),
+            bins: KernelBins {
+                inv_h: 1.0 / spec.cell,
+                inv_delta: 1.0 / spec.bin_deg,
+                nb: p.binner.nb as f64,
+                half: (p.binner.nb / 2) as f64,
+                ix0: p.window.ix0 as f64,
+                iy0: p.window.iy0 as f64,
+                nx: p.window.nx as f64,
+                ny: p.window.ny as f64,
+                trash: (p.window.nx * p.window.ny * p.binner.nb as usize) as f64,
+            },
+            base_sc: sin_cos(base.phi),
+            region_box: (p.scene.region != Region::All).then_some([region_lo.x, region_hi.x, region_lo.y, region_hi.y]),
+            region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
+        }
     }
-    let next = AtomicUsize::new(0);
-    let work = |_: usize| {
-        let mut wk = Worker {
-            set: p.pose_set(),
+
+    /// A worker's empty state.
+    pub(crate) fn worker(&self) -> Worker {
+        let spec = self.p.spec;
+        Worker {
+            set: self.p.pose_set(),
             kept: 0,
             outside: 0,
             screen: ArcScreen::default(),
@@ -239,41 +254,68 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
             path: Vec::with_capacity(spec.locks as usize + 1),
             best: None,
             idx: vec![0; padded(spec.nl as usize)],
+            dp: Vec::new(),
+        }
+    }
+
+    /// Run `f` on items 0..n, taken dynamically by every core (or one), and
+    /// merge the workers.
+    pub(crate) fn drive(&self, n: usize, opts: &RunOptions, f: impl Fn(&mut Worker, usize) + Sync) -> Worker {
+        if let Some(pr) = opts.progress {
+            pr.start(n as u64);
+        }
+        let next = AtomicUsize::new(0);
+        let work = || {
+            let mut wk = self.worker();
+            loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= n {
+                    break;
+                }
+                f(&mut wk, i);
+                if let Some(pr) = opts.progress {
+                    pr.advance(1);
+                }
+            }
+            wk
         };
-        loop {
-            let i = next.fetch_add(1, Ordering::Relaxed);
-            let Some(item) = items.get(i) else { break };
-            ctx.item(&mut wk, item);
-            if let Some(pr) = opts.progress {
-                pr.advance(1);
+        let workers: Vec<Worker> = if opts.parallel { rayon::broadcast(|_| work()) } else { vec![work()] };
+        let mut iter = workers.into_iter();
+        let mut acc = iter.next().expect("at least one worker");
+        for w in iter {
+            acc.set.union_with(&w.set);
+            acc.kept += w.kept;
+            acc.outside += w.outside;
+            acc.best = better(acc.best, w.best);
+            if acc.dp.is_empty() {
+                acc.dp = w.dp;
+            } else {
+                for (a, b) in acc.dp.iter_mut().zip(&w.dp) {
+                    *a = (*a).min(*b);
+                }
             }
         }
-        wk
-    };
-    let workers: Vec<Worker> = if opts.parallel { rayon::broadcast(|c| work(c.index())) } else { vec![work(0)] };
-    let mut iter = workers.into_iter();
-    let mut acc = iter.next().expect("at least one worker");
-    for w in iter {
-        acc.set.union_with(&w.set);
-        acc.kept += w.kept;
-        acc.outside += w.outside;
-        acc.best = better(acc.best, w.best);
+        acc
     }
-    if acc.set.trash_hits() {
-        acc.outside += 1;
+
+    /// Metrics and representative of merged workers.
+    pub(crate) fn finish(&self, mut acc: Worker, samples: u64) -> Result<Outcome, EngineError> {
+        let p = self.p;
+        if acc.set.trash_hits() {
+            acc.outside += 1;
+        }
+        if acc.outside > 0 {
+            return Err(EngineError::OutsideWindow(acc.outside));
+        }
+        let metrics = Metrics::of(&acc.set, samples, acc.kept, p.spec.cell, p.spec.bin_deg);
+        let representative = acc.best.map(|(depth, steps, tip)| Representative {
+            arcs: steps.iter().map(|&(j, m)| p.grid.arc(j, m)).collect(),
+            steps,
+            tip,
+            depth,
+        });
+        Ok(Outcome { metrics, poses: acc.set, representative })
     }
-    if acc.outside > 0 {
-        return Err(EngineError::OutsideWindow(acc.outside));
-    }
-    let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
-    let metrics = Metrics::of(&acc.set, samples, acc.kept, spec.cell, spec.bin_deg);
-    let representative = acc.best.map(|(depth, steps, tip)| Representative {
-        arcs: steps.iter().map(|&(j, m)| p.grid.arc(j, m)).collect(),
-        steps,
-        tip,
-        depth,
-    });
-    Ok(Outcome { metrics, poses: acc.set, representative })
 }
 
 type Best = Option<(f64, Vec<(u32, u32)>, Pose)>;
@@ -296,7 +338,7 @@ impl Ctx<'_> {
     /// The world pose of a robot-frame pose: `base.compose(p)` with the
     /// base's trig computed once (bit-identical).
     #[inline(always)]
-    fn world(&self, p: Pose) -> Pose {
+    pub(crate) fn world(&self, p: Pose) -> Pose {
         if self.base_identity {
             return p;
         }
@@ -306,12 +348,12 @@ impl Ctx<'_> {
     }
 
     #[inline(always)]
-    fn start_clear(&self, pose: Pose) -> bool {
+    pub(crate) fn start_clear(&self, pose: Pose) -> bool {
         !self.obstacles || self.p.scene.point_clear(self.world(pose).position(), self.p.w)
     }
 
     #[inline(always)]
-    fn verdict(&self, screen: &ArcScreen, arc: &Arc) -> bool {
+    pub(crate) fn verdict(&self, screen: &ArcScreen, arc: &Arc) -> bool {
         if self.exact {
             screen.exact_clear(arc.length)
         } else {
@@ -320,7 +362,7 @@ impl Ctx<'_> {
     }
 
     #[inline(always)]
-    fn child(&self, pose: Pose, s: f64, c: f64, i: usize) -> Pose {
+    pub(crate) fn child(&self, pose: Pose, s: f64, c: f64, i: usize) -> Pose {
         let q = pose.transform_point_sc(s, c, Point2::new(self.t.px[i], self.t.py[i]));
         Pose::new(q.x, q.y, pose.phi + self.t.th[i])
     }
@@ -417,7 +459,7 @@ impl Ctx<'_> {
     }
 
     /// The last segment from `pose`: every (j, m) left, into the pose set.
-    fn final_segment(&self, wk: &mut Worker, pose: Pose, used: u32, weight: u64) {
+    pub(crate) fn final_segment(&self, wk: &mut Worker, pose: Pose, used: u32, weight: u64) {
         let spec = self.p.spec;
         if !self.start_clear(pose) {
             return;

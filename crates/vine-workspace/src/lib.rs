@@ -20,6 +20,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod dp;
 pub mod engine;
 pub mod grid;
 pub mod kernel;

@@ -1,0 +1,273 @@
+//! k locks by pose-set propagation on a discretised SE(2) grid.
+//!
+//! Enumerating every k-lock sample costs (n_L n_c)^(k+1). Propagation grows
+//! the body one segment at a time and keeps, for each cell of an
+//! intermediate pose grid (`dp_cell` x `dp_cell` x `dp_bin` of heading), only
+//! the one state that used the least length (ties: the smallest parent,
+//! then length step, then fraction, so the choice does not depend on thread
+//! order). Each layer is bounded by the grid, so the cost grows about
+//! linearly with k:
+//!
+//! 1. layer 0 is the base; layer i holds the poses reachable with i
+//!    segments (an empty segment carries every state of layer i - 1 along);
+//! 2. every state of layer i - 1 is extended by every (length step,
+//!    fraction) of MODEL.md section 7's grid that fits the remaining length,
+//!    each extension checked with the same collision rule as the enumeration
+//!    (a prefix that collides is never extended, so the check is the whole
+//!    body's);
+//! 3. the last segment is enumerated from every state of layer k exactly as
+//!    the enumeration does, into the metric bitset.
+//!
+//! States whose remaining length cannot reach the region of interest are
+//! dropped after each layer is merged (they could not add a counted tip).
+//!
+//! The approximation: two prefixes that end in the same intermediate cell
+//! and heading bin are merged into the shorter one, so continuations that
+//! only the longer (or slightly differently placed) one has are lost. Every
+//! pose it reports is the tip of a real, collision-free configuration on
+//! the reference grid, so its pose set is a subset of the enumeration's: an
+//! inner approximation. The tests check the subset property at k = 2 and the
+//! distance from the enumeration at k = 1 is measured by `vine bench`.
+
+use vine_model::Pose;
+use vine_model::math::sin_cos;
+
+use crate::engine::{Ctx, EngineError, Outcome, RunOptions, Worker};
+use crate::grid::Binner;
+use crate::kernel::{KernelBins, KernelPose, padded, tip_indices};
+use crate::problem::Problem;
+
+/// Most keys of the intermediate grid.
+pub const MAX_KEYS: usize = 1 << 24;
+
+const EMPTY: u64 = u64::MAX;
+
+/// used (10 bits) | parent (24 bits) | j (10 bits) | m (10 bits): the
+/// minimum is the least length, then the smallest parent, j, m.
+#[inline(always)]
+fn pack(used: u32, parent: u32, j: u32, m: u32) -> u64 {
+    ((used as u64) << 44) | ((parent as u64) << 20) | ((j as u64) << 10) | m as u64
+}
+
+#[inline(always)]
+fn unpack(v: u64) -> (u32, u32, u32, u32) {
+    ((v >> 44) as u32 & 0x3ff, (v >> 20) as u32 & 0xff_ffff, (v >> 10) as u32 & 0x3ff, v as u32 & 0x3ff)
+}
+
+/// One propagated state: a pose after some segments and how it got there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State {
+    /// Pose (robot frame).
+    pub pose: Pose,
+    /// Length steps used.
+    pub used: u32,
+    /// Index of the parent state in the previous layer (u32::MAX for the base).
+    pub parent: u32,
+    /// The segment from the parent: (length step, fraction).
+    pub step: (u32, u32),
+}
+
+/// The intermediate pose grid.
+struct DpGrid {
+    bins: KernelBins,
+    keys: usize,
+}
+
+impl DpGrid {
+    fn new(p: &Problem) -> Result<Self, crate::spec::SpecError> {
+        let b = Binner::new(p.spec.dp_cell, p.spec.dp_bin_deg);
+        let l = p.params.max_length;
+        let (ix0, ix1) = (b.cell(-l) - 1, b.cell(l) + 1);
+        let n = (ix1 - ix0 + 1) as usize;
+        let keys = n * n * b.nb as usize;
+        if keys > MAX_KEYS {
+            return Err(crate::spec::SpecError {
+                field: "dp-cell",
+                value: format!("{} mm", p.spec.dp_cell * 1e3),
+                allowed: format!(
+                    "a cell and bin giving at most {MAX_KEYS} intermediate poses over the robot's reach (this gives {keys})"
+                ),
+            });
+        }
+        Ok(DpGrid {
+            bins: KernelBins {
+                inv_h: 1.0 / p.spec.dp_cell,
+                inv_delta: 1.0 / p.spec.dp_bin_deg,
+                nb: b.nb as f64,
+                half: (b.nb / 2) as f64,
+                ix0: ix0 as f64,
+                iy0: ix0 as f64,
+                nx: n as f64,
+                ny: n as f64,
+                trash: keys as f64,
+            },
+            keys,
+        })
+    }
+}
+
+/// What propagation produced besides the metrics.
+#[derive(Clone, Debug)]
+pub struct Propagation {
+    /// The metrics, pose set and representative.
+    pub outcome: Outcome,
+    /// States per layer (layer 0 is the base).
+    pub layer_sizes: Vec<usize>,
+    /// Segment candidates evaluated (extensions and last segments).
+    pub evaluated: u64,
+}
+
+/// Run the propagation (any k; k = 0 is the plain enumeration).
+pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
+    let grid = DpGrid::new(p).map_err(EngineError::Spec)?;
+    let ctx = Ctx::new(p, opts);
+    let spec = p.spec;
+    let mut layers: Vec<Vec<State>> = vec![vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }]];
+    let mut evaluated = 0u64;
+    for _ in 0..spec.locks {
+        let prev = layers.last().expect("layer 0");
+        let (next, n) = expand(&ctx, &grid, prev, opts);
+        evaluated += n;
+        layers.push(next);
+    }
+    let last = layers.last().expect("layer k");
+    let acc = ctx.drive(last.len(), opts, |wk: &mut Worker, i| {
+        let st = last[i];
+        if ctx.rep {
+            wk.path.clear();
+            path_to(&layers, layers.len() - 1, i, &mut wk.path);
+        }
+        ctx.final_segment(wk, st.pose, st.used, 1);
+    });
+    evaluated += last.iter().map(|s| (spec.nl - s.used) as u64 * spec.nc as u64 + (s.used > 0) as u64).sum::<u64>();
+    let layer_sizes = layers.iter().map(Vec::len).collect();
+    let outcome = ctx.finish(acc, evaluated)?;
+    Ok(Propagation { outcome, layer_sizes, evaluated })
+}
+
+/// The (j, m) steps from the base to state `i` of layer `l`.
+fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u32)>) {
+    let mut steps = Vec::with_capacity(l);
+    let (mut l, mut i) = (l, i);
+    while l > 0 {
+        let st = layers[l][i];
+        steps.push(st.step);
+        i = st.parent as usize;
+        l -= 1;
+    }
+    steps.reverse();
+    out.extend(steps);
+}
+
+/// Extend every state of `prev` by one segment into a new layer.
+fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions) -> (Vec<State>, u64) {
+    let p = ctx.p;
+    let spec = p.spec;
+    let nl = spec.nl;
+    let chunk = 16usize;
+    let items = prev.len().div_ceil(chunk);
+    let quiet = RunOptions { progress: None, ..*opts };
+    // Each worker keeps its own map; `drive` merges them by minimum.
+    let acc = ctx.drive(items, &quiet, |wk: &mut Worker, item| {
+        if wk.dp.is_empty() {
+            wk.dp = vec![EMPTY; grid.keys + 1];
+        }
+        let mut map = std::mem::take(&mut wk.dp);
+        let mut idx = std::mem::take(&mut wk.idx);
+        let mut n = 0u64;
+        let from = item * chunk;
+        for (si, &st) in prev.iter().enumerate().skip(from).take(chunk) {
+            // The empty segment carries the state along.
+            let at0 = KernelPose { start: st.pose, s: 0.0, c: 1.0, base: None, region: None };
+            let row0 = ctx.t.row(0);
+            tip_indices(
+                ctx.isa,
+                &grid.bins,
+                &at0,
+                &ctx.t.px[row0..row0 + 1],
+                &ctx.t.py[row0..row0 + 1],
+                &ctx.t.th[row0..row0 + 1],
+                &mut idx[..1],
+            );
+            let k = idx[0] as usize;
+            map[k] = map[k].min(pack(st.used, si as u32, 0, 0));
+            if st.used == nl || !ctx.start_clear(st.pose) {
+                continue;
+            }
+            let jmax = (nl - st.used) as usize;
+            let (s, c) = sin_cos(st.pose.phi);
+            let at = KernelPose { start: st.pose, s, c, base: None, region: None };
+            for m in 0..spec.nc {
+                let row = ctx.t.row(m);
+                let r = row + 1..row + 1 + padded(jmax);
+                tip_indices(
+                    ctx.isa,
+                    &grid.bins,
+                    &at,
+                    &ctx.t.px[r.clone()],
+                    &ctx.t.py[r.clone()],
+                    &ctx.t.th[r],
+                    &mut idx[..padded(jmax)],
+                );
+                n += jmax as u64;
+                if ctx.obstacles {
+                    let len = ctx.t.ell[row + jmax];
+                    let mut screen = std::mem::take(&mut wk.screen);
+                    screen.reset(p.scene, st.pose, ctx.t.kappa[m as usize], len, p.w, spec.spacing, &mut wk.scratch);
+                    for j in 1..=jmax {
+                        let arc = p.grid.arc(j as u32, m);
+                        if !ctx.verdict(&screen, &arc) {
+                            if arc.length >= screen.blocked_from() {
+                                break;
+                            }
+                            continue;
+                        }
+                        let k = idx[j - 1] as usize;
+                        map[k] = map[k].min(pack(st.used + j as u32, si as u32, j as u32, m));
+                    }
+                    wk.screen = screen;
+                } else {
+                    for j in 1..=jmax {
+                        let k = idx[j - 1] as usize;
+                        map[k] = map[k].min(pack(st.used + j as u32, si as u32, j as u32, m));
+                    }
+                }
+            }
+        }
+        // The worker's `kept` counts evaluated candidates here.
+        wk.kept += n;
+        wk.idx = idx;
+        wk.dp = map;
+    });
+    let evaluated = acc.kept;
+    // A state whose remaining length cannot reach the region of interest
+    // adds nothing: drop it (exact pruning, after the merge, so dominance is
+    // decided among all states).
+    let step = p.params.max_length / nl as f64;
+    let (lo, hi) = p.scene.region.bounds();
+    let can_reach = |pose: Pose, used: u32| {
+        if ctx.region_box.is_none() {
+            return true;
+        }
+        let q = ctx.world(pose).position();
+        let dx = (lo.x - q.x).max(q.x - hi.x).max(0.0);
+        let dy = (lo.y - q.y).max(q.y - hi.y).max(0.0);
+        let reach = (nl - used) as f64 * step * (1.0 + 1e-9) + 1e-9;
+        dx * dx + dy * dy <= reach * reach
+    };
+    // Decode in key order: deterministic.
+    let mut next = Vec::new();
+    for &v in acc.dp.iter().take(grid.keys) {
+        if v == EMPTY {
+            continue;
+        }
+        let (used, parent, j, m) = unpack(v);
+        let from = prev[parent as usize];
+        let (s, c) = if j == 0 { (0.0, 1.0) } else { sin_cos(from.pose.phi) };
+        let pose = ctx.child(from.pose, s, c, ctx.t.row(m) + j as usize);
+        if can_reach(pose, used) {
+            next.push(State { pose, used, parent, step: (j, m) });
+        }
+    }
+    (next, evaluated)
+}
