@@ -374,6 +374,10 @@ impl Figure for SceneWorkspace<'_> {
 
         // Reached cells: locking below, non-locking on top.
         for (g, c, name) in [(self.lock, LOCK_CELL, "locking"), (self.nolock, NOLOCK_CELL, "non-locking")] {
+            if g.occupied_count() == 0 {
+                // A figure of one mode: no legend entry for the other.
+                continue;
+            }
             let rects = merge_runs(g, occupied);
             let label = format!("{name} reach ({} cells)", g.occupied_count());
             chart

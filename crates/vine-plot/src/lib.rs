@@ -37,6 +37,7 @@ mod cells;
 mod colour;
 mod figures;
 mod frame;
+pub mod study;
 
 /// A map over square position cells (cell `(ix, iy)` covers
 /// `[ix*h, (ix+1)*h) x [iy*h, (iy+1)*h)`, metres).

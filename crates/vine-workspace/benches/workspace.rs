@@ -1,1 +1,92 @@
-fn main() {}
+//! Workspace kernels: the enumeration on the grids (and smaller
+//! ones), one arc screening, the binning kernel, a propagation.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use vine_model::collision::ArcScreen;
+use vine_model::{Pose, RobotParams, Scene};
+use vine_workspace::kernel::{Isa, KernelBins, KernelPose, tip_indices};
+use vine_workspace::{Method, Problem, RunOptions, WorkspaceSpec, dp, run};
+
+fn enumerate(c: &mut Criterion) {
+    let robot = RobotParams::ucsb2021();
+    let mut g = c.benchmark_group("enumerate");
+    g.sample_size(10);
+    for (scene, locks, nl, nc) in [
+        ("free", 0, 600, 401),
+        ("free", 1, 120, 81),
+        ("wall_gap", 1, 120, 81),
+        ("overhead", 1, 120, 81),
+        ("free", 1, 60, 41),
+    ] {
+        let s = Scene::built_in(scene).unwrap();
+        let spec = WorkspaceSpec { locks, nl, nc, ..Default::default() };
+        let p = Problem::new(&robot, &s, &spec).unwrap();
+        for parallel in [true, false] {
+            let name = format!("{scene}_k{locks}_nl{nl}_nc{nc}_{}", if parallel { "parallel" } else { "serial" });
+            g.bench_function(name, |b| b.iter(|| run(&p, &RunOptions { parallel, ..Default::default() }).unwrap()));
+        }
+    }
+    g.finish();
+}
+
+fn pieces(c: &mut Criterion) {
+    let scene = Scene::built_in("wall_gap").unwrap();
+    let mut screen = ArcScreen::default();
+    let mut scratch = Vec::new();
+    c.bench_function("arc_screen_reset_wall_gap", |b| {
+        b.iter(|| {
+            screen.reset(
+                &scene,
+                black_box(Pose::new(-0.05, 0.1, -0.6)),
+                black_box(-4.0),
+                0.45,
+                0.0225,
+                0.005,
+                &mut scratch,
+            );
+            screen.blocked_from()
+        })
+    });
+    let k = KernelBins {
+        inv_h: 200.0,
+        inv_delta: 0.2,
+        nb: 72.0,
+        half: 36.0,
+        ix0: -122.0,
+        iy0: -122.0,
+        nx: 245.0,
+        ny: 245.0,
+        trash: 245.0 * 245.0 * 72.0,
+    };
+    let n = 128;
+    let px: Vec<f64> = (0..n).map(|j| 0.001 * j as f64).collect();
+    let py: Vec<f64> = (0..n).map(|j| 0.004 * j as f64).collect();
+    let th: Vec<f64> = (0..n).map(|j| 0.01 * j as f64).collect();
+    let at =
+        KernelPose { start: Pose::new(0.02, 0.05, 0.4), s: 0.4f64.sin(), c: 0.4f64.cos(), base: None, region: None };
+    let mut out = vec![0i64; n];
+    let isa = Isa::detect();
+    c.bench_function("tip_indices_128", |b| {
+        b.iter(|| {
+            tip_indices(isa, &k, black_box(&at), &px, &py, &th, &mut out);
+            out[7]
+        })
+    });
+}
+
+fn propagate(c: &mut Criterion) {
+    let robot = RobotParams::ucsb2021();
+    let s = Scene::built_in("free").unwrap();
+    let spec = WorkspaceSpec { locks: 2, nl: 40, nc: 21, method: Method::Propagate, ..Default::default() };
+    let p = Problem::new(&robot, &s, &spec).unwrap();
+    let mut g = c.benchmark_group("propagate");
+    g.sample_size(10);
+    g.bench_function("free_k2_nl40_nc21", |b| {
+        b.iter(|| dp::run(&p, &RunOptions { parallel: true, ..Default::default() }).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, enumerate, pieces, propagate);
+criterion_main!(benches);

@@ -124,14 +124,14 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
     let spec = p.spec;
     let mut layers: Vec<Vec<State>> = vec![vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }]];
     let mut evaluated = 0u64;
-    for _ in 0..spec.locks {
+    for layer in 1..=spec.locks {
         let prev = layers.last().expect("layer 0");
-        let (next, n) = expand(&ctx, &grid, prev, opts);
+        let (next, n) = expand(&ctx, &grid, prev, opts, &format!("propagating layer {layer}/{}", spec.locks));
         evaluated += n;
         layers.push(next);
     }
     let last = layers.last().expect("layer k");
-    let acc = ctx.drive(last.len(), opts, |wk: &mut Worker, i| {
+    let acc = ctx.drive("last segment", last.len(), opts, |wk: &mut Worker, i| {
         let st = last[i];
         if ctx.rep {
             wk.path.clear();
@@ -160,15 +160,14 @@ fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u32)>)
 }
 
 /// Extend every state of `prev` by one segment into a new layer.
-fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions) -> (Vec<State>, u64) {
+fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions, label: &str) -> (Vec<State>, u64) {
     let p = ctx.p;
     let spec = p.spec;
     let nl = spec.nl;
     let chunk = 16usize;
     let items = prev.len().div_ceil(chunk);
-    let quiet = RunOptions { progress: None, ..*opts };
     // Each worker keeps its own map; `drive` merges them by minimum.
-    let acc = ctx.drive(items, &quiet, |wk: &mut Worker, item| {
+    let acc = ctx.drive(label, items, opts, |wk: &mut Worker, item| {
         if wk.dp.is_empty() {
             wk.dp = vec![EMPTY; grid.keys + 1];
         }

@@ -38,8 +38,8 @@ use crate::spec::CollisionMode;
 
 /// Receives progress from a run (called from worker threads).
 pub trait Progress: Sync {
-    /// The run has `total` work items.
-    fn start(&self, total: u64);
+    /// A phase named `label` with `total` work items starts.
+    fn start(&self, label: &str, total: u64);
     /// `n` more items are done.
     fn advance(&self, n: u64);
 }
@@ -106,28 +106,76 @@ pub(crate) struct Tables {
 }
 
 impl Tables {
-    fn new(p: &Problem) -> Self {
+    /// Tabulate every (j, m) arc; `midpoints` also tabulates each arc's
+    /// half-length point (for region pruning). Rows are computed in parallel
+    /// when `parallel`; the values do not depend on it.
+    fn new(p: &Problem, midpoints: bool, parallel: bool) -> Self {
+        use rayon::prelude::*;
         let nl = p.spec.nl;
         let nc = p.spec.nc;
-        // Rows padded past n_L so a kernel may compute whole vectors.
+        // Rows padded past n_L so a kernel may compute whole vectors; the
+        // padding repeats the last entry.
         let nl1 = padded(nl as usize + 1) + crate::kernel::LANES;
-        let n = nl1 * nc as usize;
-        let (mut px, mut py, mut th, mut ell) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let (mut mx, mut my) = (vec![0.0; n], vec![0.0; n]);
-        let mut kappa = vec![0.0; nc as usize];
-        for m in 0..nc {
-            for jj in 0..nl1 as u32 {
-                let j = jj.min(nl);
+        let row = |m: u32| -> Vec<[f64; 6]> {
+            let mut out = Vec::with_capacity(nl1);
+            for j in 0..=nl {
                 let arc = p.grid.arc(j, m);
                 let e = arc.end_point();
-                let i = m as usize * nl1 + jj as usize;
-                (px[i], py[i], th[i], ell[i]) = (e.x, e.y, arc.bend, arc.length);
-                let h = arc.point_at(arc.length / 2.0);
-                (mx[i], my[i]) = (h.x, h.y);
+                let h = if midpoints { arc.point_at(arc.length / 2.0) } else { e };
+                out.push([e.x, e.y, arc.bend, arc.length, h.x, h.y]);
             }
-            kappa[m as usize] = p.grid.arc(nl, m).curvature();
+            let last = out[nl as usize];
+            out.resize(nl1, last);
+            out
+        };
+        let rows: Vec<Vec<[f64; 6]>> =
+            if parallel { (0..nc).into_par_iter().map(row).collect() } else { (0..nc).map(row).collect() };
+        let column = |k: usize| -> Vec<f64> { rows.iter().flat_map(|r| r.iter().map(move |v| v[k])).collect() };
+        let kappa = (0..nc).map(|m| p.grid.arc(nl, m).curvature()).collect();
+        let (mx, my) = if midpoints { (column(4), column(5)) } else { (Vec::new(), Vec::new()) };
+        Tables { nl1, px: column(0), py: column(1), th: column(2), ell: column(3), mx, my, kappa }
+    }
+
+    /// No rows (k = 0 computes its rows on the fly, each used once).
+    fn empty(p: &Problem) -> Self {
+        Tables {
+            nl1: padded(p.spec.nl as usize + 1) + crate::kernel::LANES,
+            px: Vec::new(),
+            py: Vec::new(),
+            th: Vec::new(),
+            ell: Vec::new(),
+            mx: Vec::new(),
+            my: Vec::new(),
+            kappa: Vec::new(),
         }
-        Tables { nl1, px, py, th, ell, mx, my, kappa }
+    }
+
+    /// Make this a one-row table of fraction `m` (reusing its storage).
+    fn fill_row(&mut self, p: &Problem, m: u32, midpoints: bool) {
+        let nl = p.spec.nl;
+        let n = self.nl1;
+        for v in [&mut self.px, &mut self.py, &mut self.th, &mut self.ell, &mut self.mx, &mut self.my] {
+            v.resize(n, 0.0);
+        }
+        for jj in 0..n {
+            let j = (jj as u32).min(nl);
+            if j < jj as u32 {
+                let last = nl as usize;
+                (self.px[jj], self.py[jj], self.th[jj], self.ell[jj]) =
+                    (self.px[last], self.py[last], self.th[last], self.ell[last]);
+                (self.mx[jj], self.my[jj]) = (self.mx[last], self.my[last]);
+                continue;
+            }
+            let arc = p.grid.arc(j, m);
+            let e = arc.end_point();
+            (self.px[jj], self.py[jj], self.th[jj], self.ell[jj]) = (e.x, e.y, arc.bend, arc.length);
+            if midpoints {
+                let h = arc.point_at(arc.length / 2.0);
+                (self.mx[jj], self.my[jj]) = (h.x, h.y);
+            }
+        }
+        self.kappa.clear();
+        self.kappa.push(p.grid.arc(nl, m).curvature());
     }
 
     #[inline(always)]
@@ -173,6 +221,8 @@ pub(crate) struct Worker {
     pub(crate) idx: Vec<i64>,
     /// Propagation: this worker's map of the next layer.
     pub(crate) dp: Vec<u64>,
+    /// k = 0: the row of the fraction being enumerated.
+    row: Option<Tables>,
 }
 
 /// Run the enumeration.
@@ -190,7 +240,7 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
         }
         v
     };
-    let acc = ctx.drive(items.len(), opts, |wk, i| ctx.item(wk, &items[i]));
+    let acc = ctx.drive("enumerating", items.len(), opts, |wk, i| ctx.item(wk, &items[i]));
     let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
     ctx.finish(acc, samples)
 }
@@ -198,7 +248,11 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
 impl<'a> Ctx<'a> {
     /// Tables, screens from the base and kernel constants for `p`.
     pub(crate) fn new(p: &'a Problem<'a>, opts: &RunOptions) -> Self {
-        let t = Tables::new(p);
+        let midpoints = p.scene.region != Region::All;
+        // The enumeration of k = 0 uses each row once and builds it on the
+        // fly; everything else reuses the tables.
+        let on_the_fly = p.spec.locks == 0 && p.spec.method == crate::spec::Method::Enumerate;
+        let t = if on_the_fly { Tables::empty(p) } else { Tables::new(p, midpoints, opts.parallel) };
         let obstacles = p.has_obstacles();
         let spec = p.spec;
         let base = p.scene.base;
@@ -253,16 +307,23 @@ impl<'a> Ctx<'a> {
             scratch: Vec::new(),
             path: Vec::with_capacity(spec.locks as usize + 1),
             best: None,
-            idx: vec![0; padded(spec.nl as usize)],
+            idx: vec![0; padded(spec.nl as usize).max(crate::kernel::LANES)],
             dp: Vec::new(),
+            row: None,
         }
     }
 
     /// Run `f` on items 0..n, taken dynamically by every core (or one), and
     /// merge the workers.
-    pub(crate) fn drive(&self, n: usize, opts: &RunOptions, f: impl Fn(&mut Worker, usize) + Sync) -> Worker {
+    pub(crate) fn drive(
+        &self,
+        label: &str,
+        n: usize,
+        opts: &RunOptions,
+        f: impl Fn(&mut Worker, usize) + Sync,
+    ) -> Worker {
         if let Some(pr) = opts.progress {
-            pr.start(n as u64);
+            pr.start(label, n as u64);
         }
         let next = AtomicUsize::new(0);
         let work = || {
@@ -373,7 +434,10 @@ impl Ctx<'_> {
             if let Item::Seg(_, m) = *item
                 && self.start_clear(Pose::BASE)
             {
-                self.final_fraction(wk, Pose::BASE, 0, 1, m, None);
+                let mut row = wk.row.take().unwrap_or_else(|| Tables::empty(self.p));
+                row.fill_row(self.p, m, self.region_box.is_some());
+                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None);
+                wk.row = Some(row);
             }
             return;
         }
@@ -475,7 +539,7 @@ impl Ctx<'_> {
         }
         let sc = sin_cos(pose.phi);
         for m in 0..spec.nc {
-            self.final_fraction(wk, pose, used, weight, m, Some(sc));
+            self.final_fraction(wk, &self.t, m, pose, used, weight, m, Some(sc));
         }
     }
 
@@ -513,19 +577,30 @@ impl Ctx<'_> {
         }
     }
 
-    /// Final segments of fraction `m`, lengths 1..=nl-used, from `pose`.
-    fn final_fraction(&self, wk: &mut Worker, pose: Pose, used: u32, weight: u64, m: u32, sc: Option<(f64, f64)>) {
+    /// Final segments of fraction `m`, lengths 1..=nl-used, from `pose`;
+    /// their arcs are row `trow` of `t`.
+    #[allow(clippy::too_many_arguments)]
+    fn final_fraction(
+        &self,
+        wk: &mut Worker,
+        t: &Tables,
+        trow: u32,
+        pose: Pose,
+        used: u32,
+        weight: u64,
+        m: u32,
+        sc: Option<(f64, f64)>,
+    ) {
         let spec = self.p.spec;
         let jmax = (spec.nl - used) as usize;
         if jmax == 0 {
             return;
         }
         let (s, c) = sc.unwrap_or_else(|| sin_cos(pose.phi));
-        let row = self.t.row(m);
-        let t = &self.t;
+        let row = t.row(trow);
         if self.free_kernel {
             wk.kept += weight * jmax as u64;
-            let r = row + 1..row + self.t.nl1;
+            let r = row + 1..row + t.nl1;
             let at = KernelPose {
                 start: pose,
                 s,
@@ -533,7 +608,17 @@ impl Ctx<'_> {
                 base: (!self.base_identity).then_some((self.p.scene.base, self.base_sc.0, self.base_sc.1)),
                 region: None,
             };
-            tips_into_set(self.isa, &mut wk.set, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], jmax);
+            tips_into_set(
+                self.isa,
+                &mut wk.set,
+                &self.bins,
+                &at,
+                &t.px[r.clone()],
+                &t.py[r.clone()],
+                &t.th[r],
+                jmax,
+                &mut wk.idx,
+            );
             return;
         }
         let len = t.ell[row + jmax];
@@ -567,13 +652,26 @@ impl Ctx<'_> {
             if bit == trash {
                 continue;
             }
-            let tip = if self.region_polygon || self.rep { Some(self.child(pose, s, c, row + j)) } else { None };
+            let tip = if self.region_polygon || self.rep {
+                let q = pose.transform_point_sc(s, c, Point2::new(t.px[row + j], t.py[row + j]));
+                Some(Pose::new(q.x, q.y, pose.phi + t.th[row + j]))
+            } else {
+                None
+            };
             if self.region_polygon && !self.p.scene.region.contains(self.world(tip.expect("tip")).position()) {
                 continue;
             }
             if self.obstacles {
                 if !screened {
-                    screen.reset(self.p.scene, pose, t.kappa[m as usize], len, self.p.w, spec.spacing, &mut wk.scratch);
+                    screen.reset(
+                        self.p.scene,
+                        pose,
+                        t.kappa[trow as usize],
+                        len,
+                        self.p.w,
+                        spec.spacing,
+                        &mut wk.scratch,
+                    );
                     screened = true;
                 }
                 let arc = self.p.grid.arc(j as u32, m);

@@ -15,9 +15,6 @@ use vine_model::math::{BIN_EPSILON, Pose};
 
 use crate::poseset::PoseSet;
 
-/// Samples per chunk of the free-space path.
-const CHUNK: usize = 256;
-
 /// Rows of the arc tables are padded to a multiple of this (with finite
 /// values), so the vector loop never runs a scalar tail: computing a few
 /// unused lanes is cheaper.
@@ -73,7 +70,13 @@ pub struct KernelPose {
 /// The flat bit index of sample `i`, or `k.trash` outside the window or
 /// region.
 #[inline(always)]
-fn index_of<const BASE: bool, const REGION: bool>(k: &KernelBins, at: &KernelPose, px: f64, py: f64, th: f64) -> i64 {
+fn index_of<const BASE: bool, const REGION: bool, const FMA: bool>(
+    k: &KernelBins,
+    at: &KernelPose,
+    px: f64,
+    py: f64,
+    th: f64,
+) -> i64 {
     const RAD2DEG: f64 = 180.0 / core::f64::consts::PI;
     let (s, c) = (at.s, at.c);
     // Pose::transform_point_sc: position + rotate_cw(s, c, local).
@@ -91,7 +94,9 @@ fn index_of<const BASE: bool, const REGION: bool>(k: &KernelBins, at: &KernelPos
     let fx = (x * k.inv_h + BIN_EPSILON).floor() - k.ix0;
     let fy = (y * k.inv_h + BIN_EPSILON).floor() - k.iy0;
     let deg = phi * RAD2DEG;
-    let wrapped = deg - 360.0 * ((deg + 180.0) * (1.0 / 360.0)).floor();
+    let turns = ((deg + 180.0) * (1.0 / 360.0)).floor();
+    // deg - 360 turns: 360 turns is exact, so a fused form rounds the same.
+    let wrapped = if FMA { (-360.0f64).mul_add(turns, deg) } else { deg - 360.0 * turns };
     let mut fb = (wrapped * k.inv_delta + BIN_EPSILON).floor() + k.half;
     fb = if fb >= k.nb { fb - k.nb } else { fb };
     fb = if fb < 0.0 { fb + k.nb } else { fb };
@@ -101,8 +106,9 @@ fn index_of<const BASE: bool, const REGION: bool>(k: &KernelBins, at: &KernelPos
             at.region.unwrap_or([f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY]);
         ok &= x > x0 && x < x1 && y > y0 && y < y1;
     }
-    // PoseSet::index: column-major cells, bins within a cell.
-    let bit = (fx * k.ny + fy) * k.nb + fb;
+    // PoseSet::index: column-major cells, bins within a cell; integer
+    // arithmetic below 2^53, exact fused or not.
+    let bit = if FMA { fx.mul_add(k.ny, fy).mul_add(k.nb, fb) } else { (fx * k.ny + fy) * k.nb + fb };
     let v = if ok { bit } else { k.trash };
     // SAFETY: v is a bit index of the window or the trash bit, an integer below 2^34
     // (`Problem::new` bounds the window); never NaN or out of range. The
@@ -111,7 +117,7 @@ fn index_of<const BASE: bool, const REGION: bool>(k: &KernelBins, at: &KernelPos
 }
 
 #[inline(always)]
-fn fill<const BASE: bool, const REGION: bool>(
+fn fill<const BASE: bool, const REGION: bool, const FMA: bool>(
     k: &KernelBins,
     at: &KernelPose,
     px: &[f64],
@@ -121,29 +127,38 @@ fn fill<const BASE: bool, const REGION: bool>(
 ) {
     let n = out.len().min(px.len()).min(py.len()).min(th.len());
     for i in 0..n {
-        out[i] = index_of::<BASE, REGION>(k, at, px[i], py[i], th[i]);
+        out[i] = index_of::<BASE, REGION, FMA>(k, at, px[i], py[i], th[i]);
     }
 }
 
 #[inline(always)]
-fn fill_any(k: &KernelBins, at: &KernelPose, px: &[f64], py: &[f64], th: &[f64], out: &mut [i64]) {
+fn fill_any<const FMA: bool>(k: &KernelBins, at: &KernelPose, px: &[f64], py: &[f64], th: &[f64], out: &mut [i64]) {
     match (at.base.is_some(), at.region.is_some()) {
-        (false, false) => fill::<false, false>(k, at, px, py, th, out),
-        (false, true) => fill::<false, true>(k, at, px, py, th, out),
-        (true, false) => fill::<true, false>(k, at, px, py, th, out),
-        (true, true) => fill::<true, true>(k, at, px, py, th, out),
+        (false, false) => fill::<false, false, FMA>(k, at, px, py, th, out),
+        (false, true) => fill::<false, true, FMA>(k, at, px, py, th, out),
+        (true, false) => fill::<true, false, FMA>(k, at, px, py, th, out),
+        (true, true) => fill::<true, true, FMA>(k, at, px, py, th, out),
     }
 }
 
 #[inline(always)]
-fn into_set(set: &mut PoseSet, k: &KernelBins, at: &KernelPose, px: &[f64], py: &[f64], th: &[f64], n: usize) {
-    let mut idx = [0i64; CHUNK];
+#[allow(clippy::too_many_arguments)]
+fn into_set<const FMA: bool>(
+    set: &mut PoseSet,
+    k: &KernelBins,
+    at: &KernelPose,
+    px: &[f64],
+    py: &[f64],
+    th: &[f64],
+    n: usize,
+    idx: &mut [i64],
+) {
     let mut from = 0;
     while from < n {
-        let len = (n - from).min(CHUNK);
-        let wide = padded(len).min(px.len() - from);
+        let len = (n - from).min(idx.len() - LANES + 1).max(1);
+        let wide = padded(len).min(px.len() - from).min(idx.len());
         let r = from..from + wide;
-        fill_any(k, at, &px[r.clone()], &py[r.clone()], &th[r], &mut idx[..wide]);
+        fill_any::<FMA>(k, at, &px[r.clone()], &py[r.clone()], &th[r], &mut idx[..wide]);
         for &bit in &idx[..len] {
             // SAFETY: `index_of` gives a bit of the window or the trash bit,
             // so bit <= set.len_bits().
@@ -154,29 +169,39 @@ fn into_set(set: &mut PoseSet, k: &KernelBins, at: &KernelPose, px: &[f64], py: 
 }
 
 macro_rules! variants {
-    ($feat:literal, $fill:ident, $into:ident) => {
+    ($feat:literal, $fma:literal, $fill:ident, $into:ident) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feat)]
         fn $fill(k: &KernelBins, at: &KernelPose, px: &[f64], py: &[f64], th: &[f64], out: &mut [i64]) {
-            fill_any(k, at, px, py, th, out)
+            fill_any::<$fma>(k, at, px, py, th, out)
         }
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feat)]
-        fn $into(set: &mut PoseSet, k: &KernelBins, at: &KernelPose, px: &[f64], py: &[f64], th: &[f64], n: usize) {
-            into_set(set, k, at, px, py, th, n)
+        #[allow(clippy::too_many_arguments)]
+        fn $into(
+            set: &mut PoseSet,
+            k: &KernelBins,
+            at: &KernelPose,
+            px: &[f64],
+            py: &[f64],
+            th: &[f64],
+            n: usize,
+            idx: &mut [i64],
+        ) {
+            into_set::<$fma>(set, k, at, px, py, th, n, idx)
         }
     };
 }
 
-variants!("avx512f,avx512dq,avx512vl,avx2,bmi2", fill_avx512, into_avx512);
-variants!("avx2,bmi2", fill_avx2, into_avx2);
+variants!("avx512f,avx512dq,avx512vl,avx2,fma,bmi2", true, fill_avx512, into_avx512);
+variants!("avx2,fma,bmi2", true, fill_avx2, into_avx2);
 
 /// The widest instruction set this CPU offers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Isa {
-    /// AVX-512 (F, DQ, VL).
+    /// AVX-512 (F, DQ, VL) with FMA.
     Avx512,
-    /// AVX2.
+    /// AVX2 with FMA.
     Avx2,
     /// Baseline.
     Baseline,
@@ -190,10 +215,11 @@ impl Isa {
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512dq")
                 && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("fma")
             {
                 return Isa::Avx512;
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
                 return Isa::Avx2;
             }
         }
@@ -205,7 +231,9 @@ impl Isa {
 /// (px, py) and bends th grown from `at` (which must have no region box); a
 /// tip outside the window sets the trash bit (see
 /// [`PoseSet::trash_hits`]). The slices may be longer than `n` (padded
-/// rows): up to [`padded`]`(n)` entries are computed, `n` are used.
+/// rows): up to [`padded`]`(n)` entries are computed, `n` are used. `idx`
+/// is scratch of at least [`LANES`] entries (reused by the caller, so no
+/// buffer is cleared per call).
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn tips_into_set(
@@ -217,16 +245,17 @@ pub fn tips_into_set(
     py: &[f64],
     th: &[f64],
     n: usize,
+    idx: &mut [i64],
 ) {
     match isa {
         // SAFETY: `Isa::Avx512` comes only from `detect` on a CPU with these
         // features.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { into_avx512(set, k, at, px, py, th, n) },
+        Isa::Avx512 => unsafe { into_avx512(set, k, at, px, py, th, n, idx) },
         // SAFETY: as above, for AVX2.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { into_avx2(set, k, at, px, py, th, n) },
-        _ => into_set(set, k, at, px, py, th, n),
+        Isa::Avx2 => unsafe { into_avx2(set, k, at, px, py, th, n, idx) },
+        _ => into_set::<false>(set, k, at, px, py, th, n, idx),
     }
 }
 
@@ -241,6 +270,64 @@ pub fn tip_indices(isa: Isa, k: &KernelBins, at: &KernelPose, px: &[f64], py: &[
         // SAFETY: see `tips_into_set`.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => unsafe { fill_avx2(k, at, px, py, th, out) },
-        _ => fill_any(k, at, px, py, th, out),
+        _ => fill_any::<false>(k, at, px, py, th, out),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every instruction set this CPU has gives the same indices as the
+    /// baseline, for random poses and arcs (including headings that wrap).
+    #[test]
+    fn instruction_sets_agree() {
+        let k = KernelBins {
+            inv_h: 200.0,
+            inv_delta: 0.2,
+            nb: 72.0,
+            half: 36.0,
+            ix0: -130.0,
+            iy0: -130.0,
+            nx: 264.0,
+            ny: 264.0,
+            trash: 264.0 * 264.0 * 72.0,
+        };
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let have = Isa::detect();
+        let isas: Vec<Isa> = match have {
+            Isa::Avx512 => vec![Isa::Avx512, Isa::Avx2, Isa::Baseline],
+            Isa::Avx2 => vec![Isa::Avx2, Isa::Baseline],
+            Isa::Baseline => vec![Isa::Baseline],
+        };
+        for round in 0..200 {
+            let n = 1 + (rnd() * 130.0) as usize;
+            let px: Vec<f64> = (0..n + LANES).map(|_| rnd() * 0.6 - 0.3).collect();
+            let py: Vec<f64> = (0..n + LANES).map(|_| rnd() * 0.6 - 0.3).collect();
+            let th: Vec<f64> = (0..n + LANES).map(|_| rnd() * 20.0 - 10.0).collect();
+            let phi = rnd() * 20.0 - 10.0;
+            let base = (round % 3 == 0).then_some((Pose::new(0.01, -0.02, 0.3), 0.3f64.sin(), 0.3f64.cos()));
+            let region = (round % 2 == 0).then_some([-0.2, f64::INFINITY, f64::NEG_INFINITY, 0.25]);
+            let at = KernelPose {
+                start: Pose::new(rnd() * 0.2, rnd() * 0.2, phi),
+                s: phi.sin(),
+                c: phi.cos(),
+                base,
+                region,
+            };
+            let mut want = vec![0i64; padded(n)];
+            tip_indices(Isa::Baseline, &k, &at, &px, &py, &th, &mut want);
+            for &isa in &isas {
+                let mut got = vec![0i64; padded(n)];
+                tip_indices(isa, &k, &at, &px, &py, &th, &mut got);
+                assert_eq!(&got[..n], &want[..n], "{isa:?} round {round}");
+            }
+        }
     }
 }

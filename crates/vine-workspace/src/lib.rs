@@ -30,6 +30,29 @@ pub mod reference;
 pub mod spec;
 
 pub use engine::{EngineError, Outcome, Progress, Representative, RunOptions, run};
+
+/// A run by the spec's method, with what the method reports.
+#[derive(Clone, Debug)]
+pub struct Computed {
+    /// Metrics, pose set, representative.
+    pub outcome: Outcome,
+    /// States per propagation layer (empty for enumeration).
+    pub layer_sizes: Vec<usize>,
+    /// The sample count of MODEL.md's full grid for this spec.
+    pub grid_samples: u128,
+}
+
+/// Run `p` by its spec's method: enumeration (exact) or propagation.
+pub fn compute(p: &Problem, opts: &RunOptions) -> Result<Computed, EngineError> {
+    let grid_samples = p.spec.samples();
+    match p.spec.method {
+        Method::Enumerate => Ok(Computed { outcome: run(p, opts)?, layer_sizes: Vec::new(), grid_samples }),
+        Method::Propagate => {
+            let r = dp::run(p, opts)?;
+            Ok(Computed { outcome: r.outcome, layer_sizes: r.layer_sizes, grid_samples })
+        }
+    }
+}
 pub use poseset::{CellWindow, Metrics, PoseSet};
 pub use problem::Problem;
 pub use spec::{CollisionMode, Method, SpecError, WorkspaceSpec};

@@ -11,6 +11,13 @@ use crate::problem::Problem;
 
 /// Metrics by plain enumeration (reference collision rule).
 pub fn reference_metrics(p: &Problem) -> Metrics {
+    reference_run(p, u64::MAX)
+}
+
+/// [`reference_metrics`] over at most the first `limit` samples of the
+/// enumeration order (`samples` in the result says how many were done); the
+/// plain loop's speed is the baseline `vine bench` compares against.
+pub fn reference_run(p: &Problem, limit: u64) -> Metrics {
     let mut set = BTreeSet::new();
     let mut samples = 0u64;
     let mut kept = 0u64;
@@ -27,6 +34,9 @@ pub fn reference_metrics(p: &Problem) -> Metrics {
         if ok_lengths {
             ms.iter_mut().for_each(|m| *m = 0);
             loop {
+                if samples == limit {
+                    break;
+                }
                 samples += 1;
                 let arcs: Vec<Arc> = js.iter().zip(&ms).map(|(&j, &m)| p.grid.arc(j, m)).collect();
                 if p.scene.chain_clear(&arcs, p.w, p.spec.spacing) {
@@ -41,7 +51,7 @@ pub fn reference_metrics(p: &Problem) -> Metrics {
                 }
             }
         }
-        if !odometer(&mut js, nl) {
+        if samples == limit || !odometer(&mut js, nl) {
             break;
         }
     }

@@ -29,6 +29,144 @@ pub enum Command {
     /// Show or check a robot (a preset name or a robot file).
     #[command(subcommand)]
     Robot(RobotCommand),
+    /// Reachable positions and approach angles (MODEL.md section 7 metrics).
+    Workspace(WorkspaceArgs),
+    /// Show or check a scene (a built-in name or a scene file).
+    #[command(subcommand)]
+    Scene(SceneCommand),
+    /// Regenerate the paper's workspace figures and a metrics table into a
+    /// folder (default out/).
+    Demo(DemoArgs),
+    /// Time the engines on the benchmark cases against a plain-loop baseline.
+    Bench(BenchArgs),
+}
+
+/// `vine workspace`.
+#[derive(Args, Debug)]
+pub struct WorkspaceArgs {
+    /// Robot: a preset name (ucsb2021) or a robot file.
+    #[arg(long, default_value = "ucsb2021")]
+    pub robot: String,
+    /// Scene: free, wall_gap, overhead or a scene file.
+    #[arg(long, default_value = "free")]
+    pub scene: String,
+    /// Lock events k (0 = a non-locking robot).
+    #[arg(long, default_value_t = 1)]
+    pub locks: u32,
+    /// Length steps n_L (lengths j L_max / n_L).
+    #[arg(long, default_value_t = 120)]
+    pub nl: u32,
+    /// Contraction fractions n_c on [-c_max, c_max].
+    #[arg(long, default_value_t = 81)]
+    pub nc: u32,
+    /// Metric cell size h.
+    #[arg(long, default_value = "5mm", value_parser = quantity::positive_length, allow_hyphen_values = true)]
+    pub h: f64,
+    /// Heading bin width delta (must divide 180 deg).
+    #[arg(long, default_value = "5deg", value_parser = quantity::angle, allow_hyphen_values = true)]
+    pub delta: f64,
+    /// Collision sample spacing along each segment (reference rule).
+    #[arg(long, default_value = "5mm", value_parser = quantity::positive_length, allow_hyphen_values = true)]
+    pub spacing: f64,
+    /// Collision rule: reference (MODEL.md points every --spacing) or exact
+    /// (the continuous body).
+    #[arg(long, value_enum, default_value_t = CollisionArg::Reference)]
+    pub collision: CollisionArg,
+    /// auto: enumerate every sample for k <= 1, propagate pose sets for k >= 2.
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
+    pub method: MethodArg,
+    /// Propagation: intermediate pose grid cell.
+    #[arg(long = "dp-cell", default_value = "5mm", value_parser = quantity::positive_length, allow_hyphen_values = true)]
+    pub dp_cell: f64,
+    /// Propagation: intermediate heading bin.
+    #[arg(long = "dp-bin", default_value = "5deg", value_parser = quantity::angle, allow_hyphen_values = true)]
+    pub dp_bin: f64,
+    /// Use one thread (identical counts; for comparison).
+    #[arg(long)]
+    pub serial: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Draw the reached cells (and the scene) to OUT.svg or OUT.png.
+    #[arg(long, value_name = "OUT")]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// Collision rules.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CollisionArg {
+    /// Points every --spacing along each segment (MODEL.md section 7).
+    Reference,
+    /// The continuous body.
+    Exact,
+}
+
+/// Workspace methods.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MethodArg {
+    /// Enumerate for k <= 1, propagate for k >= 2.
+    Auto,
+    /// Every sample (exact counts).
+    Enumerate,
+    /// Pose-set propagation (inner approximation, gentle in k).
+    Propagate,
+}
+
+/// `vine scene`.
+#[derive(Subcommand, Debug)]
+pub enum SceneCommand {
+    /// Print a scene; --toml prints a complete scene file to start from.
+    Show {
+        /// A built-in name (free, wall_gap, overhead) or a scene file.
+        scene: String,
+        /// Print a scene file instead of the summary.
+        #[arg(long)]
+        toml: bool,
+    },
+    /// Validate a scene file; exits non-zero with the first problem.
+    Check {
+        /// A built-in name or a scene file.
+        scene: String,
+    },
+}
+
+/// `vine demo`.
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Robot: a preset name (ucsb2021) or a robot file.
+    #[arg(long, default_value = "ucsb2021")]
+    pub robot: String,
+    /// Also propagate k = 2 and 3 locks for each scene (tens of seconds).
+    #[arg(long)]
+    pub more_locks: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `vine bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// What to time.
+    #[arg(value_enum, default_value_t = BenchWhat::Workspace)]
+    pub what: BenchWhat,
+    /// Timed runs per case (the median is reported).
+    #[arg(long, default_value_t = 7)]
+    pub runs: usize,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// Benchmark groups.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BenchWhat {
+    /// The four workspace cases of the issue, plus k = 2, 3 propagation.
+    Workspace,
 }
 
 /// Where JSON goes: `--json` alone prints it instead of the table; `--json

@@ -1,10 +1,15 @@
 //! `vine`: the command-line front of the vine toolkit. Every subcommand is a
 //! thin function over a validated configuration that calls the libraries.
 
+mod alloc;
 mod args;
 mod cmd;
 mod output;
+mod progress;
 mod quantity;
+
+#[global_allocator]
+static ALLOC: alloc::Counting = alloc::Counting;
 
 use std::process::ExitCode;
 

@@ -97,6 +97,17 @@ pub fn sig3(v: f64) -> String {
     if digits > 0 { format!("{v:.*}", digits as usize) } else { format!("{}", v.round()) }
 }
 
+/// A short number: 3 significant figures without trailing zeros
+/// ("5", "2.5", "0.0412"), scientific above a million ("6.24e8").
+pub fn short(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e6 {
+        let s = format!("{v:.2e}");
+        return s.replace(".00e", "e").replace("0e", "e");
+    }
+    let s = sig3(v);
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
 /// Fixed decimals.
 pub fn fixed(v: f64, decimals: usize) -> String {
     let s = format!("{v:.decimals$}");
@@ -119,5 +130,9 @@ mod tests {
         assert_eq!(sig3(20883.0), "20883");
         assert_eq!(sig3(0.0412), "0.0412");
         assert_eq!(fixed(-0.00001, 2), "0.00");
+        assert_eq!(short(5.0), "5");
+        assert_eq!(short(2.5), "2.5");
+        assert_eq!(short(623_691_518.0), "6.24e8");
+        assert_eq!(short(1e9), "1e9");
     }
 }

@@ -160,3 +160,142 @@ fn bad_cli_values() {
         assert!(e.contains(want), "{args:?}: {e}");
     }
 }
+
+#[test]
+fn workspace_json_carries_the_counts() {
+    let o = vine(&["workspace", "--scene", "free", "--locks", "1", "--nl", "12", "--nc", "9", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in [
+        "mode",
+        "scene",
+        "locks",
+        "nl",
+        "nc",
+        "samples",
+        "kept",
+        "cells",
+        "area_m2",
+        "pose_bins",
+        "mean_heading_span_deg",
+        "dexterous_cells",
+        "elapsed_s",
+        "samples_per_s",
+        "peak_bytes",
+    ] {
+        assert!(!v[key].is_null(), "missing {key}");
+    }
+    assert_eq!(v["mode"], "lock1");
+    assert_eq!(v["samples"], 7290);
+    assert!(v["peak_bytes"].as_u64().unwrap() > 0);
+    let o = vine(&["workspace", "--locks", "0", "--nl", "12", "--nc", "9", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["mode"], "nolock");
+    assert_eq!(v["samples"], 108);
+    let o = vine(&["workspace", "--locks", "2", "--nl", "10", "--nc", "5", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["mode"], "lock2");
+    assert_eq!(v["method"], "propagate");
+}
+
+#[test]
+fn workspace_serial_and_parallel_agree_and_plot_is_written() {
+    let dir = std::env::temp_dir().join(format!("vine-ws-{}", std::process::id()));
+    let plot = dir.join("wall.svg");
+    let plot = plot.to_string_lossy();
+    let args = ["workspace", "--scene", "wall_gap", "--nl", "20", "--nc", "9", "--json"];
+    let a = vine(&args);
+    let b = vine(&[&args[..], &["--serial"]].concat());
+    let va: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    let vb: serde_json::Value = serde_json::from_slice(&b.stdout).unwrap();
+    for key in ["samples", "kept", "cells", "pose_bins", "dexterous_cells"] {
+        assert_eq!(va[key], vb[key], "{key}");
+    }
+    let o = vine(&["workspace", "--scene", "wall_gap", "--nl", "20", "--nc", "9", "--plot", &plot, "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(&*plot).unwrap();
+    assert!(svg.contains("<svg"));
+    assert!(stdout(&o).contains("pose bins"));
+}
+
+#[test]
+fn bad_workspace_values() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["workspace", "--nl", "0"], "nl: 0 is not allowed"),
+        (&["workspace", "--nc", "1"], "nc: 1 is not allowed"),
+        (&["workspace", "--delta", "7deg"], "delta: 7 deg is not allowed"),
+        (&["workspace", "--h", "0mm"], "not positive"),
+        (&["workspace", "--h", "5"], "has no unit"),
+        (&["workspace", "--plot", "x.jpg"], "must end in .svg or .png"),
+        (&["workspace", "--scene", "nowhere"], "not a built-in scene"),
+        (&["workspace", "--locks", "9"], "locks: 9 is not allowed"),
+    ];
+    for (args, want) in cases {
+        let e = fails(args);
+        assert!(e.contains(want), "{args:?}: {e}");
+    }
+}
+
+#[test]
+fn bad_scene_files() {
+    let cases = [
+        ("kind.toml", "[[obstacle]]\nkind = \"circle\"\ncentre = [\"0 mm\", \"0 mm\"]\n", "not an obstacle kind"),
+        (
+            "open.toml",
+            "[[obstacle]]\nkind = \"polygon\"\npoints = [[\"0 mm\", \"0 mm\"], [\"10 mm\", \"0 mm\"], [\"0 mm\", \"10 mm\"]]\n",
+            "open polygon",
+        ),
+        (
+            "nan.toml",
+            "[[obstacle]]\nkind = \"segment\"\nfrom = [\"NaN mm\", \"0 mm\"]\nto = [\"1 mm\", \"0 mm\"]\n",
+            "not finite",
+        ),
+        ("empty.toml", "[region]\nkind = \"box\"\nx_min = \"10 mm\"\nx_max = \"10 mm\"\n", "empty region"),
+        ("unknown.toml", "colour = \"red\"\n", "unknown field `colour`"),
+    ];
+    for (name, text, want) in cases {
+        let f = temp_file(name, text);
+        let e = fails(&["scene", "check", &f]);
+        assert!(e.contains(want), "{name}: {e}");
+        let e = fails(&["workspace", "--scene", &f, "--nl", "4", "--nc", "3"]);
+        assert!(e.contains(want), "{name}: {e}");
+    }
+    let ok = temp_file(
+        "fine.toml",
+        "[[obstacle]]\nkind = \"rectangle\"\nmin = [\"100 mm\", \"200 mm\"]\nmax = [\"300 mm\", \"250 mm\"]\n",
+    );
+    let o = vine(&["workspace", "--scene", &ok, "--nl", "12", "--nc", "9", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn demo_writes_figures_and_table() {
+    let dir = std::env::temp_dir().join(format!("vine-demo-{}", std::process::id()));
+    let out = dir.to_string_lossy();
+    let o = vine(&["demo", "--out", &out, "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "fig5a_positions_nolock.svg",
+        "fig5a_positions_nolock.png",
+        "fig5b_heading_span_lock1.svg",
+        "fig5b_heading_span_lock1.png",
+        "fig5c_headings.svg",
+        "fig5c_headings.png",
+        "fig6_wall_gap.svg",
+        "fig6_wall_gap.png",
+        "fig7_overhead.svg",
+        "fig7_overhead.png",
+        "metrics.md",
+        "metrics.json",
+    ] {
+        let p = dir.join(f);
+        assert!(std::fs::metadata(&p).is_ok_and(|m| m.len() > 500), "{f} missing or empty");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let free1 = rows.iter().find(|r| r["scene"] == "free" && r["mode"] == "lock1").unwrap();
+    assert_eq!(free1["samples"], 48_420_180);
+}

@@ -1,9 +1,13 @@
 //! One module per subcommand; each turns validated arguments into library
 //! calls and hands the result to `output`.
 
+mod bench;
+mod demo;
 mod fk;
 mod hold;
 mod robot;
+mod scene;
+mod workspace;
 
 use anyhow::Result;
 
@@ -15,10 +19,19 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Fk(a) => fk::run(a),
         Command::Hold(a) => hold::run(a),
         Command::Robot(c) => robot::run(c),
+        Command::Workspace(a) => workspace::run(a),
+        Command::Scene(c) => scene::run(c),
+        Command::Demo(a) => demo::run(a),
+        Command::Bench(a) => bench::run(a),
     }
 }
 
 /// Load a robot by preset name or file.
 pub fn load_robot(spec: &str) -> Result<vine_model::RobotParams> {
     Ok(vine_config::load_robot(spec)?)
+}
+
+/// Load a scene by built-in name or file.
+pub fn load_scene(spec: &str) -> Result<vine_model::Scene> {
+    Ok(vine_config::load_scene(spec)?)
 }

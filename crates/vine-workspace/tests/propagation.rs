@@ -1,0 +1,82 @@
+//! Pose-set propagation: an inner approximation of the enumeration,
+//! deterministic, with real collision-free configurations behind it.
+
+use vine_model::{RobotParams, Scene};
+use vine_workspace::{Method, Problem, RunOptions, WorkspaceSpec, dp, run};
+
+fn spec(locks: u32, nl: u32, nc: u32) -> WorkspaceSpec {
+    WorkspaceSpec { locks, nl, nc, method: Method::Propagate, ..Default::default() }
+}
+
+#[test]
+fn propagation_is_a_subset_of_enumeration() {
+    let robot = RobotParams::ucsb2021();
+    for name in Scene::BUILT_IN {
+        let scene = Scene::built_in(name).unwrap();
+        for (locks, nl, nc) in [(1, 20, 9), (2, 10, 7)] {
+            let s = spec(locks, nl, nc);
+            let p = Problem::new(&robot, &scene, &s).unwrap();
+            let opts = RunOptions { parallel: true, ..Default::default() };
+            let approx = dp::run(&p, &opts).unwrap().outcome;
+            let exact = run(&p, &opts).unwrap();
+            for (x, y, b) in approx.poses.iter() {
+                assert!(exact.poses.contains(x, y, b), "{name} k={locks}: ({x},{y},{b}) not in the enumeration");
+            }
+            assert!(approx.metrics.pose_bins <= exact.metrics.pose_bins);
+            // Close to it: within 10 % of the pose bins on these coarse grids.
+            assert!(
+                approx.metrics.pose_bins as f64 >= 0.9 * exact.metrics.pose_bins as f64,
+                "{name} k={locks}: {} vs {}",
+                approx.metrics.pose_bins,
+                exact.metrics.pose_bins
+            );
+        }
+    }
+}
+
+#[test]
+fn propagation_serial_and_parallel_agree() {
+    let robot = RobotParams::ucsb2021();
+    let scene = Scene::built_in("wall_gap").unwrap();
+    let s = spec(2, 16, 9);
+    let p = Problem::new(&robot, &scene, &s).unwrap();
+    let a = dp::run(&p, &RunOptions { parallel: false, ..Default::default() }).unwrap();
+    let b = dp::run(&p, &RunOptions { parallel: true, ..Default::default() }).unwrap();
+    assert_eq!(a.outcome.metrics, b.outcome.metrics);
+    assert_eq!(a.outcome.poses, b.outcome.poses);
+    assert_eq!(a.layer_sizes, b.layer_sizes);
+}
+
+#[test]
+fn more_locks_never_lose_poses() {
+    let robot = RobotParams::ucsb2021();
+    let scene = Scene::built_in("overhead").unwrap();
+    let opts = RunOptions { parallel: true, ..Default::default() };
+    let mut prev: Option<vine_workspace::PoseSet> = None;
+    for locks in 0..=3 {
+        let s = spec(locks, 16, 9);
+        let p = Problem::new(&robot, &scene, &s).unwrap();
+        let out = dp::run(&p, &opts).unwrap().outcome;
+        if let Some(prev) = &prev {
+            for (x, y, b) in prev.iter() {
+                assert!(out.poses.contains(x, y, b), "k={locks} lost ({x},{y},{b})");
+            }
+        }
+        prev = Some(out.poses);
+    }
+}
+
+#[test]
+fn representative_is_a_real_clear_body() {
+    let robot = RobotParams::ucsb2021();
+    let scene = Scene::built_in("overhead").unwrap();
+    let s = spec(2, 20, 9);
+    let p = Problem::new(&robot, &scene, &s).unwrap();
+    let out = dp::run(&p, &RunOptions { parallel: true, representative: true, ..Default::default() }).unwrap();
+    let r = out.outcome.representative.expect("something is reachable");
+    assert_eq!(r.arcs.len(), 3);
+    assert!(scene.chain_clear(&r.arcs, robot.half_width(), s.spacing));
+    let tip = vine_model::tip_pose(&r.arcs);
+    assert!((tip.x - r.tip.x).abs() < 1e-12 && (tip.y - r.tip.y).abs() < 1e-12);
+    assert!(scene.region.contains(tip.position()));
+}

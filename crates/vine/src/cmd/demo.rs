@@ -1,0 +1,170 @@
+//! `vine demo`: the paper's workspace study (Sec. V-A, Figs. 5-7) on the
+//! built-in robot and scenes, figures and a metrics table into a folder.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Result;
+use vine_model::{RobotParams, Scene};
+use vine_plot::study::{body, heading_points, span_grid};
+use vine_workspace::{Computed, Method, RunOptions, WorkspaceSpec};
+
+use super::workspace::{CaseReport, ensure_dir, run_case};
+use crate::args::DemoArgs;
+use crate::output::{sig3, write_json};
+use crate::progress::Bar;
+
+/// The grids of the study: a non-locking robot is a 2D family, sampled
+/// finely; one lock is the issue's benchmark grid.
+fn spec(locks: u32) -> WorkspaceSpec {
+    match locks {
+        0 => WorkspaceSpec { locks: 0, nl: 600, nc: 401, ..Default::default() },
+        1 => WorkspaceSpec { locks: 1, nl: 120, nc: 81, ..Default::default() },
+        k => WorkspaceSpec { locks: k, nl: 120, nc: 81, method: Method::Propagate, ..Default::default() },
+    }
+}
+
+struct Case {
+    computed: Computed,
+    report: CaseReport,
+}
+
+fn run_one(robot: &RobotParams, scene: &Scene, locks: u32, bar: &Bar) -> Result<Case> {
+    let rep = !scene.obstacles.is_empty();
+    let opts = RunOptions { parallel: true, representative: rep, progress: Some(bar) };
+    let (computed, report) = run_case(robot, scene, &spec(locks), &opts)?;
+    Ok(Case { computed, report })
+}
+
+fn both(out: &Path, stem: &str, mut f: impl FnMut(&Path) -> Result<(), vine_plot::PlotError>) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for ext in ["svg", "png"] {
+        let p = out.join(format!("{stem}.{ext}"));
+        f(&p)?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+pub fn run(a: DemoArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let robot = super::load_robot(&a.robot)?;
+    ensure_dir(&a.out)?;
+    let bar = Bar::new(!a.quiet);
+    let locks: Vec<u32> = if a.more_locks { vec![0, 1, 2, 3] } else { vec![0, 1] };
+    let mut cases: Vec<(String, Vec<Case>)> = Vec::new();
+    for name in Scene::BUILT_IN {
+        let scene = Scene::built_in(name).expect("built-in scene");
+        let runs = locks.iter().map(|&k| run_one(&robot, &scene, k, &bar)).collect::<Result<Vec<_>>>()?;
+        cases.push((name.to_string(), runs));
+    }
+    bar.finish();
+    let compute_s = t0.elapsed().as_secs_f64();
+
+    let mut written = Vec::new();
+    let h = 0.005;
+    let d = 5.0;
+    let free = &cases[0].1;
+    let free_grid0 = span_grid(&free[0].computed.outcome.poses, h, d);
+    written.extend(both(&a.out, "fig5a_positions_nolock", |p| {
+        vine_plot::positions(p, "Fig. 5(a): positions reached without locking (ucsb2021)", &free_grid0)
+    })?);
+    let free_grid1 = span_grid(&free[1].computed.outcome.poses, h, d);
+    written.extend(both(&a.out, "fig5b_heading_span_lock1", |p| {
+        vine_plot::heading_span(p, "Fig. 5(b): heading span per cell with one lock", &free_grid1)
+    })?);
+    let p0 = heading_points(&free[0].computed.outcome.poses, h, d);
+    let p1 = heading_points(&free[1].computed.outcome.poses, h, d);
+    written.extend(both(&a.out, "fig5c_headings", |p| {
+        vine_plot::headings(p, "Fig. 5(c): headings reached over position", &p0, &p1, 20_000)
+    })?);
+    for (fig, (name, runs)) in [("fig6", &cases[1]), ("fig7", &cases[2])] {
+        let scene = Scene::built_in(name).expect("built-in scene");
+        let g0 = span_grid(&runs[0].computed.outcome.poses, h, d);
+        let g1 = span_grid(&runs[1].computed.outcome.poses, h, d);
+        let mut bodies = Vec::new();
+        for (run, label) in [(&runs[0], "non-locking body"), (&runs[1], "locking body (one lock)")] {
+            if let Some(r) = &run.computed.outcome.representative {
+                bodies.push(body(label, &r.arcs, scene.base, 0.002));
+            }
+        }
+        let title = match name.as_str() {
+            "wall_gap" => "Fig. 6: through a gap in a wall (tips counted at x < -150 mm)",
+            _ => "Fig. 7: behind an overhead obstacle (tips counted at y > 250 mm)",
+        };
+        written.extend(both(&a.out, &format!("{fig}_{name}"), |p| {
+            vine_plot::scene_workspace(p, title, &scene, &g0, &g1, &bodies)
+        })?);
+    }
+
+    let reports: Vec<&CaseReport> = cases.iter().flat_map(|(_, r)| r.iter().map(|c| &c.report)).collect();
+    let md = markdown(&reports, &cases);
+    let md_path = a.out.join("metrics.md");
+    std::fs::write(&md_path, &md)?;
+    let json_path = a.out.join("metrics.json");
+    write_json(&json_path, &reports)?;
+    written.push(md_path);
+    written.push(json_path);
+    print!("{md}");
+    println!();
+    for w in &written {
+        println!("wrote {}", w.display());
+    }
+    println!(
+        "done in {} s ({} s computing, {} s drawing)",
+        sig3(t0.elapsed().as_secs_f64()),
+        sig3(compute_s),
+        sig3(t0.elapsed().as_secs_f64() - compute_s)
+    );
+    Ok(())
+}
+
+fn markdown(reports: &[&CaseReport], cases: &[(String, Vec<Case>)]) -> String {
+    let mut s = String::from(
+        "# Workspace metrics (MODEL.md section 7)\n\nRobot `ucsb2021`; cells 5 mm, heading bins 5 deg, reference collision rule \
+         (points every 5 mm at >= 22.5 mm from obstacles). Propagation rows (k >= 2) are an inner approximation.\n\n\
+         | scene | mode | n_L | n_c | method | samples | kept | cells | area (m^2) | pose bins | mean heading span (deg) | dexterous cells | time (s) | peak (MB) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in reports {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.scene,
+            r.mode,
+            r.nl,
+            r.nc,
+            match r.method {
+                Method::Enumerate => "enumerate",
+                Method::Propagate => "propagate",
+            },
+            r.samples,
+            r.kept,
+            r.cells,
+            sig3(r.area_m2),
+            r.pose_bins,
+            sig3(r.mean_heading_span_deg),
+            r.dexterous_cells,
+            sig3(r.elapsed_s),
+            sig3(r.peak_bytes as f64 / 1e6)
+        );
+    }
+    s.push_str("\nWhat locking adds (one lock against none):\n\n");
+    for (name, runs) in cases {
+        let (a, b) = (&runs[0].report, &runs[1].report);
+        let _ = writeln!(
+            s,
+            "- `{name}`: {} cells against {} ({}x), {} pose bins against {} ({}x), mean heading span {} deg against {} deg.",
+            b.cells,
+            a.cells,
+            sig3(b.cells as f64 / a.cells.max(1) as f64),
+            b.pose_bins,
+            a.pose_bins,
+            sig3(b.pose_bins as f64 / a.pose_bins.max(1) as f64),
+            sig3(b.mean_heading_span_deg),
+            sig3(a.mean_heading_span_deg)
+        );
+    }
+    s
+}

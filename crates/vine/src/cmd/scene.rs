@@ -1,0 +1,56 @@
+//! `vine scene show|check`.
+
+use anyhow::Result;
+use vine_model::scene::{Obstacle, Region};
+
+use crate::args::SceneCommand;
+
+pub fn run(c: SceneCommand) -> Result<()> {
+    match c {
+        SceneCommand::Check { scene } => {
+            let s = super::load_scene(&scene)?;
+            println!("{scene}: ok (scene \"{}\", {} obstacle(s))", s.name, s.obstacles.len());
+        }
+        SceneCommand::Show { scene, toml } => {
+            let s = super::load_scene(&scene)?;
+            if toml {
+                print!("{}", vine_config::scene_to_toml(&s));
+                return Ok(());
+            }
+            let mm = |v: f64| format!("{:.1}", v * 1e3);
+            println!("scene {}", s.name);
+            println!(
+                "  base: x = {} mm, y = {} mm, heading = {:.1} deg",
+                mm(s.base.x),
+                mm(s.base.y),
+                s.base.phi.to_degrees()
+            );
+            for (i, o) in s.obstacles.iter().enumerate() {
+                match o {
+                    Obstacle::Segment { a, b } => {
+                        println!("  obstacle {i}: segment ({}, {}) - ({}, {}) mm", mm(a.x), mm(a.y), mm(b.x), mm(b.y))
+                    }
+                    Obstacle::Rectangle { min, max } => println!(
+                        "  obstacle {i}: rectangle ({}, {}) - ({}, {}) mm",
+                        mm(min.x),
+                        mm(min.y),
+                        mm(max.x),
+                        mm(max.y)
+                    ),
+                    Obstacle::Polygon { vertices } => {
+                        println!("  obstacle {i}: polygon of {} vertices", vertices.len())
+                    }
+                }
+            }
+            match &s.region {
+                Region::All => println!("  region: every tip counts"),
+                Region::Box { x_min, x_max, y_min, y_max } => {
+                    let b = |v: f64| if v.is_finite() { format!("{} mm", mm(v)) } else { "unbounded".into() };
+                    println!("  region: box x in ({}, {}), y in ({}, {})", b(*x_min), b(*x_max), b(*y_min), b(*y_max))
+                }
+                Region::Polygon { vertices } => println!("  region: polygon of {} vertices", vertices.len()),
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,269 @@
+//! `vine workspace`: one workspace computation, its metrics, JSON and plot.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use vine_model::{RobotParams, Scene};
+use vine_workspace::{CollisionMode, Computed, Method, Problem, RunOptions, WorkspaceSpec, compute};
+
+use crate::alloc::PeakMeter;
+use crate::args::{CollisionArg, MethodArg, WorkspaceArgs};
+use crate::output::{emit, short};
+use crate::progress::Bar;
+
+/// The tip of a representative sample.
+#[derive(Serialize, Clone)]
+pub struct RepOut {
+    /// (length step, fraction index) per segment, base first.
+    pub steps: Vec<(u32, u32)>,
+    /// Tip x (m, world).
+    pub x_m: f64,
+    /// Tip y (m, world).
+    pub y_m: f64,
+    /// Tip approach angle (deg).
+    pub phi_deg: f64,
+    /// Depth inside the region (m).
+    pub depth_m: f64,
+}
+
+/// The JSON of one run (the fields first).
+#[derive(Serialize, Clone)]
+pub struct CaseReport {
+    /// "nolock" for k = 0, else "lock1", "lock2", ...
+    pub mode: String,
+    /// Scene name.
+    pub scene: String,
+    /// Robot name.
+    pub robot: String,
+    /// Lock events.
+    pub locks: u32,
+    /// n_L.
+    pub nl: u32,
+    /// n_c.
+    pub nc: u32,
+    /// Samples processed: the whole grid for enumeration; for propagation,
+    /// the segment candidates it evaluated.
+    pub samples: u64,
+    /// Samples whose body is clear and whose tip is in the region.
+    pub kept: u64,
+    /// Distinct cells.
+    pub cells: u64,
+    /// cells * h^2.
+    pub area_m2: f64,
+    /// Distinct (cell, heading bin) pairs.
+    pub pose_bins: u64,
+    /// delta * pose_bins / cells.
+    pub mean_heading_span_deg: f64,
+    /// Cells with >= 90 deg of headings.
+    pub dexterous_cells: u64,
+    /// Wall time of the computation (s).
+    pub elapsed_s: f64,
+    /// samples / elapsed_s.
+    pub samples_per_s: f64,
+    /// Heap the engine held at its peak (bytes).
+    pub peak_bytes: usize,
+    /// enumerate or propagate.
+    pub method: Method,
+    /// reference or exact.
+    pub collision: CollisionMode,
+    /// Cell size (m).
+    pub h_m: f64,
+    /// Heading bin (deg).
+    pub delta_deg: f64,
+    /// Collision sample spacing (m).
+    pub spacing_m: f64,
+    /// Samples of MODEL.md's full grid for this spec.
+    pub grid_samples: f64,
+    /// Threads used.
+    pub threads: usize,
+    /// Propagation: states per layer.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub layer_sizes: Vec<usize>,
+    /// Propagation: intermediate grid cell (m) and bin (deg).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dp_grid: Option<(f64, f64)>,
+    /// A kept sample deep in the region.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub representative: Option<RepOut>,
+}
+
+/// Run one case and describe it.
+pub fn run_case(
+    robot: &RobotParams,
+    scene: &Scene,
+    spec: &WorkspaceSpec,
+    opts: &RunOptions,
+) -> Result<(Computed, CaseReport)> {
+    let problem = Problem::new(robot, scene, spec)?;
+    let meter = PeakMeter::start();
+    let t = Instant::now();
+    let c = compute(&problem, opts)?;
+    let elapsed = t.elapsed().as_secs_f64();
+    let peak = meter.peak_bytes();
+    let m = c.outcome.metrics;
+    let report = CaseReport {
+        mode: if spec.locks == 0 { "nolock".into() } else { format!("lock{}", spec.locks) },
+        scene: scene.name.clone(),
+        robot: robot.name.clone(),
+        locks: spec.locks,
+        nl: spec.nl,
+        nc: spec.nc,
+        samples: m.samples,
+        kept: m.kept,
+        cells: m.cells,
+        area_m2: m.area_m2,
+        pose_bins: m.pose_bins,
+        mean_heading_span_deg: m.mean_heading_span_deg,
+        dexterous_cells: m.dexterous_cells,
+        elapsed_s: elapsed,
+        samples_per_s: m.samples as f64 / elapsed,
+        peak_bytes: peak,
+        method: spec.method,
+        collision: spec.collision,
+        h_m: spec.cell,
+        delta_deg: spec.bin_deg,
+        spacing_m: spec.spacing,
+        grid_samples: c.grid_samples as f64,
+        threads: if opts.parallel { rayon::current_num_threads() } else { 1 },
+        layer_sizes: c.layer_sizes.clone(),
+        dp_grid: (spec.method == Method::Propagate).then_some((spec.dp_cell, spec.dp_bin_deg)),
+        representative: c.outcome.representative.as_ref().map(|r| RepOut {
+            steps: r.steps.clone(),
+            x_m: r.tip.x,
+            y_m: r.tip.y,
+            phi_deg: r.tip.phi.to_degrees(),
+            depth_m: r.depth,
+        }),
+    };
+    Ok((c, report))
+}
+
+/// The spec of the command line.
+fn spec_of(a: &WorkspaceArgs) -> WorkspaceSpec {
+    let method = match a.method {
+        MethodArg::Enumerate => Method::Enumerate,
+        MethodArg::Propagate => Method::Propagate,
+        MethodArg::Auto if a.locks <= 1 => Method::Enumerate,
+        MethodArg::Auto => Method::Propagate,
+    };
+    WorkspaceSpec {
+        locks: a.locks,
+        nl: a.nl,
+        nc: a.nc,
+        cell: a.h,
+        bin_deg: a.delta.to_degrees(),
+        spacing: a.spacing,
+        collision: match a.collision {
+            CollisionArg::Reference => CollisionMode::Reference,
+            CollisionArg::Exact => CollisionMode::Exact,
+        },
+        method,
+        dp_cell: a.dp_cell,
+        dp_bin_deg: a.dp_bin.to_degrees(),
+    }
+}
+
+/// A readable summary of one case.
+pub fn table(r: &CaseReport) -> String {
+    let mut s = format!(
+        "workspace of robot {} in scene {}: {} ({} lock{}), n_L = {}, n_c = {}, {}, {} collision\n",
+        r.robot,
+        r.scene,
+        r.mode,
+        r.locks,
+        if r.locks == 1 { "" } else { "s" },
+        r.nl,
+        r.nc,
+        match r.method {
+            Method::Enumerate => "every sample".to_string(),
+            Method::Propagate => format!(
+                "pose-set propagation on {} mm x {} deg",
+                short(r.dp_grid.map_or(0.0, |g| g.0 * 1e3)),
+                short(r.dp_grid.map_or(0.0, |g| g.1))
+            ),
+        },
+        match r.collision {
+            CollisionMode::Reference => format!("reference ({} mm points)", short(r.spacing_m * 1e3)),
+            CollisionMode::Exact => "exact".to_string(),
+        }
+    );
+    let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<28} {v}\n"));
+    line("samples", format!("{}", r.samples));
+    line("kept", format!("{}", r.kept));
+    line(&format!("cells ({} mm)", short(r.h_m * 1e3)), format!("{}", r.cells));
+    line("area", format!("{} m^2", short(r.area_m2)));
+    line(&format!("pose bins ({} deg)", short(r.delta_deg)), format!("{}", r.pose_bins));
+    line("mean heading span", format!("{} deg", short(r.mean_heading_span_deg)));
+    line("dexterous cells (>= 90 deg)", format!("{}", r.dexterous_cells));
+    line("time", format!("{} s ({} samples/s, {} threads)", short(r.elapsed_s), short(r.samples_per_s), r.threads));
+    line("peak memory", format!("{} MB", short(r.peak_bytes as f64 / 1e6)));
+    if !r.layer_sizes.is_empty() {
+        line("states per layer", format!("{:?}", r.layer_sizes));
+    }
+    if let Some(rep) = &r.representative {
+        line(
+            "deepest tip",
+            format!(
+                "x = {} mm, y = {} mm, phi = {} deg",
+                short(rep.x_m * 1e3),
+                short(rep.y_m * 1e3),
+                short(rep.phi_deg)
+            ),
+        );
+    }
+    s
+}
+
+pub fn run(a: WorkspaceArgs) -> Result<()> {
+    let robot = super::load_robot(&a.robot)?;
+    let scene = super::load_scene(&a.scene)?;
+    let spec = spec_of(&a);
+    if let Some(p) = &a.plot {
+        check_plot_path(p)?;
+    }
+    let bar = Bar::new(!a.quiet);
+    let opts = RunOptions { parallel: !a.serial, representative: a.plot.is_some(), progress: Some(&bar) };
+    let (c, report) = run_case(&robot, &scene, &spec, &opts)?;
+    bar.finish();
+    if let Some(path) = &a.plot {
+        plot_case(path, &scene, &c, &report)?;
+    }
+    emit(&a.json, &report, || table(&report))
+}
+
+/// Refuse a plot path of an unknown format before computing.
+pub fn check_plot_path(p: &Path) -> Result<()> {
+    match p.extension().and_then(|e| e.to_str()) {
+        Some("svg") | Some("png") => Ok(()),
+        _ => anyhow::bail!("--plot {}: the file name must end in .svg or .png", p.display()),
+    }
+}
+
+fn plot_case(path: &Path, scene: &Scene, c: &Computed, r: &CaseReport) -> Result<()> {
+    use vine_plot::study::{body, span_grid};
+    let grid = span_grid(&c.outcome.poses, r.h_m, r.delta_deg);
+    let title = format!("{} in {} (n_L {}, n_c {})", r.mode, r.scene, r.nl, r.nc);
+    if scene.obstacles.is_empty() && scene.region == vine_model::Region::All {
+        if r.locks == 0 {
+            vine_plot::positions(path, &title, &grid)?;
+        } else {
+            vine_plot::heading_span(path, &title, &grid)?;
+        }
+    } else {
+        let empty = vine_plot::CellGrid::default();
+        let label = if r.locks == 0 { "non-locking body" } else { "locking body" };
+        let bodies: Vec<vine_plot::Body> =
+            c.outcome.representative.iter().map(|rep| body(label, &rep.arcs, scene.base, 0.002)).collect();
+        let (nolock, lock) = if r.locks == 0 { (&grid, &empty) } else { (&empty, &grid) };
+        vine_plot::scene_workspace(path, &title, scene, nolock, lock, &bodies)?;
+    }
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+/// Make sure a folder exists.
+pub fn ensure_dir(p: &Path) -> Result<()> {
+    std::fs::create_dir_all(p).with_context(|| format!("{}: cannot create directory", p.display()))
+}
