@@ -474,3 +474,207 @@ mod tests {
         }
     }
 }
+
+/// Below this |bend| an arc's distance is computed as a straight segment's
+/// (the sagitta, ell |theta| / 8, is then below 0.1 um for arcs under 1 m).
+const STRAIGHT_BEND: f64 = 1e-6;
+
+/// An arc in its own local frame, mirrored so its curvature is positive:
+/// centre (r, 0), points at polar angles pi - t for t in [0, theta].
+struct LocalArc {
+    start: Pose,
+    s_phi: f64,
+    c_phi: f64,
+    flip: bool,
+    /// Radius (m); infinite for a straight arc.
+    r: f64,
+    theta: f64,
+    p0: Point2,
+    p1: Point2,
+}
+
+impl LocalArc {
+    fn new(start: Pose, arc: &Arc) -> Self {
+        let (s_phi, c_phi) = sin_cos(start.phi);
+        let flip = arc.bend < 0.0;
+        let theta = arc.bend.abs();
+        let end = arc.end_point();
+        let p1 = Point2::new(if flip { -end.x } else { end.x }, end.y);
+        let r = if theta < STRAIGHT_BEND || arc.length <= 0.0 { f64::INFINITY } else { arc.length / theta };
+        LocalArc { start, s_phi, c_phi, flip, r, theta, p0: Point2::ORIGIN, p1 }
+    }
+
+    fn local(&self, p: Point2) -> Point2 {
+        let dx = p.x - self.start.x;
+        let dy = p.y - self.start.y;
+        let q = Point2::new(self.c_phi * dx - self.s_phi * dy, self.s_phi * dx + self.c_phi * dy);
+        if self.flip { Point2::new(-q.x, q.y) } else { q }
+    }
+
+    /// Whether the polar angle of `v` (relative to the centre) is on the arc.
+    fn on_arc(&self, v: Point2) -> bool {
+        if self.theta >= 2.0 * PI {
+            return true;
+        }
+        // Arc angles are pi - t, t in [0, theta]: measure t = pi - angle in [0, 2 pi).
+        let ang = libm::atan2(v.y, v.x);
+        let mut t = PI - ang;
+        if t < 0.0 {
+            t += 2.0 * PI;
+        }
+        if t >= 2.0 * PI {
+            t -= 2.0 * PI;
+        }
+        t <= self.theta
+    }
+
+    /// Distance from a local point to the arc.
+    fn point_distance(&self, q: Point2) -> f64 {
+        if self.r.is_infinite() {
+            return libm::sqrt(crate::scene::segment_distance_squared(q, self.p0, self.p1));
+        }
+        let v = Point2::new(q.x - self.r, q.y);
+        let d = libm::hypot(v.x, v.y);
+        if self.on_arc(v) { (d - self.r).abs() } else { q.distance(self.p0).min(q.distance(self.p1)) }
+    }
+
+    /// Distance from a local segment a-b to the arc.
+    fn segment_distance(&self, a: Point2, b: Point2) -> f64 {
+        let seg = |p: Point2| libm::sqrt(crate::scene::segment_distance_squared(p, a, b));
+        let mut best = self.point_distance(a).min(self.point_distance(b)).min(seg(self.p0)).min(seg(self.p1));
+        if best == 0.0 {
+            return 0.0;
+        }
+        let ab = Point2::new(b.x - a.x, b.y - a.y);
+        let len2 = ab.x * ab.x + ab.y * ab.y;
+        if len2 == 0.0 {
+            return best;
+        }
+        if self.r.is_infinite() {
+            // Two segments: they cross when each straddles the other.
+            let cross = |o: Point2, p: Point2, q: Point2| (p.x - o.x) * (q.y - o.y) - (p.y - o.y) * (q.x - o.x);
+            let (d1, d2) = (cross(a, b, self.p0), cross(a, b, self.p1));
+            let (d3, d4) = (cross(self.p0, self.p1, a), cross(self.p0, self.p1, b));
+            if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+                return 0.0;
+            }
+            return best;
+        }
+        // Foot of the perpendicular from the centre on the line.
+        let c = Point2::new(self.r, 0.0);
+        let t = ((c.x - a.x) * ab.x + (c.y - a.y) * ab.y) / len2;
+        let f = Point2::new(a.x + t * ab.x, a.y + t * ab.y);
+        let h = c.distance(f);
+        // Line-circle crossings.
+        if h <= self.r {
+            let half = libm::sqrt((self.r * self.r - h * h).max(0.0) / len2);
+            for tt in [t - half, t + half] {
+                if (0.0..=1.0).contains(&tt) {
+                    let x = Point2::new(a.x + tt * ab.x - c.x, a.y + tt * ab.y - c.y);
+                    if self.on_arc(x) {
+                        return 0.0;
+                    }
+                }
+            }
+        }
+        // Interior critical points: circle points on the perpendicular.
+        if (0.0..=1.0).contains(&t) && h > 0.0 {
+            let u = Point2::new((f.x - c.x) / h, (f.y - c.y) / h);
+            for sgn in [1.0, -1.0] {
+                let v = Point2::new(sgn * self.r * u.x, sgn * self.r * u.y);
+                if self.on_arc(v) {
+                    best = best.min(seg(Point2::new(c.x + v.x, c.y + v.y)));
+                }
+            }
+        }
+        best
+    }
+}
+
+/// Exact distance from the arc grown from `start` (world frame) to an
+/// obstacle: 0 when they touch or the arc is inside a filled obstacle.
+///
+/// ```
+/// use vine_model::collision::arc_distance;
+/// use vine_model::{Arc, Obstacle, Point2, Pose};
+/// let bar = Obstacle::Segment { a: Point2::new(-0.1, 0.25), b: Point2::new(0.1, 0.25) };
+/// let d = arc_distance(Pose::BASE, &Arc::new(0.0, 0.2), &bar);
+/// assert!((d - 0.05).abs() < 1e-12);
+/// ```
+pub fn arc_distance(start: Pose, arc: &Arc, obstacle: &Obstacle) -> f64 {
+    let la = LocalArc::new(start, arc);
+    let mut best = f64::INFINITY;
+    obstacle.for_each_edge(|a, b| {
+        if best > 0.0 {
+            best = best.min(la.segment_distance(la.local(a), la.local(b)));
+        }
+    });
+    if best > 0.0 && obstacle.is_filled() && obstacle.distance_squared(start.position()) == 0.0 {
+        return 0.0;
+    }
+    best
+}
+
+/// The clearance of a body (arcs from the base, robot frame) in a scene: the
+/// smallest distance from its centreline to any obstacle, less the half-width
+/// w (m). Negative when the body is closer than w; infinite with no
+/// obstacles.
+pub fn body_clearance(scene: &Scene, arcs: &[Arc], w: f64) -> f64 {
+    let mut start = Pose::BASE;
+    let mut best = f64::INFINITY;
+    for arc in arcs {
+        let world = scene.base.compose(start);
+        for o in &scene.obstacles {
+            best = best.min(arc_distance(world, arc, o));
+        }
+        start = crate::kinematics::advance(start, arc);
+    }
+    best - w
+}
+
+#[cfg(test)]
+mod distance_tests {
+    use super::*;
+
+    fn dense(start: Pose, arc: &Arc, o: &Obstacle) -> f64 {
+        let n = 20_000;
+        (0..=n)
+            .map(|i| {
+                let p = start.transform_point(arc.point_at(arc.length * i as f64 / n as f64));
+                o.distance(p)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn matches_dense_sampling() {
+        let obstacles = [
+            Obstacle::Segment { a: Point2::new(-0.1, 0.25), b: Point2::new(0.1, 0.25) },
+            Obstacle::Segment { a: Point2::new(-0.15, -0.1), b: Point2::new(-0.15, 0.2) },
+            Obstacle::Rectangle { min: Point2::new(0.1, 0.3), max: Point2::new(0.2, 0.35) },
+            Obstacle::Polygon {
+                vertices: alloc::vec![Point2::new(0.0, 0.5), Point2::new(0.1, 0.55), Point2::new(-0.05, 0.6)],
+            },
+        ];
+        let mut seed = 12345u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..400 {
+            let start = Pose::new(rnd() * 0.4 - 0.2, rnd() * 0.4, rnd() * 6.0 - 3.0);
+            let arc = Arc::new(rnd() * 16.0 - 8.0, rnd() * 0.6);
+            let arc = if rnd() < 0.1 { Arc::new(0.0, arc.length) } else { arc };
+            for o in &obstacles {
+                let exact = arc_distance(start, &arc, o);
+                let approx = dense(start, &arc, o);
+                // Dense sampling over-estimates by at most half a step.
+                let step = arc.length / 20_000.0;
+                assert!(exact <= approx + 1e-12, "{start:?} {arc:?} {o:?}: {exact} > {approx}");
+                assert!(approx - exact <= step + 1e-9, "{start:?} {arc:?} {o:?}: {exact} vs {approx}");
+            }
+        }
+    }
+}

@@ -54,6 +54,10 @@ pub struct RobotParams {
     pub hold_pressure: f64,
     /// Main pressure while growing (Pa), above P_g.
     pub grow_pressure: f64,
+    /// Tendon reel speed at the tendon (m/s), for step durations.
+    pub tendon_speed: f64,
+    /// Locking body eversion speed (m/s), for step durations.
+    pub locking_speed: f64,
 }
 
 impl RobotParams {
@@ -98,6 +102,10 @@ impl RobotParams {
             hold_pressure: 28_000.0,
             // ASSUMPTION: the highest main pressure tested (Sec. V-B).
             grow_pressure: 41_000.0,
+            // ASSUMPTION: not given in the paper (a slow, safe DC reel speed).
+            tendon_speed: 0.010,
+            // ASSUMPTION: not given in the paper.
+            locking_speed: 0.010,
         }
     }
 

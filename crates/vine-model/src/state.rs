@@ -300,6 +300,33 @@ impl RobotState {
         Ok(())
     }
 
+    /// Evert `dl` (m, > 0) more into the free segment while steering it, so
+    /// that it ends with tendon displacements `tendons`. The displacements
+    /// move in proportion to the growth, so a segment grown from nothing
+    /// keeps one curvature throughout: MODEL.md section 4's "each segment
+    /// grows at its final curvature". The limits are linear in (length,
+    /// displacement), so a valid start and end make every state between
+    /// them valid.
+    pub fn grow_steered(
+        &mut self,
+        dl: f64,
+        tendons: TendonDisplacement,
+        params: &RobotParams,
+    ) -> Result<(), StateError> {
+        Self::finite("growth", dl)?;
+        if dl <= 0.0 {
+            return Err(StateError::NotPositive { quantity: "growth", value: dl });
+        }
+        let length = self.everted_length() + dl;
+        if length > params.max_length * (1.0 + LENGTH_TOL) {
+            return Err(StateError::TooLong { length, max: params.max_length });
+        }
+        let free = Segment { length: self.free.length + dl, tendons };
+        check_segment(&free, params.min_side_arc_ratio)?;
+        self.free = free;
+        Ok(())
+    }
+
     /// Invert `dl` (m, > 0) of the free segment back into the base.
     pub fn retract(&mut self, dl: f64, params: &RobotParams) -> Result<(), StateError> {
         Self::finite("retraction", dl)?;
@@ -467,6 +494,19 @@ mod tests {
         s.unlock(&p).unwrap();
         assert_eq!(s.locked().len(), 0);
         assert!((s.free().tendons.b + 0.03).abs() < 1e-15);
+    }
+
+    #[test]
+    fn grow_steered_keeps_the_final_curvature() {
+        let p = p();
+        let mut s = RobotState::new();
+        s.grow_steered(0.2, TendonDisplacement::new(0.0, -0.05), &p).unwrap();
+        assert!((s.free().curvature(p.tendon_offset) - (0.05 / 0.032) / 0.175).abs() < 1e-12);
+        assert!(matches!(
+            s.grow_steered(0.1, TendonDisplacement::new(0.0, -0.2), &p),
+            Err(StateError::SideArcTooShort { .. })
+        ));
+        assert_eq!(s.everted_length(), 0.2);
     }
 
     #[test]

@@ -18,6 +18,18 @@ pub(crate) const OBSTACLE: RGBColor = RGBColor(90, 90, 90);
 /// Background grid lines.
 pub(crate) const GRID_LINE: RGBColor = RGBColor(225, 225, 225);
 
+/// A title's second line.
+pub(crate) const NOTE: RGBColor = RGBColor(80, 80, 80);
+
+/// The locked segments of a planned body (dark orange).
+pub(crate) const PLAN_LOCKED: RGBColor = RGBColor(214, 84, 0);
+/// The free segment of a planned body (blue).
+pub(crate) const PLAN_FREE: RGBColor = RGBColor(31, 100, 190);
+/// The intermediate shapes of a plan (light grey).
+pub(crate) const PLAN_STEP: RGBColor = RGBColor(185, 185, 185);
+/// The target pose of a plan (dark green).
+pub(crate) const PLAN_TARGET: RGBColor = RGBColor(0, 128, 64);
+
 /// Body polylines: the first two match the modes (dark enough to show on the
 /// cells), then more distinct colours.
 pub(crate) const BODY: [RGBColor; 6] = [

@@ -16,7 +16,7 @@ use crate::frame::{
 use crate::{Body, CellGrid, HeadingPoint};
 
 /// Padding of every plot range (fraction of each side).
-const PAD: f64 = 0.05;
+pub(crate) const PAD: f64 = 0.05;
 
 fn occupied(v: f32) -> Option<()> {
     CellGrid::is_occupied_value(v).then_some(())
@@ -32,16 +32,16 @@ fn rect_bounds<K>(r: &CellRect<K>, h: f64) -> Bounds {
     Bounds { x0, x1, y0, y1 }
 }
 
-fn point_bounds(x: f64, y: f64) -> Bounds {
+pub(crate) fn point_bounds(x: f64, y: f64) -> Bounds {
     Bounds { x0: x, x1: x, y0: y, y1: y }
 }
 
-fn mm(p: Point2) -> (f64, f64) {
+pub(crate) fn mm(p: Point2) -> (f64, f64) {
     (p.x * 1000.0, p.y * 1000.0)
 }
 
 /// The plotted range of a map chart and its plotting area size in pixels.
-fn chart_frame<DB: DrawingBackend>(chart: &MapChart<'_, DB>) -> (Bounds, (u32, u32)) {
+pub(crate) fn chart_frame<DB: DrawingBackend>(chart: &MapChart<'_, DB>) -> (Bounds, (u32, u32)) {
     let (x, y) = (chart.x_range(), chart.y_range());
     (Bounds { x0: x.start, x1: x.end, y0: y.start, y1: y.end }, chart.plotting_area().dim_in_pixel())
 }
@@ -257,7 +257,7 @@ pub(crate) struct SceneWorkspace<'a> {
 }
 
 /// The finite parts of the region boundary inside `r` (mm).
-fn region_edges(region: &Region, r: &Bounds) -> Vec<((f64, f64), (f64, f64))> {
+pub(crate) fn region_edges(region: &Region, r: &Bounds) -> Vec<((f64, f64), (f64, f64))> {
     // Infinite ends become points well outside the plot before clipping.
     let big = 10.0 * ((r.x1 - r.x0) + (r.y1 - r.y0));
     let cx = |v: f64| (v * 1000.0).clamp(r.x0 - big, r.x1 + big);
@@ -286,7 +286,7 @@ fn region_edges(region: &Region, r: &Bounds) -> Vec<((f64, f64), (f64, f64))> {
 
 /// The base marker: a triangle pointing along the base heading, `size` mm
 /// long.
-fn base_triangle(scene: &Scene, size: f64) -> Vec<(f64, f64)> {
+pub(crate) fn base_triangle(scene: &Scene, size: f64) -> Vec<(f64, f64)> {
     let s = size / 1000.0;
     [(0.0, 0.6 * s), (-0.4 * s, -0.4 * s), (0.4 * s, -0.4 * s)]
         .into_iter()
@@ -325,7 +325,7 @@ pub(crate) fn simplify(points: &[(f64, f64)], tolerance: f64) -> Vec<(f64, f64)>
 /// A thick polyline drawn as separate segments with round joints. (A bitmap
 /// rasterises a thick multi-point path as one polygon, which leaves thin
 /// spots where the outline overlaps itself; single segments stay clean.)
-fn thick_polyline<DB: DrawingBackend>(
+pub(crate) fn thick_polyline<DB: DrawingBackend>(
     chart: &mut MapChart<'_, DB>,
     pts: &[(f64, f64)],
     colour: RGBAColor,
@@ -340,6 +340,105 @@ where
     if r > 0 {
         chart.draw_series(pts.iter().map(|&p| Circle::new(p, r, colour.filled())))?;
     }
+    Ok(())
+}
+
+/// The finite sides of the scene's region of interest inside `bounds` as a
+/// dashed black line, with the legend entry "region of interest" (none when
+/// no side shows).
+pub(crate) fn draw_region<'a, DB: DrawingBackend + 'a>(
+    chart: &mut MapChart<'a, DB>,
+    scene: &Scene,
+    bounds: &Bounds,
+    labels: &mut Vec<String>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let dashed = BLACK.stroke_width(2);
+    let edges = region_edges(&scene.region, bounds);
+    if !edges.is_empty() {
+        let label = "region of interest";
+        chart
+            .draw_series(edges.iter().map(|&(a, b)| DashedPathElement::new(vec![a, b], 10, 7, dashed)))?
+            .label(label)
+            .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 6, 4, dashed));
+        labels.push(label.into());
+    }
+    Ok(())
+}
+
+/// The scene's obstacles: segments as thick black lines, rectangles and
+/// polygons filled dark grey with a black outline, with one legend entry
+/// "obstacle" (styled as the first obstacle). Their bounding boxes go to
+/// `ink`.
+pub(crate) fn draw_obstacles<'a, DB: DrawingBackend + 'a>(
+    chart: &mut MapChart<'a, DB>,
+    scene: &Scene,
+    ink: &mut Vec<Bounds>,
+    labels: &mut Vec<String>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let wall = BLACK.stroke_width(5);
+    let outline = BLACK.stroke_width(2);
+    for (i, o) in scene.obstacles.iter().enumerate() {
+        let (lo, hi) = o.bounds();
+        ink.push(Bounds { x0: lo.x * 1000.0, x1: hi.x * 1000.0, y0: lo.y * 1000.0, y1: hi.y * 1000.0 });
+        let anno = match o {
+            Obstacle::Segment { a, b } => {
+                chart.draw_series(std::iter::once(PathElement::new(vec![mm(*a), mm(*b)], wall)))?
+            }
+            Obstacle::Rectangle { min, max } => {
+                chart.draw_series(std::iter::once(Rectangle::new([mm(*min), mm(*max)], OBSTACLE.filled())))?;
+                chart.draw_series(std::iter::once(Rectangle::new([mm(*min), mm(*max)], outline)))?
+            }
+            Obstacle::Polygon { vertices } => {
+                let pts: Vec<(f64, f64)> = vertices.iter().map(|v| mm(*v)).collect();
+                chart.draw_series(std::iter::once(Polygon::new(pts.clone(), OBSTACLE.filled())))?;
+                let edges = pts.iter().zip(pts.iter().cycle().skip(1));
+                chart.draw_series(edges.map(|(a, b)| PathElement::new(vec![*a, *b], outline)))?
+            }
+        };
+        if i == 0 {
+            anno.label("obstacle");
+            if o.is_filled() {
+                anno.legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + Rectangle::new([(0, -7), (20, 7)], OBSTACLE.filled())
+                        + Rectangle::new([(0, -7), (20, 7)], outline)
+                });
+            } else {
+                anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], wall));
+            }
+            labels.push("obstacle".into());
+        }
+    }
+    Ok(())
+}
+
+/// The base marker (a black triangle 2.5 % of the longer side of `bounds`
+/// long) with the legend entry "base"; its position goes to `ink`.
+pub(crate) fn draw_base<'a, DB: DrawingBackend + 'a>(
+    chart: &mut MapChart<'a, DB>,
+    scene: &Scene,
+    bounds: &Bounds,
+    ink: &mut Vec<Bounds>,
+    labels: &mut Vec<String>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let size = 0.025 * (bounds.x1 - bounds.x0).max(bounds.y1 - bounds.y0);
+    let tri = base_triangle(scene, size);
+    let (bx, by) = mm(scene.base.position());
+    ink.push(point_bounds(bx, by));
+    chart
+        .draw_series(std::iter::once(Polygon::new(tri, BLACK.filled())))?
+        .label("base")
+        .legend(|(x, y)| Polygon::new(vec![(x + 10, y - 8), (x + 3, y + 7), (x + 17, y + 7)], BLACK.filled()));
+    labels.push("base".into());
     Ok(())
 }
 
@@ -391,53 +490,8 @@ impl Figure for SceneWorkspace<'_> {
             labels.push(label);
         }
 
-        // The region of interest.
-        let dashed = BLACK.stroke_width(2);
-        let edges = region_edges(&scene.region, &bounds);
-        if !edges.is_empty() {
-            let label = "region of interest";
-            chart
-                .draw_series(edges.iter().map(|&(a, b)| DashedPathElement::new(vec![a, b], 10, 7, dashed)))?
-                .label(label)
-                .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 6, 4, dashed));
-            labels.push(label.into());
-        }
-
-        // Obstacles.
-        let wall = BLACK.stroke_width(5);
-        let outline = BLACK.stroke_width(2);
-        for (i, o) in scene.obstacles.iter().enumerate() {
-            let (lo, hi) = o.bounds();
-            ink.push(Bounds { x0: lo.x * 1000.0, x1: hi.x * 1000.0, y0: lo.y * 1000.0, y1: hi.y * 1000.0 });
-            let anno = match o {
-                Obstacle::Segment { a, b } => {
-                    chart.draw_series(std::iter::once(PathElement::new(vec![mm(*a), mm(*b)], wall)))?
-                }
-                Obstacle::Rectangle { min, max } => {
-                    chart.draw_series(std::iter::once(Rectangle::new([mm(*min), mm(*max)], OBSTACLE.filled())))?;
-                    chart.draw_series(std::iter::once(Rectangle::new([mm(*min), mm(*max)], outline)))?
-                }
-                Obstacle::Polygon { vertices } => {
-                    let pts: Vec<(f64, f64)> = vertices.iter().map(|v| mm(*v)).collect();
-                    chart.draw_series(std::iter::once(Polygon::new(pts.clone(), OBSTACLE.filled())))?;
-                    let edges = pts.iter().zip(pts.iter().cycle().skip(1));
-                    chart.draw_series(edges.map(|(a, b)| PathElement::new(vec![*a, *b], outline)))?
-                }
-            };
-            if i == 0 {
-                anno.label("obstacle");
-                if o.is_filled() {
-                    anno.legend(move |(x, y)| {
-                        EmptyElement::at((x, y))
-                            + Rectangle::new([(0, -7), (20, 7)], OBSTACLE.filled())
-                            + Rectangle::new([(0, -7), (20, 7)], outline)
-                    });
-                } else {
-                    anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], wall));
-                }
-                labels.push("obstacle".into());
-            }
-        }
+        draw_region(&mut chart, scene, &bounds, &mut labels)?;
+        draw_obstacles(&mut chart, scene, &mut ink, &mut labels)?;
 
         // Bodies: a white halo under each line keeps it visible on any cell.
         let tolerance = 0.3 * (bounds.x1 - bounds.x0) / px.0.max(1) as f64;
@@ -458,15 +512,7 @@ impl Figure for SceneWorkspace<'_> {
             labels.push(body.label.clone());
         }
 
-        // The base.
-        let size = 0.025 * (bounds.x1 - bounds.x0).max(bounds.y1 - bounds.y0);
-        let tri = base_triangle(scene, size);
-        ink.push(point_bounds(bx, by));
-        chart
-            .draw_series(std::iter::once(Polygon::new(tri.clone(), BLACK.filled())))?
-            .label("base")
-            .legend(|(x, y)| Polygon::new(vec![(x + 10, y - 8), (x + 3, y + 7), (x + 17, y + 7)], BLACK.filled()));
-        labels.push("base".into());
+        draw_base(&mut chart, scene, &bounds, &mut ink, &mut labels)?;
 
         let label_refs: Vec<&str> = labels.iter().map(String::as_str).collect();
         let pos = legend_corner(bounds, px, legend_size(&label_refs), ink.into_iter());

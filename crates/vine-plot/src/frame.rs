@@ -12,8 +12,8 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use crate::{Body, CellGrid, HeadingPoint, PlotError};
-use vine_model::Scene;
+use crate::{Body, CellGrid, HeadingPoint, PlanShape, PlotError};
+use vine_model::{Pose, Scene};
 
 /// Figure size in pixels (PNG) or SVG user units.
 pub(crate) const SIZE: (u32, u32) = (1000, 900);
@@ -24,6 +24,8 @@ pub(crate) const TITLE_SIZE: f64 = 30.0;
 pub(crate) const LABEL_SIZE: f64 = 18.0;
 pub(crate) const DESC_SIZE: f64 = 21.0;
 pub(crate) const LEGEND_SIZE: f64 = 18.0;
+/// The optional second line under a title.
+pub(crate) const NOTE_SIZE: f64 = 21.0;
 
 const FONT_BYTES: &[u8] = include_bytes!("../fonts/DejaVuSans.ttf");
 
@@ -148,6 +150,35 @@ pub(crate) fn check_scene(out: &Path, scene: &Scene, bodies: &[Body]) -> Result<
     for body in bodies {
         if body.points.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
             return Err(input_error(out, format!("body \"{}\": non-finite point", body.label)));
+        }
+    }
+    Ok(())
+}
+
+/// A target pose must be finite.
+pub(crate) fn check_pose(out: &Path, name: &str, p: Pose) -> Result<(), PlotError> {
+    if p.x.is_finite() && p.y.is_finite() && p.phi.is_finite() {
+        return Ok(());
+    }
+    Err(input_error(out, format!("{name}: non-finite pose ({} m, {} m, {} rad)", p.x, p.y, p.phi)))
+}
+
+/// A plan shape must have finite points and lock no more segments than it
+/// has (a shape or segment without points is fine).
+pub(crate) fn check_plan_shape(out: &Path, name: &str, shape: &PlanShape) -> Result<(), PlotError> {
+    if shape.locked > shape.segments.len() {
+        return Err(input_error(
+            out,
+            format!("{name}: {} locked segments but only {} segments", shape.locked, shape.segments.len()),
+        ));
+    }
+    for (i, seg) in shape.segments.iter().enumerate() {
+        if let Some(j) = seg.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
+            let p = seg[j];
+            return Err(input_error(
+                out,
+                format!("{name}: segment {i}, point {j}: non-finite point ({}, {})", p.x, p.y),
+            ));
         }
     }
     Ok(())
@@ -312,6 +343,26 @@ where
         return Ok(root.margin(10, 0, 0, 0));
     }
     Ok(root.margin(12, 0, 0, 0).titled(title, (FONT, TITLE_SIZE))?)
+}
+
+/// The area below a title line and, when `note` has text, a smaller grey
+/// line under it (its whitespace collapsed to single spaces).
+pub(crate) fn titled_with_note<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    note: Option<&str>,
+) -> Result<DrawingArea<DB, Shift>, DrawError>
+where
+    DB::ErrorType: 'static,
+{
+    let area = titled(root, title)?;
+    match note.map(one_line).filter(|n| !n.is_empty()) {
+        None => Ok(area),
+        Some(note) => {
+            let style = TextStyle::from((FONT, NOTE_SIZE).into_font()).color(&crate::colour::NOTE);
+            Ok(area.titled(&note, style)?.margin(4, 0, 0, 0))
+        }
+    }
 }
 
 /// The legend corner of the plotting area that hides the least of what is

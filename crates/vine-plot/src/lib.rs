@@ -10,7 +10,9 @@
 //! - [`headings`]: the reached headings of both modes over position as a 3D
 //!   scatter (Fig. 5(c));
 //! - [`scene_workspace`]: the reached region of both modes over a scene with
-//!   its obstacles, region of interest, base and example bodies (Figs. 6, 7).
+//!   its obstacles, region of interest, base and example bodies (Figs. 6, 7);
+//! - [`plan`]: a motion plan over its scene: the target pose, the shapes of
+//!   the executed steps and the final body with its locked and free segments.
 //!
 //! The output format comes from the file name: `.svg` or `.png`. Rendering
 //! needs no system font and no graphics library: the text is drawn with a
@@ -31,12 +33,13 @@
 
 use std::path::Path;
 
-use vine_model::{Point2, Scene};
+use vine_model::{Point2, Pose, Scene};
 
 mod cells;
 mod colour;
 mod figures;
 mod frame;
+mod plan;
 pub mod study;
 
 /// A map over square position cells (cell `(ix, iy)` covers
@@ -124,6 +127,20 @@ pub struct Body {
     pub label: String,
     /// Centerline points from base to tip (world frame, m).
     pub points: Vec<Point2>,
+}
+
+/// One planned body shape to draw: its segments' centrelines, base first
+/// (world frame, m). `locked` says how many of the first segments are locked.
+///
+/// A segment without points draws nothing; `locked` must not exceed the
+/// number of segments.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlanShape {
+    /// The centreline of each segment from its start to its end, base
+    /// segment first (world frame, m).
+    pub segments: Vec<Vec<Point2>>,
+    /// How many of the first segments are locked (the rest are free).
+    pub locked: usize,
 }
 
 /// Why a figure could not be written. Every message is one line and names the
@@ -233,4 +250,40 @@ pub fn scene_workspace(
     frame::check_grid(out, "lock", lock)?;
     frame::check_scene(out, scene, bodies)?;
     frame::render(out, &figures::SceneWorkspace { title, scene, nolock, lock, bodies })
+}
+
+/// A motion plan over its scene.
+///
+/// Draws the obstacles and the finite sides of the region of interest (dashed)
+/// as [`scene_workspace`] does, the base marker, the target as a small circle
+/// with an arrow of 40 mm (at least 40 px on screen) along its heading (the
+/// approach direction `(sin phi, cos phi)`: the angle from +y, positive
+/// toward +x), the shapes of the executed `steps` as thin light-grey centrelines (drawn first), and the
+/// final shape `last` on top: its locked segments thick in dark orange
+/// ("locked segment"), the free ones thick in blue ("free segment"), with
+/// small dots at the joints between segments, and a legend. `note`, when
+/// given, is a smaller second line under the title. The axes are in mm with
+/// an equal aspect ratio; the plot range is the union of the obstacles, the
+/// base, the target and its arrow and every shape, padded by 5 % and at least
+/// 100 mm on each side.
+///
+/// A shape or segment without points draws nothing; a non-finite coordinate
+/// (of the target, a shape or the scene) or more locked segments than
+/// segments is a [`PlotError::Input`] naming the path.
+pub fn plan(
+    out: &Path,
+    title: &str,
+    note: Option<&str>,
+    scene: &Scene,
+    target: Pose,
+    steps: &[PlanShape],
+    last: &PlanShape,
+) -> Result<(), PlotError> {
+    frame::check_scene(out, scene, &[])?;
+    frame::check_pose(out, "target", target)?;
+    for (i, step) in steps.iter().enumerate() {
+        frame::check_plan_shape(out, &format!("steps[{i}]"), step)?;
+    }
+    frame::check_plan_shape(out, "last", last)?;
+    frame::render(out, &plan::Plan { title, note, scene, target, steps, last })
 }

@@ -117,19 +117,33 @@ pub struct Propagation {
     pub evaluated: u64,
 }
 
+/// The propagated layers 0..=depth (layer i: poses after i segments, each a
+/// collision-free configuration of the grid; states that cannot reach the
+/// region are dropped). The planner searches lock sequences over them.
+pub fn layers(p: &Problem, opts: &RunOptions, depth: u32) -> Result<Vec<Vec<State>>, EngineError> {
+    let grid = DpGrid::new(p).map_err(EngineError::Spec)?;
+    let ctx = Ctx::new(p, opts);
+    Ok(build_layers(&ctx, &grid, opts, depth).0)
+}
+
+fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Vec<Vec<State>>, u64) {
+    let mut layers: Vec<Vec<State>> = vec![vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }]];
+    let mut evaluated = 0u64;
+    for layer in 1..=depth {
+        let prev = layers.last().expect("layer 0");
+        let (next, n) = expand(ctx, grid, prev, opts, &format!("propagating layer {layer}/{depth}"));
+        evaluated += n;
+        layers.push(next);
+    }
+    (layers, evaluated)
+}
+
 /// Run the propagation (any k; k = 0 is the plain enumeration).
 pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
     let grid = DpGrid::new(p).map_err(EngineError::Spec)?;
     let ctx = Ctx::new(p, opts);
     let spec = p.spec;
-    let mut layers: Vec<Vec<State>> = vec![vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }]];
-    let mut evaluated = 0u64;
-    for layer in 1..=spec.locks {
-        let prev = layers.last().expect("layer 0");
-        let (next, n) = expand(&ctx, &grid, prev, opts, &format!("propagating layer {layer}/{}", spec.locks));
-        evaluated += n;
-        layers.push(next);
-    }
+    let (layers, mut evaluated) = build_layers(&ctx, &grid, opts, spec.locks);
     let last = layers.last().expect("layer k");
     let acc = ctx.drive("last segment", last.len(), opts, |wk: &mut Worker, i| {
         let st = last[i];
@@ -146,7 +160,7 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
 }
 
 /// The (j, m) steps from the base to state `i` of layer `l`.
-fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u32)>) {
+pub fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u32)>) {
     let mut steps = Vec::with_capacity(l);
     let (mut l, mut i) = (l, i);
     while l > 0 {

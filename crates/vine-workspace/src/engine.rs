@@ -53,6 +53,10 @@ pub struct RunOptions<'a> {
     pub representative: bool,
     /// Progress observer.
     pub progress: Option<&'a dyn Progress>,
+    /// With `representative`: choose the kept sample nearest this world
+    /// pose instead of the deepest in the region (distance plus 1 mm per
+    /// degree of heading difference).
+    pub target: Option<Pose>,
 }
 
 /// A kept sample chosen to show: the one whose tip is deepest inside the
@@ -201,6 +205,7 @@ pub(crate) struct Ctx<'a> {
     /// The region's bounding box, tested in the kernel.
     pub(crate) region_box: Option<[f64; 4]>,
     pub(crate) region_polygon: bool,
+    pub(crate) target: Option<Pose>,
 }
 
 enum Item {
@@ -293,6 +298,7 @@ impl<'a> Ctx<'a> {
             base_sc: sin_cos(base.phi),
             region_box: (p.scene.region != Region::All).then_some([region_lo.x, region_hi.x, region_lo.y, region_hi.y]),
             region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
+            target: opts.target,
         }
     }
 
@@ -563,9 +569,13 @@ impl Ctx<'_> {
     /// Keep `tip` (world) as the representative if it is deeper.
     fn consider(&self, wk: &mut Worker, tip: Pose) {
         {
-            let depth = match self.p.scene.region {
-                Region::All => tip.position().distance(self.p.scene.base.position()),
-                ref r => r.depth(tip.position()),
+            let depth = match (self.target, &self.p.scene.region) {
+                (Some(t), _) => {
+                    let dphi = vine_model::math::wrap_radians(tip.phi - t.phi).abs();
+                    -(tip.position().distance(t.position()) + 1e-3 * dphi.to_degrees())
+                }
+                (None, Region::All) => tip.position().distance(self.p.scene.base.position()),
+                (None, r) => r.depth(tip.position()),
             };
             let beats = match &wk.best {
                 None => true,

@@ -39,6 +39,37 @@ pub enum Command {
     Demo(DemoArgs),
     /// Time the engines on the benchmark cases against a plain-loop baseline.
     Bench(BenchArgs),
+    /// Plan the steer / grow / lock sequence that brings the tip to a pose.
+    Plan(PlanArgs),
+}
+
+/// `vine plan`.
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// Robot: a preset name (ucsb2021) or a robot file.
+    #[arg(long, default_value = "ucsb2021")]
+    pub robot: String,
+    /// Scene: free, wall_gap, overhead or a scene file.
+    #[arg(long, default_value = "free")]
+    pub scene: String,
+    /// Target tip pose X,Y,PHI in the scene frame, PHI the approach angle
+    /// (from +y, positive toward +x), e.g. -300mm,250mm,-90deg.
+    #[arg(long, value_parser = quantity::target, allow_hyphen_values = true)]
+    pub target: [f64; 3],
+    /// Tolerance POSITION,HEADING.
+    #[arg(long, default_value = "2mm,2deg", value_parser = quantity::tolerance, allow_hyphen_values = true)]
+    pub tol: [f64; 2],
+    /// Most lock events to use.
+    #[arg(long = "max-locks", default_value_t = 2)]
+    pub max_locks: u32,
+    /// First-bend samples per branch of the one-lock family.
+    #[arg(long, default_value_t = 512)]
+    pub samples: usize,
+    /// Draw the plan (scene, steps, final shape, target) to OUT.svg or OUT.png.
+    #[arg(long, value_name = "OUT")]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub json: JsonArg,
 }
 
 /// `vine workspace`.
@@ -167,6 +198,8 @@ pub struct BenchArgs {
 pub enum BenchWhat {
     /// The four workspace cases of the issue, plus k = 2, 3 propagation.
     Workspace,
+    /// One-lock plans in free space and among ten obstacle segments.
+    Plan,
 }
 
 /// Where JSON goes: `--json` alone prints it instead of the table; `--json

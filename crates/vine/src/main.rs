@@ -26,7 +26,11 @@ fn main() -> ExitCode {
             // One line: the chain of causes joined, outermost first.
             let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
             eprintln!("error: {}", msg.join(": "));
-            ExitCode::from(1)
+            if e.downcast_ref::<cmd::Unreachable>().is_some() {
+                ExitCode::from(cmd::UNREACHABLE)
+            } else {
+                ExitCode::from(1)
+            }
         }
     }
 }

@@ -1,6 +1,34 @@
 //! Output: readable tables by default, JSON on request.
+//!
+//! Everything goes through [`write_out`]: when the reader of stdout goes
+//! away (`vine ... | head`), vine stops quietly instead of panicking.
 
 use std::io::Write;
+
+/// Write to stdout; a closed pipe ends the process quietly (exit 0).
+pub fn write_out(args: std::fmt::Arguments) {
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(args).and_then(|_| out.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to stdout: {e}");
+        std::process::exit(1);
+    }
+}
+
+/// `print!` through [`write_out`].
+#[macro_export]
+macro_rules! out {
+    ($($t:tt)*) => { $crate::output::write_out(format_args!($($t)*)) };
+}
+
+/// `println!` through [`write_out`].
+#[macro_export]
+macro_rules! outln {
+    () => { $crate::output::write_out(format_args!("\n")) };
+    ($($t:tt)*) => { $crate::output::write_out(format_args!("{}\n", format_args!($($t)*))) };
+}
 
 use anyhow::{Context, Result};
 use serde::Serialize;
@@ -11,15 +39,14 @@ use crate::args::JsonArg;
 pub fn emit<T: Serialize>(json: &JsonArg, value: &T, table: impl FnOnce() -> String) -> Result<()> {
     match json.json.as_deref() {
         Some(p) if p.as_os_str() == "-" => {
-            let mut out = std::io::stdout().lock();
-            serde_json::to_writer_pretty(&mut out, value)?;
-            writeln!(out)?;
+            let text = serde_json::to_string_pretty(value)?;
+            write_out(format_args!("{text}\n"));
         }
         Some(path) => {
             write_json(path, value)?;
-            print!("{}", table());
+            write_out(format_args!("{}", table()));
         }
-        None => print!("{}", table()),
+        None => write_out(format_args!("{}", table())),
     }
     Ok(())
 }

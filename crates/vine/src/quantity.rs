@@ -53,6 +53,26 @@ pub fn arc(s: &str) -> Result<[f64; 2], String> {
     Ok([finite(t, Dimension::Angle)?, len])
 }
 
+/// A target pose `X,Y,PHI`: two lengths and an angle (m, m, rad).
+pub fn target(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [x, y, phi] = parts.as_slice() else {
+        return Err(format!("\"{s}\" must be X,Y,PHI (e.g. -300mm,250mm,-90deg)"));
+    };
+    Ok([finite(x, Dimension::Length)?, finite(y, Dimension::Length)?, finite(phi, Dimension::Angle)?])
+}
+
+/// A tolerance `POSITION,HEADING`: a length and an angle, both >= 0.
+pub fn tolerance(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [p, h] = parts.as_slice() else {
+        return Err(format!("\"{s}\" must be POSITION,HEADING (e.g. 2mm,2deg)"));
+    };
+    let p = non_negative(p, Dimension::Length, "mm")?;
+    let h = non_negative(h, Dimension::Angle, "deg")?;
+    Ok([p, h])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -65,5 +85,8 @@ mod tests {
         assert_eq!(segment("200mm,0mm,-20mm").unwrap(), [0.2, 0.0, -0.02]);
         assert!(segment("200mm,0mm").is_err());
         assert!(arc("90deg,-1m").is_err());
+        assert_eq!(target("-300mm,250mm,90deg").unwrap()[0], -0.3);
+        assert!(target("1mm,2mm").is_err());
+        assert!(tolerance("2mm,-1deg").is_err());
     }
 }

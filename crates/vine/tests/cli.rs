@@ -240,19 +240,19 @@ fn bad_workspace_values() {
 #[test]
 fn bad_scene_files() {
     let cases = [
-        ("kind.toml", "[[obstacle]]\nkind = \"circle\"\ncentre = [\"0 mm\", \"0 mm\"]\n", "not an obstacle kind"),
+        ("scene-kind.toml", "[[obstacle]]\nkind = \"circle\"\ncentre = [\"0 mm\", \"0 mm\"]\n", "not an obstacle kind"),
         (
-            "open.toml",
+            "scene-open.toml",
             "[[obstacle]]\nkind = \"polygon\"\npoints = [[\"0 mm\", \"0 mm\"], [\"10 mm\", \"0 mm\"], [\"0 mm\", \"10 mm\"]]\n",
             "open polygon",
         ),
         (
-            "nan.toml",
+            "scene-nan.toml",
             "[[obstacle]]\nkind = \"segment\"\nfrom = [\"NaN mm\", \"0 mm\"]\nto = [\"1 mm\", \"0 mm\"]\n",
             "not finite",
         ),
-        ("empty.toml", "[region]\nkind = \"box\"\nx_min = \"10 mm\"\nx_max = \"10 mm\"\n", "empty region"),
-        ("unknown.toml", "colour = \"red\"\n", "unknown field `colour`"),
+        ("scene-empty.toml", "[region]\nkind = \"box\"\nx_min = \"10 mm\"\nx_max = \"10 mm\"\n", "empty region"),
+        ("scene-unknown.toml", "colour = \"red\"\n", "unknown field `colour`"),
     ];
     for (name, text, want) in cases {
         let f = temp_file(name, text);
@@ -262,7 +262,7 @@ fn bad_scene_files() {
         assert!(e.contains(want), "{name}: {e}");
     }
     let ok = temp_file(
-        "fine.toml",
+        "scene-fine.toml",
         "[[obstacle]]\nkind = \"rectangle\"\nmin = [\"100 mm\", \"200 mm\"]\nmax = [\"300 mm\", \"250 mm\"]\n",
     );
     let o = vine(&["workspace", "--scene", &ok, "--nl", "12", "--nc", "9", "--json"]);
@@ -298,4 +298,101 @@ fn demo_writes_figures_and_table() {
     assert_eq!(rows.len(), 6);
     let free1 = rows.iter().find(|r| r["scene"] == "free" && r["mode"] == "lock1").unwrap();
     assert_eq!(free1["samples"], 48_420_180);
+}
+
+#[test]
+fn plan_json_has_the_documented_fields() {
+    let o = vine(&["plan", "--scene", "wall_gap", "--target", "-300mm,250mm,-90deg", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["schema"], "vine-plan/1");
+    assert_eq!(v["reachable"], true);
+    assert!((v["target"]["x_m"].as_f64().unwrap() + 0.3).abs() < 1e-12);
+    assert!((v["target"]["phi_deg"].as_f64().unwrap() + 90.0).abs() < 1e-9);
+    let segs = v["segments"].as_array().unwrap();
+    assert_eq!(segs.len(), v["locks"].as_u64().unwrap() as usize + 1);
+    for s in segs {
+        for k in ["material_length_m", "tendon_a_m", "tendon_b_m"] {
+            assert!(s[k].is_number(), "{k}");
+        }
+    }
+    assert!((v["tip"]["x_m"].as_f64().unwrap() + 0.3).abs() < 0.002);
+    assert!(v["clearance_m"].as_f64().unwrap() >= 0.0);
+    let steps = v["steps"].as_array().unwrap();
+    assert!(steps.iter().any(|s| s["action"] == "lock"));
+    for s in steps {
+        for k in [
+            "tendon_a_m",
+            "tendon_b_m",
+            "main_reel_m",
+            "locking_reel_a_m",
+            "locking_reel_b_m",
+            "main_pressure_kpa",
+            "locking_pressure_kpa",
+        ] {
+            assert!(s["targets"][k].is_number(), "{k}");
+        }
+    }
+    // Recompute the tip from L, dA, dB alone.
+    let r = 0.016;
+    let arcs: Vec<vine_model::Arc> = segs
+        .iter()
+        .map(|s| {
+            vine_model::Segment::new(
+                s["material_length_m"].as_f64().unwrap(),
+                vine_model::TendonDisplacement::new(
+                    s["tendon_a_m"].as_f64().unwrap(),
+                    s["tendon_b_m"].as_f64().unwrap(),
+                ),
+            )
+            .arc(r)
+        })
+        .collect();
+    let tip = vine_model::tip_pose(&arcs);
+    assert!((tip.x + 0.3).abs() < 0.002 && (tip.y - 0.25).abs() < 0.002);
+    assert!((tip.phi.to_degrees() + 90.0).abs() < 2.0);
+}
+
+#[test]
+fn plan_table_and_plot() {
+    let dir = std::env::temp_dir().join(format!("vine-plan-{}", std::process::id()));
+    let plot = dir.join("plan.svg");
+    let plot = plot.to_string_lossy();
+    let o = vine(&["plan", "--scene", "overhead", "--target", "-150mm,400mm,30deg", "--plot", &plot]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert!(s.contains("1 lock(s)") && s.contains("steps:") && s.contains("grow"), "{s}");
+    assert!(std::fs::read_to_string(&*plot).unwrap().contains("<svg"));
+}
+
+#[test]
+fn unreachable_plan_gives_nearest_pose_and_exit_3() {
+    let o = vine(&["plan", "--target", "0mm,700mm,0deg"]);
+    assert_eq!(o.status.code(), Some(3));
+    let e = stderr(&o);
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    assert!(e.contains("too far") || e.contains("600.0 mm long"), "{e}");
+    assert!(e.contains("nearest reachable pose"), "{e}");
+    let o = vine(&["plan", "--scene", "overhead", "--target", "0mm,400mm,0deg", "--max-locks", "0", "--json"]);
+    assert_eq!(o.status.code(), Some(3));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["reachable"], false);
+    assert_eq!(v["failure"]["reason"]["kind"], "blocked");
+    assert!(v["failure"]["nearest"]["distance_m"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn bad_plan_values() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["plan", "--target", "1mm,2mm"], "X,Y,PHI"),
+        (&["plan", "--target", "1,2,3"], "has no unit"),
+        (&["plan", "--target", "100mm,200mm,0deg", "--tol", "-1mm,2deg"], "negative"),
+        (&["plan", "--target", "100mm,200mm,0deg", "--max-locks", "9"], "max-locks: 9 is not allowed"),
+        (&["plan"], "--target"),
+        (&["plan", "--target", "100mm,200mm,0deg", "--plot", "p.gif"], "must end in .svg or .png"),
+    ];
+    for (args, want) in cases {
+        let e = fails(args);
+        assert!(e.contains(want), "{args:?}: {e}");
+    }
 }

@@ -121,9 +121,139 @@ fn bench_case(
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
+    match a.what {
+        BenchWhat::Workspace => workspace(a),
+        BenchWhat::Plan => plan(a),
+    }
+}
+
+#[derive(Serialize)]
+struct PlanRow {
+    case: String,
+    scene: String,
+    obstacles: usize,
+    plans_per_run: usize,
+    runs: usize,
+    median_us: f64,
+    min_us: f64,
+    max_us: f64,
+    target_us: f64,
+    meets_target: bool,
+    locks: usize,
+    tip_error_m: f64,
+    baseline: &'static str,
+    baseline_ms: f64,
+    baseline_error_m: f64,
+    speedup: f64,
+}
+
+/// Planner timings; the baseline is what one would do without the exact
+/// inverse kinematics: search MODEL.md's one-lock grid (n_L 120, n_c 81)
+/// for the sample nearest the target.
+fn plan(a: BenchArgs) -> Result<()> {
+    use vine_model::Pose;
+    use vine_plan::{PlanOptions, PlanRequest, clutter_scene};
     let robot = RobotParams::ucsb2021();
     let runs = a.runs.max(1);
-    let BenchWhat::Workspace = a.what;
+    let opts = PlanOptions::default();
+    let cases: Vec<(Scene, (f64, f64, f64), f64)> = vec![
+        (Scene::built_in("free").expect("built-in"), (0.15, 0.30, 60.0), 100.0),
+        (clutter_scene(), (0.15, 0.30, 60.0), 2000.0),
+        (Scene::built_in("wall_gap").expect("built-in"), (-0.35, 0.25, -90.0), 2000.0),
+    ];
+    let mut rows = Vec::new();
+    for (scene, (x, y, phi), target_us) in cases {
+        let req = PlanRequest {
+            target: Pose::new(x, y, phi.to_radians()),
+            tol_position: 0.002,
+            tol_heading: 2f64.to_radians(),
+            max_locks: 1,
+        };
+        let first = vine_plan::plan(&robot, &scene, &req, &opts)?;
+        let per_run = 200;
+        let mut times = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            let t = Instant::now();
+            for _ in 0..per_run {
+                std::hint::black_box(vine_plan::plan(&robot, &scene, std::hint::black_box(&req), &opts)?);
+            }
+            times.push(t.elapsed().as_secs_f64() * 1e6 / per_run as f64);
+        }
+        // Baseline: the nearest kept sample of the one-lock grid.
+        let spec = WorkspaceSpec { locks: 1, nl: 120, nc: 81, ..Default::default() };
+        let open = Scene { region: vine_model::Region::All, ..scene.clone() };
+        let problem = Problem::new(&robot, &open, &spec)?;
+        let bopts = RunOptions { parallel: true, representative: true, target: Some(req.target), ..Default::default() };
+        let _ = compute(&problem, &bopts)?;
+        let t = Instant::now();
+        let near = compute(&problem, &bopts)?;
+        let base_ms = t.elapsed().as_secs_f64() * 1e3;
+        let base_err =
+            near.outcome.representative.map_or(f64::NAN, |r| r.tip.position().distance(req.target.position()));
+        let med = median(&mut times);
+        rows.push(PlanRow {
+            case: format!(
+                "{} ({} obstacles), target {:.0} mm, {:.0} mm, {:.0} deg",
+                scene.name,
+                scene.obstacles.len(),
+                x * 1e3,
+                y * 1e3,
+                phi
+            ),
+            scene: scene.name.clone(),
+            obstacles: scene.obstacles.len(),
+            plans_per_run: per_run,
+            runs,
+            median_us: med,
+            min_us: times[0],
+            max_us: times[times.len() - 1],
+            target_us,
+            meets_target: med <= target_us,
+            locks: first.locks,
+            tip_error_m: first.tip_error.position_m,
+            baseline: "nearest sample of the n_L 120 x n_c 81 one-lock grid",
+            baseline_ms: base_ms,
+            baseline_error_m: base_err,
+            speedup: base_ms * 1e3 / med,
+        });
+    }
+    emit(&a.json, &rows, || {
+        let mut t = Table::new(&[
+            "case",
+            "median us",
+            "min..max us",
+            "target us",
+            "met",
+            "tip error mm",
+            "grid search ms",
+            "its error mm",
+            "speedup",
+        ])
+        .left(&[0]);
+        for r in &rows {
+            t.row(vec![
+                r.case.clone(),
+                sig3(r.median_us),
+                format!("{}..{}", sig3(r.min_us), sig3(r.max_us)),
+                sig3(r.target_us),
+                if r.meets_target { "yes".into() } else { "NO".into() },
+                format!("{:.2e}", r.tip_error_m * 1e3),
+                sig3(r.baseline_ms),
+                sig3(r.baseline_error_m * 1e3),
+                format!("{}x", sig3(r.speedup)),
+            ]);
+        }
+        format!(
+            "one-lock plans ({} runs of 200 plans each; median per plan), against searching the one-lock grid for the nearest sample\n{}",
+            runs,
+            t.render()
+        )
+    })
+}
+
+fn workspace(a: BenchArgs) -> Result<()> {
+    let robot = RobotParams::ucsb2021();
+    let runs = a.runs.max(1);
     let k0 = WorkspaceSpec { locks: 0, nl: 600, nc: 401, ..Default::default() };
     let k1 = WorkspaceSpec { locks: 1, nl: 120, nc: 81, ..Default::default() };
     let mut rows = vec![

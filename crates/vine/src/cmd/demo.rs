@@ -32,7 +32,7 @@ struct Case {
 
 fn run_one(robot: &RobotParams, scene: &Scene, locks: u32, bar: &Bar) -> Result<Case> {
     let rep = !scene.obstacles.is_empty();
-    let opts = RunOptions { parallel: true, representative: rep, progress: Some(bar) };
+    let opts = RunOptions { parallel: true, representative: rep, progress: Some(bar), target: None };
     let (computed, report) = run_case(robot, scene, &spec(locks), &opts)?;
     Ok(Case { computed, report })
 }
@@ -106,12 +106,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
     write_json(&json_path, &reports)?;
     written.push(md_path);
     written.push(json_path);
-    print!("{md}");
-    println!();
+    crate::out!("{md}");
+    crate::outln!();
     for w in &written {
-        println!("wrote {}", w.display());
+        crate::outln!("wrote {}", w.display());
     }
-    println!(
+    crate::outln!(
         "done in {} s ({} s computing, {} s drawing)",
         sig3(t0.elapsed().as_secs_f64()),
         sig3(compute_s),

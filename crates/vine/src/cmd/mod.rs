@@ -5,11 +5,14 @@ mod bench;
 mod demo;
 mod fk;
 mod hold;
+mod plan;
 mod robot;
 mod scene;
 mod workspace;
 
 use anyhow::Result;
+
+pub use plan::{UNREACHABLE, Unreachable};
 
 use crate::args::{Cli, Command};
 
@@ -23,6 +26,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Scene(c) => scene::run(c),
         Command::Demo(a) => demo::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Plan(a) => plan::run(a),
     }
 }
 

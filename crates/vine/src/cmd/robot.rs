@@ -26,13 +26,13 @@ pub fn run(c: RobotCommand) -> Result<()> {
     match c {
         RobotCommand::Check { robot } => {
             let p = super::load_robot(&robot)?;
-            println!("{robot}: ok (robot \"{}\", {} parameters valid)", p.name, FIELDS.len());
+            crate::outln!("{robot}: ok (robot \"{}\", {} parameters valid)", p.name, FIELDS.len());
             Ok(())
         }
         RobotCommand::Show { robot, toml, json } => {
             let p = super::load_robot(&robot)?;
             if toml {
-                print!("{}", vine_config::robot_to_toml(&p));
+                crate::out!("{}", vine_config::robot_to_toml(&p));
                 return Ok(());
             }
             let fields: Vec<Field> = FIELDS

@@ -9,17 +9,17 @@ pub fn run(c: SceneCommand) -> Result<()> {
     match c {
         SceneCommand::Check { scene } => {
             let s = super::load_scene(&scene)?;
-            println!("{scene}: ok (scene \"{}\", {} obstacle(s))", s.name, s.obstacles.len());
+            crate::outln!("{scene}: ok (scene \"{}\", {} obstacle(s))", s.name, s.obstacles.len());
         }
         SceneCommand::Show { scene, toml } => {
             let s = super::load_scene(&scene)?;
             if toml {
-                print!("{}", vine_config::scene_to_toml(&s));
+                crate::out!("{}", vine_config::scene_to_toml(&s));
                 return Ok(());
             }
             let mm = |v: f64| format!("{:.1}", v * 1e3);
-            println!("scene {}", s.name);
-            println!(
+            crate::outln!("scene {}", s.name);
+            crate::outln!(
                 "  base: x = {} mm, y = {} mm, heading = {:.1} deg",
                 mm(s.base.x),
                 mm(s.base.y),
@@ -28,9 +28,15 @@ pub fn run(c: SceneCommand) -> Result<()> {
             for (i, o) in s.obstacles.iter().enumerate() {
                 match o {
                     Obstacle::Segment { a, b } => {
-                        println!("  obstacle {i}: segment ({}, {}) - ({}, {}) mm", mm(a.x), mm(a.y), mm(b.x), mm(b.y))
+                        crate::outln!(
+                            "  obstacle {i}: segment ({}, {}) - ({}, {}) mm",
+                            mm(a.x),
+                            mm(a.y),
+                            mm(b.x),
+                            mm(b.y)
+                        )
                     }
-                    Obstacle::Rectangle { min, max } => println!(
+                    Obstacle::Rectangle { min, max } => crate::outln!(
                         "  obstacle {i}: rectangle ({}, {}) - ({}, {}) mm",
                         mm(min.x),
                         mm(min.y),
@@ -38,17 +44,23 @@ pub fn run(c: SceneCommand) -> Result<()> {
                         mm(max.y)
                     ),
                     Obstacle::Polygon { vertices } => {
-                        println!("  obstacle {i}: polygon of {} vertices", vertices.len())
+                        crate::outln!("  obstacle {i}: polygon of {} vertices", vertices.len())
                     }
                 }
             }
             match &s.region {
-                Region::All => println!("  region: every tip counts"),
+                Region::All => crate::outln!("  region: every tip counts"),
                 Region::Box { x_min, x_max, y_min, y_max } => {
                     let b = |v: f64| if v.is_finite() { format!("{} mm", mm(v)) } else { "unbounded".into() };
-                    println!("  region: box x in ({}, {}), y in ({}, {})", b(*x_min), b(*x_max), b(*y_min), b(*y_max))
+                    crate::outln!(
+                        "  region: box x in ({}, {}), y in ({}, {})",
+                        b(*x_min),
+                        b(*x_max),
+                        b(*y_min),
+                        b(*y_max)
+                    )
                 }
-                Region::Polygon { vertices } => println!("  region: polygon of {} vertices", vertices.len()),
+                Region::Polygon { vertices } => crate::outln!("  region: polygon of {} vertices", vertices.len()),
             }
         }
     }

@@ -224,7 +224,7 @@ pub fn run(a: WorkspaceArgs) -> Result<()> {
         check_plot_path(p)?;
     }
     let bar = Bar::new(!a.quiet);
-    let opts = RunOptions { parallel: !a.serial, representative: a.plot.is_some(), progress: Some(&bar) };
+    let opts = RunOptions { parallel: !a.serial, representative: a.plot.is_some(), progress: Some(&bar), target: None };
     let (c, report) = run_case(&robot, &scene, &spec, &opts)?;
     bar.finish();
     if let Some(path) = &a.plot {
