@@ -285,19 +285,7 @@ impl RobotState {
     /// Evert `dl` (m, > 0) more material into the free segment, keeping its
     /// tendon displacements.
     pub fn grow(&mut self, dl: f64, params: &RobotParams) -> Result<(), StateError> {
-        Self::finite("growth", dl)?;
-        if dl <= 0.0 {
-            return Err(StateError::NotPositive { quantity: "growth", value: dl });
-        }
-        let length = self.everted_length() + dl;
-        if length > params.max_length * (1.0 + LENGTH_TOL) {
-            return Err(StateError::TooLong { length, max: params.max_length });
-        }
-        let mut free = self.free;
-        free.length += dl;
-        check_segment(&free, params.min_side_arc_ratio)?;
-        self.free = free;
-        Ok(())
+        self.grow_steered(dl, self.free.tendons, params)
     }
 
     /// Evert `dl` (m, > 0) more into the free segment while steering it, so

@@ -139,13 +139,13 @@ fn markdown(reports: &[&CaseReport], cases: &[(String, Vec<Case>)]) -> String {
                 Method::Enumerate => "enumerate",
                 Method::Propagate => "propagate",
             },
-            r.samples,
-            r.kept,
-            r.cells,
-            sig3(r.area_m2),
-            r.pose_bins,
-            sig3(r.mean_heading_span_deg),
-            r.dexterous_cells,
+            r.metrics.samples,
+            r.metrics.kept,
+            r.metrics.cells,
+            sig3(r.metrics.area_m2),
+            r.metrics.pose_bins,
+            sig3(r.metrics.mean_heading_span_deg),
+            r.metrics.dexterous_cells,
             sig3(r.elapsed_s),
             sig3(r.peak_bytes as f64 / 1e6)
         );
@@ -156,14 +156,14 @@ fn markdown(reports: &[&CaseReport], cases: &[(String, Vec<Case>)]) -> String {
         let _ = writeln!(
             s,
             "- `{name}`: {} cells against {} ({}x), {} pose bins against {} ({}x), mean heading span {} deg against {} deg.",
-            b.cells,
-            a.cells,
-            sig3(b.cells as f64 / a.cells.max(1) as f64),
-            b.pose_bins,
-            a.pose_bins,
-            sig3(b.pose_bins as f64 / a.pose_bins.max(1) as f64),
-            sig3(b.mean_heading_span_deg),
-            sig3(a.mean_heading_span_deg)
+            b.metrics.cells,
+            a.metrics.cells,
+            sig3(b.metrics.cells as f64 / a.metrics.cells.max(1) as f64),
+            b.metrics.pose_bins,
+            a.metrics.pose_bins,
+            sig3(b.metrics.pose_bins as f64 / a.metrics.pose_bins.max(1) as f64),
+            sig3(b.metrics.mean_heading_span_deg),
+            sig3(a.metrics.mean_heading_span_deg)
         );
     }
     s

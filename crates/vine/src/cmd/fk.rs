@@ -4,26 +4,10 @@ use anyhow::{Result, bail};
 use serde::Serialize;
 use vine_model::kinematics::{body_pose, chain_length};
 use vine_model::{Arc, RobotState, Segment, TendonDisplacement, tip_pose};
+use vine_plan::{PoseOut, SegmentOut};
 
 use crate::args::FkArgs;
 use crate::output::{Table, emit, fixed};
-
-#[derive(Serialize)]
-struct SegmentOut {
-    material_length_m: f64,
-    tendon_a_m: f64,
-    tendon_b_m: f64,
-    bend_deg: f64,
-    neutral_length_m: f64,
-    curvature_per_m: f64,
-}
-
-#[derive(Serialize)]
-struct PoseOut {
-    x_m: f64,
-    y_m: f64,
-    phi_deg: f64,
-}
 
 #[derive(Serialize)]
 struct BodyPoint {
@@ -80,19 +64,8 @@ pub fn run(a: FkArgs) -> Result<()> {
         .collect();
     let report = FkReport {
         robot: robot.name.clone(),
-        segments: segments
-            .iter()
-            .zip(&arcs)
-            .map(|(s, a)| SegmentOut {
-                material_length_m: s.length,
-                tendon_a_m: s.tendons.a,
-                tendon_b_m: s.tendons.b,
-                bend_deg: a.bend.to_degrees(),
-                neutral_length_m: a.length,
-                curvature_per_m: a.curvature(),
-            })
-            .collect(),
-        tip: PoseOut { x_m: tip.x, y_m: tip.y, phi_deg: tip.phi.to_degrees() },
+        segments: segments.iter().map(|s| SegmentOut::of(s, r)).collect(),
+        tip: tip.into(),
         approach_angle_deg: tip.phi.to_degrees(),
         body_length_m: total,
         body_points,

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use vine_model::{RobotParams, Scene};
-use vine_workspace::{CollisionMode, Computed, Method, Problem, RunOptions, WorkspaceSpec, compute};
+use vine_workspace::{CollisionMode, Computed, Method, Metrics, Problem, RunOptions, WorkspaceSpec, compute};
 
 use crate::alloc::PeakMeter;
 use crate::args::{CollisionArg, MethodArg, WorkspaceArgs};
@@ -43,21 +43,10 @@ pub struct CaseReport {
     pub nl: u32,
     /// n_c.
     pub nc: u32,
-    /// Samples processed: the whole grid for enumeration; for propagation,
-    /// the segment candidates it evaluated.
-    pub samples: u64,
-    /// Samples whose body is clear and whose tip is in the region.
-    pub kept: u64,
-    /// Distinct cells.
-    pub cells: u64,
-    /// cells * h^2.
-    pub area_m2: f64,
-    /// Distinct (cell, heading bin) pairs.
-    pub pose_bins: u64,
-    /// delta * pose_bins / cells.
-    pub mean_heading_span_deg: f64,
-    /// Cells with >= 90 deg of headings.
-    pub dexterous_cells: u64,
+    /// MODEL.md section 7's metrics, at top level in the JSON. For
+    /// propagation `samples` counts the segment candidates it evaluated.
+    #[serde(flatten)]
+    pub metrics: Metrics,
     /// Wall time of the computation (s).
     pub elapsed_s: f64,
     /// samples / elapsed_s.
@@ -110,13 +99,7 @@ pub fn run_case(
         locks: spec.locks,
         nl: spec.nl,
         nc: spec.nc,
-        samples: m.samples,
-        kept: m.kept,
-        cells: m.cells,
-        area_m2: m.area_m2,
-        pose_bins: m.pose_bins,
-        mean_heading_span_deg: m.mean_heading_span_deg,
-        dexterous_cells: m.dexterous_cells,
+        metrics: m,
         elapsed_s: elapsed,
         samples_per_s: m.samples as f64 / elapsed,
         peak_bytes: peak,
@@ -190,13 +173,13 @@ pub fn table(r: &CaseReport) -> String {
         }
     );
     let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<28} {v}\n"));
-    line("samples", format!("{}", r.samples));
-    line("kept", format!("{}", r.kept));
-    line(&format!("cells ({} mm)", short(r.h_m * 1e3)), format!("{}", r.cells));
-    line("area", format!("{} m^2", short(r.area_m2)));
-    line(&format!("pose bins ({} deg)", short(r.delta_deg)), format!("{}", r.pose_bins));
-    line("mean heading span", format!("{} deg", short(r.mean_heading_span_deg)));
-    line("dexterous cells (>= 90 deg)", format!("{}", r.dexterous_cells));
+    line("samples", format!("{}", r.metrics.samples));
+    line("kept", format!("{}", r.metrics.kept));
+    line(&format!("cells ({} mm)", short(r.h_m * 1e3)), format!("{}", r.metrics.cells));
+    line("area", format!("{} m^2", short(r.metrics.area_m2)));
+    line(&format!("pose bins ({} deg)", short(r.delta_deg)), format!("{}", r.metrics.pose_bins));
+    line("mean heading span", format!("{} deg", short(r.metrics.mean_heading_span_deg)));
+    line("dexterous cells (>= 90 deg)", format!("{}", r.metrics.dexterous_cells));
     line("time", format!("{} s ({} samples/s, {} threads)", short(r.elapsed_s), short(r.samples_per_s), r.threads));
     line("peak memory", format!("{} MB", short(r.peak_bytes as f64 / 1e6)));
     if !r.layer_sizes.is_empty() {
