@@ -40,6 +40,15 @@ impl<'a> Problem<'a> {
                 allowed: "a cell size giving at most 2^34 (cell, bin) pairs over the reach of the robot".into(),
             });
         }
+        // Arc tables: six f64 per (length step, fraction), rows padded.
+        let table_bytes = (spec.nc as u128) * (spec.nl as u128 + 17) * 48;
+        if table_bytes > 1 << 31 {
+            return Err(SpecError {
+                field: "nl/nc",
+                value: format!("{}/{}", spec.nl, spec.nc),
+                allowed: "n_c x n_L up to about 44 million (2 GiB of arc tables)".into(),
+            });
+        }
         Ok(Problem { params, scene, spec, grid, binner, window, w: params.half_width() })
     }
 

@@ -230,6 +230,7 @@ fn bad_workspace_values() {
         (&["workspace", "--plot", "x.jpg"], "must end in .svg or .png"),
         (&["workspace", "--scene", "nowhere"], "not a built-in scene"),
         (&["workspace", "--locks", "9"], "locks: 9 is not allowed"),
+        (&["workspace", "--nl", "65535", "--nc", "65535"], "nl/nc: 65535/65535 is not allowed"),
     ];
     for (args, want) in cases {
         let e = fails(args);
