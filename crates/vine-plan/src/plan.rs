@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 use vine_model::statics::hold_check;
-use vine_model::{GrowthLaw, Pose, RobotParams, RobotState, Scene, Segment, StateError, TendonDisplacement};
+use vine_model::{GrowthLaw, Pose, RobotParams, RobotState, Scene, Segment, StateError};
 
 /// Locking pressure above the hold check's minimum (Pa).
 pub const LOCKING_PRESSURE_MARGIN: f64 = 3_000.0;
@@ -382,10 +382,4 @@ pub fn execute(params: &RobotParams, scene: &Scene, segments: &[Segment]) -> Res
         },
         total_time_s: total,
     })
-}
-
-/// Tendon displacements of the free segment of a step's shape, for tests
-/// and readers.
-pub fn tendons_of(s: &SegmentOut) -> TendonDisplacement {
-    TendonDisplacement::new(s.tendon_a_m, s.tendon_b_m)
 }
