@@ -41,6 +41,7 @@
 extern crate alloc;
 
 pub mod collision;
+pub mod error;
 pub mod growth;
 pub mod kinematics;
 pub mod math;
@@ -50,9 +51,10 @@ pub mod state;
 pub mod statics;
 pub mod units;
 
+pub use error::FieldError;
 pub use growth::GrowthLaw;
 pub use kinematics::{Arc, Segment, TendonDisplacement, body_pose, tip_pose};
 pub use math::{Point2, Pose};
-pub use params::{ParamError, RobotParams};
+pub use params::RobotParams;
 pub use scene::{Obstacle, Region, Scene};
 pub use state::{RobotState, Side, StateError};

@@ -7,8 +7,8 @@
 
 use alloc::format;
 use alloc::string::{String, ToString};
-use core::fmt;
 
+use crate::error::FieldError;
 use crate::units::Dimension;
 
 /// The physical and operating parameters of one vine robot (SI units).
@@ -144,9 +144,10 @@ impl RobotParams {
         c / (2.0 * self.tendon_offset * (1.0 - c / 2.0))
     }
 
-    /// Check every field against its allowed range; the first failure is
-    /// returned with the field's file name, its value and the allowed range.
-    pub fn validate(&self) -> Result<(), ParamError> {
+    /// Check every field against its allowed range, then the relations
+    /// between fields; the first failure is returned with the field's file
+    /// name, its value and what is allowed.
+    pub fn validate(&self) -> Result<(), FieldError> {
         for field in FIELDS {
             if let Some(v) = (field.get)(self) {
                 field.check(v, self)?;
@@ -154,26 +155,32 @@ impl RobotParams {
         }
         Ok(())
     }
+
+    /// The preset's value of `field` when that value is an ASSUMPTION (the
+    /// paper does not give it), for reports that mark assumptions.
+    pub fn is_assumption(&self, field: &FieldSpec) -> bool {
+        field.assumption && (field.get)(self) == (field.get)(&RobotParams::ucsb2021())
+    }
 }
 
-/// What a field accepts.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Allowed {
-    /// value > 0.
-    Positive,
-    /// value >= 0.
-    NonNegative,
-    /// 0 < value < 1.
-    OpenUnit,
-    /// 0 < value <= body.max_length.
-    UpToMaxLength,
-    /// 0 < value < growth.threshold_pressure.
+/// A relation of a field to other fields, checked after its own range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Relation {
+    /// No relation.
+    None,
+    /// <= body.max_length.
+    AtMostMaxLength,
+    /// < growth.threshold_pressure.
     BelowGrowthThreshold,
-    /// value > growth.threshold_pressure.
+    /// > growth.threshold_pressure.
     AboveGrowthThreshold,
+    /// <= the collision half-width w (the tendon line lies within the
+    /// body's outline).
+    AtMostHalfWidth,
 }
 
-/// One robot parameter: its file name, dimension, display unit, accessors.
+/// One robot parameter: its file name, dimension, display unit, plausible
+/// range, relation to other fields and accessors.
 pub struct FieldSpec {
     /// Dotted robot-file name, e.g. `body.tendon_offset`.
     pub name: &'static str,
@@ -185,8 +192,16 @@ pub struct FieldSpec {
     pub unit_factor: f64,
     /// Whether a file without a preset may leave it out.
     pub optional: bool,
-    /// Allowed values.
-    pub allowed: Allowed,
+    /// Smallest allowed value (SI).
+    pub min: f64,
+    /// Whether `min` itself is excluded.
+    pub min_exclusive: bool,
+    /// Largest allowed value (SI), inclusive.
+    pub max: f64,
+    /// A relation to other fields.
+    pub relation: Relation,
+    /// Whether the preset's value is an ASSUMPTION (not given by the paper).
+    pub assumption: bool,
     /// One line for `vine robot show` and the docs.
     pub doc: &'static str,
     /// Read the value (None when an optional field is unset).
@@ -196,122 +211,168 @@ pub struct FieldSpec {
 }
 
 impl FieldSpec {
-    /// Show an SI value in this field's unit ("16 mm").
+    /// Show an SI value in this field's unit ("16 mm"; "1e-17 mm" and
+    /// "1e308 mm" for values far outside the range, never a 300-digit
+    /// number).
     pub fn display(&self, si: f64) -> String {
-        let v = si / self.unit_factor;
-        let v = libm::round(v * 1e9) / 1e9;
-        if self.unit.is_empty() { format!("{v}") } else { format!("{v} {}", self.unit) }
+        let v = crate::units::number_text(si / self.unit_factor);
+        if self.unit.is_empty() { v } else { format!("{v} {}", self.unit) }
     }
 
-    /// Check one value of this field.
-    pub fn check(&self, v: f64, p: &RobotParams) -> Result<(), ParamError> {
-        let thr = p.growth_threshold;
-        let ok = v.is_finite()
-            && match self.allowed {
-                Allowed::Positive => v > 0.0,
-                Allowed::NonNegative => v >= 0.0,
-                Allowed::OpenUnit => v > 0.0 && v < 1.0,
-                Allowed::UpToMaxLength => v > 0.0 && v <= p.max_length,
-                Allowed::BelowGrowthThreshold => v > 0.0 && v < thr,
-                Allowed::AboveGrowthThreshold => v > thr,
-            };
-        if ok {
-            return Ok(());
+    /// The plausible range in words ("from 1 mm to 100000 mm").
+    pub fn range_text(&self) -> String {
+        let lo = self.display(self.min);
+        let hi = self.display(self.max);
+        if self.min_exclusive { format!("above {lo}, up to {hi}") } else { format!("from {lo} to {hi}") }
+    }
+
+    /// Check one value of this field against its range and its relation.
+    pub fn check(&self, v: f64, p: &RobotParams) -> Result<(), FieldError> {
+        let in_range = v.is_finite() && v <= self.max && (v > self.min || (!self.min_exclusive && v == self.min));
+        if !in_range {
+            return Err(FieldError::new(self.name, self.display(v), self.range_text()));
         }
-        let zero = self.display(0.0);
-        let allowed = match self.allowed {
-            Allowed::Positive => format!("a finite value > {zero}"),
-            Allowed::NonNegative => format!("a finite value >= {zero}"),
-            Allowed::OpenUnit => "a number strictly between 0 and 1".to_string(),
-            Allowed::UpToMaxLength => {
-                format!("> {zero} and <= body.max_length ({})", self.display(p.max_length))
+        let thr = p.growth_threshold;
+        let (ok, allowed) = match self.relation {
+            Relation::None => (true, String::new()),
+            Relation::AtMostMaxLength => {
+                (v <= p.max_length, format!("at most body.max_length ({})", self.display(p.max_length)))
             }
-            Allowed::BelowGrowthThreshold => {
-                format!("> {zero} and < growth.threshold_pressure ({})", self.display(thr))
+            Relation::BelowGrowthThreshold => {
+                (v < thr, format!("below growth.threshold_pressure ({})", self.display(thr)))
             }
-            Allowed::AboveGrowthThreshold => {
-                format!("> growth.threshold_pressure ({})", self.display(thr))
+            Relation::AboveGrowthThreshold => {
+                (v > thr, format!("above growth.threshold_pressure ({})", self.display(thr)))
             }
+            Relation::AtMostHalfWidth => (
+                v <= p.half_width(),
+                format!(
+                    "at most the collision half-width w = {} (body radius plus a locking body diameter unless \
+                     body.half_width is set): the tendons run within the body's outline",
+                    self.display(p.half_width())
+                ),
+            ),
         };
-        Err(ParamError { field: self.name, value: self.display(v), allowed })
+        if ok { Ok(()) } else { Err(FieldError::new(self.name, self.display(v), allowed)) }
     }
 }
-
-/// A parameter outside its allowed range.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ParamError {
-    /// Dotted field name.
-    pub field: &'static str,
-    /// The value as written back with its unit.
-    pub value: String,
-    /// What is allowed.
-    pub allowed: String,
-}
-
-impl fmt::Display for ParamError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {} is not allowed; allowed: {}", self.field, self.value, self.allowed)
-    }
-}
-
-impl core::error::Error for ParamError {}
 
 macro_rules! field {
-    ($name:literal, $dim:ident, $unit:literal, $factor:expr, $allowed:ident, $doc:literal, $f:ident) => {
+    (@make $name:literal, $dim:ident, $unit:literal, $factor:expr, [$min:expr, $max:expr, $excl:expr], $rel:ident,
+     $assume:expr, $optional:expr, $doc:literal, $get:expr, $set:expr) => {
         FieldSpec {
             name: $name,
             dimension: Dimension::$dim,
             unit: $unit,
             unit_factor: $factor,
-            optional: false,
-            allowed: Allowed::$allowed,
+            optional: $optional,
+            min: $min,
+            min_exclusive: $excl,
+            max: $max,
+            relation: Relation::$rel,
+            assumption: $assume,
             doc: $doc,
-            get: |p| Some(p.$f),
-            set: |p, v| p.$f = v,
+            get: $get,
+            set: $set,
         }
     };
-    (optional $name:literal, $dim:ident, $unit:literal, $factor:expr, $allowed:ident, $doc:literal, $f:ident) => {
-        FieldSpec {
-            name: $name,
-            dimension: Dimension::$dim,
-            unit: $unit,
-            unit_factor: $factor,
-            optional: true,
-            allowed: Allowed::$allowed,
-            doc: $doc,
-            get: |p| p.$f,
-            set: |p, v| p.$f = Some(v),
-        }
+    ($name:literal, $dim:ident, $unit:literal, $factor:expr, $range:tt, $rel:ident, $assume:expr, $doc:literal, $f:ident) => {
+        field!(@make $name, $dim, $unit, $factor, $range, $rel, $assume, false, $doc, |p| Some(p.$f), |p, v| p.$f = v)
+    };
+    (optional $name:literal, $dim:ident, $unit:literal, $factor:expr, $range:tt, $rel:ident, $assume:expr, $doc:literal, $f:ident) => {
+        field!(@make $name, $dim, $unit, $factor, $range, $rel, $assume, true, $doc, |p| p.$f, |p, v| p.$f = Some(v))
     };
 }
 
-/// Every robot parameter, in file order. Validation checks them in this
-/// order, so `growth.threshold_pressure` is checked before the operating
+/// Ten megapascals: the most pressure any field accepts.
+const MAX_PRESSURE: f64 = 10e6;
+
+/// Every robot parameter, in file order, with its plausible range: the
+/// values a lab robot can have (a body of 1 mm to 1 m diameter, up to 100 m
+/// long, pressures up to 10 MPa, ...). Validation checks them in this order,
+/// each against its range and then its relation, which reads the other
+/// field's value: `growth.threshold_pressure` comes before the operating
 /// pressures compared with it.
 pub static FIELDS: &[FieldSpec] = &[
-    field!("body.diameter", Length, "mm", 1e-3, Positive, "main body diameter", body_diameter),
-    field!("body.tendon_offset", Length, "mm", 1e-3, Positive, "r: neutral axis to tendon line", tendon_offset),
+    field!("body.diameter", Length, "mm", 1e-3, [1e-3, 1.0, false], None, false, "main body diameter", body_diameter),
+    field!(
+        "body.tendon_offset",
+        Length,
+        "mm",
+        1e-3,
+        [1e-4, 1.0, false],
+        AtMostHalfWidth,
+        false,
+        "r: neutral axis to tendon line",
+        tendon_offset
+    ),
     field!(
         "body.min_side_arc_ratio",
         Dimensionless,
         "",
         1.0,
-        OpenUnit,
+        [0.01, 0.99, false],
+        None,
+        false,
         "rho: side arcs stay >= rho * L",
         min_side_arc_ratio
     ),
-    field!(optional "body.half_width", Length, "mm", 1e-3, NonNegative, "w: collision half-width (default diameter/2 + locking diameter)", half_width),
-    field!("body.max_length", Length, "mm", 1e-3, Positive, "L_max: longest everted length", max_length),
-    field!(optional "locking.lock_pitch", Length, "mm", 1e-3, UpToMaxLength, "lock lengths are multiples of this", lock_pitch),
-    field!("locking.body_diameter", Length, "mm", 1e-3, Positive, "d_l: locking body diameter", locking_body_diameter),
-    field!("locking.friction_mu", Dimensionless, "", 1.0, NonNegative, "mu: locking friction coefficient", friction_mu),
-    field!("locking.friction_c", Pressure, "N/cm^2", 1e4, NonNegative, "C: locking adhesion constant", friction_c),
+    field!(optional "body.half_width", Length, "mm", 1e-3, [0.0, 1.0, false], None, false,
+        "w: collision half-width (default diameter/2 + locking diameter)", half_width),
+    field!(
+        "body.max_length",
+        Length,
+        "mm",
+        1e-3,
+        [1e-3, 100.0, false],
+        None,
+        true,
+        "L_max: longest everted length",
+        max_length
+    ),
+    field!(optional "locking.lock_pitch", Length, "mm", 1e-3, [1e-3, 100.0, false], AtMostMaxLength, false,
+        "lock lengths are multiples of this", lock_pitch),
+    field!(
+        "locking.body_diameter",
+        Length,
+        "mm",
+        1e-3,
+        [1e-4, 1.0, false],
+        None,
+        false,
+        "d_l: locking body diameter",
+        locking_body_diameter
+    ),
+    field!(
+        "locking.friction_mu",
+        Dimensionless,
+        "",
+        1.0,
+        [0.0, 10.0, false],
+        None,
+        false,
+        "mu: locking friction coefficient",
+        friction_mu
+    ),
+    field!(
+        "locking.friction_c",
+        Pressure,
+        "N/cm^2",
+        1e4,
+        [0.0, 1e6, false],
+        None,
+        false,
+        "C: locking adhesion constant",
+        friction_c
+    ),
     field!(
         "locking.curvature_beta",
         Length,
         "mm",
         1e-3,
-        NonNegative,
+        [0.0, 1.0, false],
+        None,
+        true,
         "beta of g(kappa) = max(0, 1 - beta kappa)",
         friction_curvature_beta
     ),
@@ -320,28 +381,64 @@ pub static FIELDS: &[FieldSpec] = &[
         Pressure,
         "kPa",
         1e3,
-        Positive,
+        [0.0, MAX_PRESSURE, true],
+        None,
+        true,
         "highest allowed locking pressure",
         max_locking_pressure
     ),
-    field!("wrinkle.offset", Force, "N", 1.0, NonNegative, "K: wrinkle tension offset", wrinkle_offset),
+    field!(
+        "wrinkle.offset",
+        Force,
+        "N",
+        1.0,
+        [0.0, 1e4, false],
+        None,
+        false,
+        "K: wrinkle tension offset",
+        wrinkle_offset
+    ),
     field!(
         "growth.threshold_pressure",
         Pressure,
         "kPa",
         1e3,
-        NonNegative,
+        [0.0, MAX_PRESSURE, false],
+        None,
+        false,
         "P_g: main body grows only above this",
         growth_threshold
     ),
-    field!("growth.rate", GrowthRate, "mm/s/kPa", 1e-6, Positive, "G: growth speed per kPa above P_g", growth_rate),
-    field!("tendons.reel_radius", Length, "mm", 1e-3, Positive, "tendon reel radius", tendon_reel_radius),
+    field!(
+        "growth.rate",
+        GrowthRate,
+        "mm/s/kPa",
+        1e-6,
+        [0.0, 1e-3, true],
+        None,
+        true,
+        "G: growth speed per kPa above P_g",
+        growth_rate
+    ),
+    field!(
+        "tendons.reel_radius",
+        Length,
+        "mm",
+        1e-3,
+        [1e-4, 1.0, false],
+        None,
+        true,
+        "tendon reel radius",
+        tendon_reel_radius
+    ),
     field!(
         "tendons.friction_mu",
         Dimensionless,
         "",
         1.0,
-        NonNegative,
+        [0.0, 10.0, false],
+        None,
+        true,
         "mu_t: tendon capstan friction",
         tendon_friction_mu
     ),
@@ -350,7 +447,9 @@ pub static FIELDS: &[FieldSpec] = &[
         Pressure,
         "kPa",
         1e3,
+        [0.0, MAX_PRESSURE, true],
         BelowGrowthThreshold,
+        true,
         "main pressure while steering and holding",
         hold_pressure
     ),
@@ -359,9 +458,33 @@ pub static FIELDS: &[FieldSpec] = &[
         Pressure,
         "kPa",
         1e3,
+        [0.0, MAX_PRESSURE, true],
         AboveGrowthThreshold,
+        true,
         "main pressure while growing",
         grow_pressure
+    ),
+    field!(
+        "operation.tendon_speed",
+        Speed,
+        "mm/s",
+        1e-3,
+        [1e-6, 10.0, false],
+        None,
+        true,
+        "tendon reel speed at the tendon, for step durations",
+        tendon_speed
+    ),
+    field!(
+        "operation.locking_speed",
+        Speed,
+        "mm/s",
+        1e-3,
+        [1e-6, 10.0, false],
+        None,
+        true,
+        "locking body eversion speed, for step durations",
+        locking_speed
     ),
 ];
 
@@ -395,7 +518,21 @@ mod tests {
         p.tendon_offset = -0.016;
         let e = p.validate().unwrap_err();
         assert_eq!(e.field, "body.tendon_offset");
-        assert_eq!(e.to_string(), "body.tendon_offset: -16 mm is not allowed; allowed: a finite value > 0 mm");
+        assert_eq!(e.to_string(), "body.tendon_offset: -16 mm is not allowed; allowed: from 0.1 mm to 1000 mm");
+
+        // Physically impossible: the tendon line outside the body's outline.
+        let mut p = RobotParams::ucsb2021();
+        p.tendon_offset = 0.050;
+        let e = p.validate().unwrap_err();
+        assert_eq!(e.field, "body.tendon_offset");
+        assert!(e.allowed.contains("22.5 mm"), "{e}");
+
+        // Implausible magnitudes.
+        for (f, v) in [("body.max_length", 1e308), ("body.tendon_offset", 1e-23), ("locking.friction_mu", 1e308)] {
+            let mut p = RobotParams::ucsb2021();
+            (field(f).unwrap().set)(&mut p, v);
+            assert_eq!(p.validate().unwrap_err().field, f);
+        }
 
         let mut p = RobotParams::ucsb2021();
         p.min_side_arc_ratio = 1.0;
@@ -412,6 +549,46 @@ mod tests {
         let mut p = RobotParams::ucsb2021();
         p.lock_pitch = Some(0.7);
         assert_eq!(p.validate().unwrap_err().field, "locking.lock_pitch");
+    }
+
+    /// The top-level `name: value` pairs of a Debug rendering.
+    fn debug_fields(p: &RobotParams) -> alloc::vec::Vec<(String, String)> {
+        let text = format!("{p:?}");
+        let inner = text.trim_start_matches("RobotParams {").trim_end_matches('}');
+        inner
+            .split(", ")
+            .filter_map(|kv| kv.split_once(": ").map(|(k, v)| (k.trim().to_string(), v.trim().to_string())))
+            .collect()
+    }
+
+    /// FIELDS and the struct agree: each spec writes exactly one struct
+    /// field, and every struct field but the name is written by one spec.
+    #[test]
+    fn the_field_table_covers_the_struct() {
+        let base = debug_fields(&RobotParams::ucsb2021());
+        let mut covered: alloc::vec::Vec<String> = alloc::vec::Vec::new();
+        for f in FIELDS {
+            let mut p = RobotParams::ucsb2021();
+            (f.set)(&mut p, 0.123456789);
+            let changed: alloc::vec::Vec<String> =
+                debug_fields(&p).into_iter().zip(&base).filter(|(a, b)| a != *b).map(|(a, _)| a.0).collect();
+            assert_eq!(changed.len(), 1, "{} writes {changed:?}", f.name);
+            assert!(!covered.contains(&changed[0]), "{} writes {} twice", f.name, changed[0]);
+            covered.push(changed[0].clone());
+        }
+        let all: alloc::vec::Vec<String> = base.into_iter().map(|(k, _)| k).filter(|k| k != "name").collect();
+        let missing: alloc::vec::Vec<&String> = all.iter().filter(|k| !covered.contains(k)).collect();
+        assert!(missing.is_empty(), "struct fields without a robot-file field: {missing:?}");
+    }
+
+    #[test]
+    fn assumptions_are_marked() {
+        let p = RobotParams::ucsb2021();
+        assert!(p.is_assumption(field("body.max_length").unwrap()));
+        assert!(!p.is_assumption(field("body.tendon_offset").unwrap()));
+        let mut q = p.clone();
+        q.max_length = 1.2;
+        assert!(!q.is_assumption(field("body.max_length").unwrap()), "a measured override is no assumption");
     }
 
     #[test]

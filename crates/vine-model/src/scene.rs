@@ -263,6 +263,93 @@ impl Scene {
         Some(Scene { name: name.to_string(), base: Pose::BASE, obstacles, region })
     }
 
+    /// Check that every number of the scene is finite and within 1 km of
+    /// the origin (the plausible range of a length; region box bounds may
+    /// also be infinite) and the base heading within ten turns: what a
+    /// scene file can hold, and what the engines' integer arithmetic
+    /// assumes. The error names the field as a scene file does
+    /// (`obstacle[2].to`, `base.heading`).
+    pub fn check_plausible(&self) -> Result<(), crate::FieldError> {
+        use crate::units::Dimension;
+        use alloc::format;
+        let (max_len, max_len_text) = Dimension::Length.max_magnitude();
+        let (max_ang, max_ang_text) = Dimension::Angle.max_magnitude();
+        let coord = |field: &dyn Fn() -> String, v: f64| {
+            if v.is_finite() && v.abs() <= max_len {
+                Ok(())
+            } else {
+                Err(crate::FieldError::new(
+                    field(),
+                    format!("{} mm", v * 1e3),
+                    format!("a finite coordinate within {max_len_text} of the origin"),
+                ))
+            }
+        };
+        coord(&|| "base.x".into(), self.base.x)?;
+        coord(&|| "base.y".into(), self.base.y)?;
+        if !(self.base.phi.is_finite() && self.base.phi.abs() <= max_ang) {
+            return Err(crate::FieldError::new(
+                "base.heading",
+                format!("{} deg", self.base.phi.to_degrees()),
+                format!("a finite heading within {max_ang_text}"),
+            ));
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let mut bad = None;
+            o.for_each_edge(|a, b| {
+                for p in [a, b] {
+                    for v in [p.x, p.y] {
+                        if bad.is_none() && !(v.is_finite() && v.abs() <= max_len) {
+                            bad = Some(v);
+                        }
+                    }
+                }
+            });
+            if let Some(v) = bad {
+                coord(&|| format!("obstacle[{i}]"), v)?;
+            }
+        }
+        let bound_ok = |v: f64| v.is_infinite() || v.abs() <= max_len;
+        match &self.region {
+            Region::All => {}
+            Region::Box { x_min, x_max, y_min, y_max } => {
+                for (k, v) in [("x_min", x_min), ("x_max", x_max), ("y_min", y_min), ("y_max", y_max)] {
+                    if v.is_nan() || !bound_ok(*v) {
+                        coord(&|| format!("region.{k}"), *v)?;
+                    }
+                }
+            }
+            Region::Polygon { vertices } => {
+                for (i, p) in vertices.iter().enumerate() {
+                    coord(&|| format!("region.points[{i}]"), p.x)?;
+                    coord(&|| format!("region.points[{i}]"), p.y)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The scene without the obstacles farther than `reach` from the base
+    /// (no body of that reach can touch them), with the index in `self` of
+    /// each obstacle kept; `self` itself when none is dropped.
+    pub fn within(&self, reach: f64) -> (alloc::borrow::Cow<'_, Scene>, Vec<usize>) {
+        use alloc::borrow::Cow;
+        let base = self.base.position();
+        let r = reach * (1.0 + 1e-9) + 1e-9;
+        let keep: Vec<usize> =
+            (0..self.obstacles.len()).filter(|&i| self.obstacles[i].distance_squared(base) < r * r).collect();
+        if keep.len() == self.obstacles.len() {
+            return (Cow::Borrowed(self), keep);
+        }
+        let culled = Scene {
+            name: self.name.clone(),
+            base: self.base,
+            obstacles: keep.iter().map(|&i| self.obstacles[i].clone()).collect(),
+            region: self.region.clone(),
+        };
+        (Cow::Owned(culled), keep)
+    }
+
     /// Whether a world point is at distance >= w from every obstacle.
     #[inline]
     pub fn point_clear(&self, p: Point2, w: f64) -> bool {

@@ -5,6 +5,7 @@
 //! refused rather than guessed (16 m and 16 mm are both plausible typos).
 //! Dimensionless values (friction coefficients, ratios) are bare numbers.
 
+use crate::error::Quoted;
 use core::fmt;
 
 /// The physical dimension a value must have.
@@ -62,6 +63,44 @@ impl Dimension {
             Dimension::Speed => "m/s, cm/s, mm/s",
             Dimension::GrowthRate => "m/s/Pa, mm/s/kPa",
             Dimension::Dimensionless => "no unit",
+        }
+    }
+
+    /// The largest magnitude vine accepts for this dimension (SI) and how it
+    /// reads. Anything larger is a typo or an attack, not a lab robot:
+    /// lengths up to 1 km, angles up to ten turns, pressures up to 10 MPa
+    /// (soft robots work at tens of kPa), and so on. [`parse_quantity`]
+    /// refuses values beyond it, so no reader lets one in.
+    pub fn max_magnitude(self) -> (f64, &'static str) {
+        match self {
+            Dimension::Length => (1e3, "1 km"),
+            Dimension::Angle => (3600.0 * core::f64::consts::PI / 180.0, "3600 deg (ten turns)"),
+            Dimension::Pressure => (10e6, "10 MPa"),
+            Dimension::Force => (10e3, "10 kN"),
+            Dimension::Curvature => (1e6, "1e6 1/m"),
+            Dimension::ForcePerLength => (1e6, "1e6 N/m"),
+            Dimension::Time => (1e6, "1e6 s"),
+            Dimension::Speed => (10.0, "10 m/s"),
+            Dimension::GrowthRate => (1e-3, "1000 mm/s/kPa"),
+            Dimension::Dimensionless => (1e6, "1e6"),
+        }
+    }
+
+    /// The smallest positive value that is still a plausible size of this
+    /// dimension (SI) and how it reads: what a cell size, a spacing or a
+    /// diameter may not go below (a coordinate may be any small number).
+    pub fn min_size(self) -> (f64, &'static str) {
+        match self {
+            Dimension::Length => (1e-6, "1 um"),
+            Dimension::Angle => (0.01 * core::f64::consts::PI / 180.0, "0.01 deg"),
+            Dimension::Pressure => (1.0, "1 Pa"),
+            Dimension::Force => (1e-6, "1 uN"),
+            Dimension::Curvature => (1e-6, "1e-6 1/m"),
+            Dimension::ForcePerLength => (1e-6, "1e-6 N/m"),
+            Dimension::Time => (1e-6, "1 us"),
+            Dimension::Speed => (1e-6, "1 um/s"),
+            Dimension::GrowthRate => (1e-12, "1e-6 mm/s/kPa"),
+            Dimension::Dimensionless => (1e-9, "1e-9"),
         }
     }
 }
@@ -147,6 +186,13 @@ pub enum UnitError {
         /// The dimension the field needs.
         expected: Dimension,
     },
+    /// A value beyond [`Dimension::max_magnitude`].
+    Implausible {
+        /// What was written.
+        text: alloc::string::String,
+        /// The dimension the field needs.
+        expected: Dimension,
+    },
     /// A known unit of the wrong dimension ("28 kPa" for a length).
     WrongDimension {
         /// What was written.
@@ -161,16 +207,36 @@ pub enum UnitError {
 impl fmt::Display for UnitError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            UnitError::NotANumber { text } => write!(f, "\"{text}\" is not a number"),
-            UnitError::NotFinite { text } => write!(f, "\"{text}\" is not finite; a finite number is required"),
+            UnitError::NotANumber { text } => write!(f, "{} is not a number", Quoted(text)),
+            UnitError::NotFinite { text } => write!(f, "{} is not finite; a finite number is required", Quoted(text)),
             UnitError::MissingUnit { text, expected } => {
-                write!(f, "\"{text}\" has no unit; {} needs one of: {}", expected.name(), expected.accepted())
+                write!(f, "{} has no unit; {} needs one of: {}", Quoted(text), expected.name(), expected.accepted())
             }
             UnitError::UnknownUnit { text, expected } => {
-                write!(f, "\"{text}\" has an unknown unit; {} takes one of: {}", expected.name(), expected.accepted())
+                write!(
+                    f,
+                    "{} has an unknown unit; {} takes one of: {}",
+                    Quoted(text),
+                    expected.name(),
+                    expected.accepted()
+                )
             }
+            UnitError::Implausible { text, expected } => write!(
+                f,
+                "{} is outside the plausible range of {} (magnitude at most {})",
+                Quoted(text),
+                expected.name(),
+                expected.max_magnitude().1
+            ),
             UnitError::WrongDimension { text, expected, found } => {
-                write!(f, "\"{text}\" is {} but {} is needed ({})", found.name(), expected.name(), expected.accepted())
+                write!(
+                    f,
+                    "{} is {} but {} is needed ({})",
+                    Quoted(text),
+                    found.name(),
+                    expected.name(),
+                    expected.accepted()
+                )
             }
         }
     }
@@ -224,17 +290,79 @@ pub fn parse_quantity(text: &str, expected: Dimension) -> Result<f64, UnitError>
     }
     if unit.is_empty() {
         return if expected == Dimension::Dimensionless {
-            Ok(value)
+            plausible(value, expected).map_err(|_| UnitError::Implausible { text: owned(), expected })
         } else {
             Err(UnitError::MissingUnit { text: owned(), expected })
         };
     }
     let compact: alloc::string::String = unit.chars().filter(|c| !c.is_whitespace()).collect();
     let compact = compact.replace("per", "/");
-    match UNITS.iter().find(|(name, _, _)| *name == compact) {
-        Some((_, dim, factor)) if *dim == expected => Ok(value * factor),
-        Some((_, dim, _)) => Err(UnitError::WrongDimension { text: owned(), expected, found: *dim }),
-        None => Err(UnitError::UnknownUnit { text: owned(), expected }),
+    let si = match UNITS.iter().find(|(name, _, _)| *name == compact) {
+        Some((_, dim, factor)) if *dim == expected => value * factor,
+        Some((_, dim, _)) => return Err(UnitError::WrongDimension { text: owned(), expected, found: *dim }),
+        None => return Err(UnitError::UnknownUnit { text: owned(), expected }),
+    };
+    plausible(si, expected).map_err(|_| UnitError::Implausible { text: owned(), expected })
+}
+
+/// `si` if its magnitude is within [`Dimension::max_magnitude`] (and it is
+/// finite), else the bound it breaks.
+#[inline]
+pub fn plausible(si: f64, dim: Dimension) -> Result<f64, f64> {
+    let (max, _) = dim.max_magnitude();
+    if si.is_finite() && si.abs() <= max * (1.0 + 1e-12) { Ok(si) } else { Err(max) }
+}
+
+/// A number for messages: rounded to 9 decimals in the usual range, in
+/// exponent form below 1e-4 and from 1e9 (so 1e308 is "1e308", not 309
+/// digits, and 1e-20 is "1e-20", not "0").
+///
+/// ```
+/// use vine_model::units::number_text;
+/// assert_eq!(number_text(16.0), "16");
+/// assert_eq!(number_text(0.1234567891234), "0.123456789");
+/// assert_eq!(number_text(1e-20), "1e-20");
+/// assert_eq!(number_text(-1e308), "-1e308");
+/// assert_eq!(number_text(f64::NAN), "NaN");
+/// ```
+pub fn number_text(v: f64) -> alloc::string::String {
+    use alloc::format;
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    if v.abs() < 1e-4 || v.abs() >= 1e9 {
+        return format!("{v:e}");
+    }
+    format!("{}", libm::round(v * 1e9) / 1e9)
+}
+
+/// An amount of memory in decimal units, three significant figures:
+/// `B`, `kB`, `MB`, `GB`, `TB`.
+///
+/// ```
+/// use vine_model::units::bytes_text;
+/// assert_eq!(bytes_text(512), "512 B");
+/// assert_eq!(bytes_text(1_500_000), "1.50 MB");
+/// assert_eq!(bytes_text(2_147_483_648), "2.15 GB");
+/// assert_eq!(bytes_text(16_210_000_000), "16.2 GB");
+/// ```
+pub fn bytes_text(b: u128) -> alloc::string::String {
+    use alloc::format;
+    const UNITS: [&str; 5] = ["B", "kB", "MB", "GB", "TB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 999.5 && u + 1 < UNITS.len() {
+        v /= 1000.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{b} B")
+    } else if v >= 99.95 {
+        format!("{v:.0} {}", UNITS[u])
+    } else if v >= 9.995 {
+        format!("{v:.1} {}", UNITS[u])
+    } else {
+        format!("{v:.2} {}", UNITS[u])
     }
 }
 
@@ -282,5 +410,12 @@ mod tests {
         assert!(matches!(parse_quantity("abc", Dimensionless), Err(UnitError::NotANumber { .. })));
         assert!(matches!(parse_quantity("1e999 m", Length), Err(UnitError::NotFinite { .. })));
         assert!(matches!(parse_quantity("0.5 mm", Dimensionless), Err(UnitError::WrongDimension { .. })));
+        assert!(matches!(parse_quantity("1e308 m", Length), Err(UnitError::Implausible { .. })));
+        assert!(matches!(parse_quantity("1e23 deg", Angle), Err(UnitError::Implausible { .. })));
+        assert!(matches!(parse_quantity("1e308kPa", Pressure), Err(UnitError::Implausible { .. })));
+        assert!(matches!(parse_quantity("1e308", Dimensionless), Err(UnitError::Implausible { .. })));
+        assert_eq!(parse_quantity("1000 m", Length).unwrap(), 1000.0);
+        assert_eq!(parse_quantity("-3600 deg", Angle).unwrap(), -3600f64.to_radians());
+        assert_eq!(parse_quantity("1e-300 mm", Length).unwrap(), 1e-300 * 1e-3);
     }
 }

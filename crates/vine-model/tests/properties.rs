@@ -8,6 +8,12 @@ fn arc() -> impl Strategy<Value = Arc> {
     (-9.5f64..9.5, 0.0f64..0.6).prop_map(|(bend, length)| Arc::new(bend, length))
 }
 
+/// Arcs of positive length: a zero-length arc with a bend is a kink, whose
+/// heading at the junction is ambiguous (the body has no such shape).
+fn body_arc() -> impl Strategy<Value = Arc> {
+    (-9.5f64..9.5, 1e-3f64..0.6).prop_map(|(bend, length)| Arc::new(bend, length))
+}
+
 proptest! {
     #[test]
     fn splitting_a_segment_keeps_tip_and_heading(a in arc(), f in 0.0f64..1.0, prefix in prop::collection::vec(arc(), 0..3)) {
@@ -29,7 +35,7 @@ proptest! {
     }
 
     #[test]
-    fn body_points_are_continuous_and_end_at_the_tip(arcs in prop::collection::vec(arc(), 1..5)) {
+    fn body_points_are_continuous_and_end_at_the_tip(arcs in prop::collection::vec(body_arc(), 1..5)) {
         let total = chain_length(&arcs);
         let n = 400;
         let ds = total / n as f64;
