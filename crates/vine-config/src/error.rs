@@ -1,39 +1,53 @@
-use vine_model::ParamError;
+use vine_model::FieldError;
+use vine_model::error::{Clean, Quoted};
 use vine_model::units::UnitError;
 
-/// Why a robot or scene file could not be used. Display is one line.
+/// Why a robot, scene or segment file could not be used, or an output file
+/// not written. Display is one line that says everything; no variant has a
+/// `source()`, so a caller that prints the chain of causes prints it once.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ConfigError {
-    /// The file could not be read.
-    #[error("{path}: cannot read: {source}")]
+    /// The file could not be read or written.
+    #[error("{}: {what}: {error}", Clean(.path))]
     Io {
         /// The path given.
         path: String,
+        /// What was being done ("cannot read", "cannot write").
+        what: &'static str,
         /// The OS error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
-    /// Neither a preset name nor an existing file.
-    #[error("robot \"{name}\": no such file and not a preset (presets: {presets})")]
-    NoSuchRobot {
+    /// Not a file vine reads: a directory, a device, a FIFO, or larger than
+    /// the limit for its kind.
+    #[error("{}: {message}", Clean(.path))]
+    NotAFile {
+        /// The path given.
+        path: String,
+        /// What it is and what is allowed.
+        message: String,
+    },
+    /// Neither a built-in name nor a file path.
+    #[error(
+        "{kind} {} is not a built-in {kind} ({built_in}); a file is named by a path with a `/` or a \
+         `.toml` extension (for a file called {} here, write ./{})",
+        Quoted(.name),
+        Clean(.name),
+        Clean(.name)
+    )]
+    NotBuiltIn {
+        /// "robot" or "scene".
+        kind: &'static str,
         /// What was given.
         name: String,
-        /// The presets there are.
-        presets: String,
-    },
-    /// Neither a built-in scene name nor an existing file.
-    #[error("scene \"{name}\": no such file and not a built-in scene (built-in scenes: {built_in})")]
-    NoSuchScene {
-        /// What was given.
-        name: String,
-        /// The built-in scene names.
+        /// The built-in names.
         built_in: String,
     },
     /// The TOML does not parse (one line with line:column).
     #[error("{0}")]
     Toml(String),
     /// A field the format does not have.
-    #[error("{origin}: unknown field `{field}`; allowed here: {allowed}")]
+    #[error("{}: unknown field `{}`; allowed here: {allowed}", Clean(.origin), Clean(.field))]
     UnknownField {
         /// File or source name.
         origin: String,
@@ -43,7 +57,7 @@ pub enum ConfigError {
         allowed: String,
     },
     /// A required field is absent.
-    #[error("{origin}: missing field `{field}` ({hint})")]
+    #[error("{}: missing field `{field}` ({hint})", Clean(.origin))]
     MissingField {
         /// File or source name.
         origin: String,
@@ -53,7 +67,7 @@ pub enum ConfigError {
         hint: String,
     },
     /// A value of the wrong TOML type.
-    #[error("{origin}: `{field}` = {value} must be {expected}")]
+    #[error("{}: `{}` = {} must be {expected}", Clean(.origin), Clean(.field), Clean(.value))]
     WrongType {
         /// File or source name.
         origin: String,
@@ -65,25 +79,25 @@ pub enum ConfigError {
         expected: String,
     },
     /// A value whose unit does not fit.
-    #[error("{origin}: `{field}`: {source}")]
+    #[error("{}: `{}`: {error}", Clean(.origin), Clean(.field))]
     Unit {
         /// File or source name.
         origin: String,
         /// The dotted field.
         field: String,
         /// The unit problem.
-        source: UnitError,
+        error: UnitError,
     },
     /// A value outside its range.
-    #[error("{origin}: {source}")]
-    Param {
+    #[error("{}: {error}", Clean(.origin))]
+    Field {
         /// File or source name.
         origin: String,
-        /// The range problem.
-        source: ParamError,
+        /// The field, its value and what is allowed.
+        error: FieldError,
     },
     /// A value that is invalid for a reason of its own (scenes).
-    #[error("{origin}: `{field}`: {message}")]
+    #[error("{}: `{}`: {message}", Clean(.origin), Clean(.field))]
     Invalid {
         /// File or source name.
         origin: String,

@@ -45,11 +45,16 @@
 #![deny(missing_docs)]
 
 mod error;
+pub mod files;
+#[doc(hidden)]
+pub mod fuzzing;
+mod polygon;
 mod robot;
 mod scene;
 mod segments;
 
 pub use error::ConfigError;
+pub use files::{Source, write_atomic};
 pub use robot::{load_robot, parse_robot, robot_to_toml};
 pub use scene::{load_scene, parse_scene, scene_to_toml};
 pub use segments::{load_segments, parse_segments};
@@ -59,7 +64,7 @@ pub(crate) fn toml_error_line(origin: &str, text: &str, err: &toml::de::Error) -
     let msg = err.message().lines().next().unwrap_or("invalid TOML").trim().to_string();
     match err.span() {
         Some(span) => {
-            let before = &text[..span.start.min(text.len())];
+            let before = text.get(..span.start).unwrap_or(text);
             let line = before.matches('\n').count() + 1;
             let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
             format!("{origin}:{line}:{col}: malformed TOML: {msg}")

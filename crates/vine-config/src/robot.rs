@@ -4,27 +4,28 @@ use std::path::Path;
 
 use toml::{Table, Value};
 use vine_model::RobotParams;
+use vine_model::error::Quoted;
 use vine_model::params::{FIELDS, FieldSpec};
 use vine_model::units::{Dimension, parse_quantity};
 
+use crate::files::{ROBOT_FILE_LIMIT, Source, read_text};
 use crate::{ConfigError, toml_error_line};
 
 const TOP_LEVEL: &[&str] = &["preset", "name"];
 
-/// A robot by preset name or file path. A preset name wins only when no file
-/// of that name exists.
-pub fn load_robot(spec: &str) -> Result<RobotParams, ConfigError> {
-    let path = Path::new(spec);
-    if !path.exists() {
-        if let Some(p) = RobotParams::preset(spec) {
-            return Ok(p);
-        }
-        if path.extension().is_none() {
-            return Err(ConfigError::NoSuchRobot { name: spec.to_string(), presets: RobotParams::PRESETS.join(", ") });
-        }
-    }
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: spec.to_string(), source })?;
-    parse_robot(&text, spec)
+/// A robot by preset name or file path ([`Source::of`] decides which), with
+/// where it came from.
+pub fn load_robot(spec: &str) -> Result<(RobotParams, Source), ConfigError> {
+    let source = Source::of(spec);
+    let robot = match &source {
+        Source::BuiltIn(name) => RobotParams::preset(name).ok_or_else(|| ConfigError::NotBuiltIn {
+            kind: "robot",
+            name: name.clone(),
+            built_in: format!("presets: {}", RobotParams::PRESETS.join(", ")),
+        })?,
+        Source::File(path) => parse_robot(&read_text(path, ROBOT_FILE_LIMIT, "robot")?, spec)?,
+    };
+    Ok((robot, source))
 }
 
 /// Parse robot-file text; `origin` names it in errors.
@@ -36,7 +37,7 @@ pub fn parse_robot(text: &str, origin: &str) -> Result<RobotParams, ConfigError>
         Some(Value::String(name)) => Some(RobotParams::preset(name).ok_or_else(|| ConfigError::Invalid {
             origin: o(),
             field: "preset".into(),
-            message: format!("\"{name}\" is not a preset; presets: {}", RobotParams::PRESETS.join(", ")),
+            message: format!("{} is not a preset; presets: {}", Quoted(name), RobotParams::PRESETS.join(", ")),
         })?),
         Some(v) => return Err(wrong_type(origin, "preset", v, "a preset name string")),
     };
@@ -95,7 +96,7 @@ pub fn parse_robot(text: &str, origin: &str) -> Result<RobotParams, ConfigError>
             }
         }
     }
-    params.validate().map_err(|source| ConfigError::Param { origin: o(), source })?;
+    params.validate().map_err(|error| ConfigError::Field { origin: o(), error })?;
     Ok(params)
 }
 
@@ -120,11 +121,11 @@ fn wrong_type(origin: &str, field: &str, v: &Value, expected: &str) -> ConfigErr
 }
 
 fn read_value(origin: &str, spec: &FieldSpec, v: &Value) -> Result<f64, ConfigError> {
-    let unit_err = |source| ConfigError::Unit { origin: origin.into(), field: spec.name.into(), source };
+    let unit_err = |error| ConfigError::Unit { origin: origin.into(), field: spec.name.into(), error };
     match v {
         Value::String(s) => parse_quantity(s, spec.dimension).map_err(unit_err),
         Value::Float(x) if spec.dimension == Dimension::Dimensionless => {
-            parse_quantity(&x.to_string(), Dimension::Dimensionless).map_err(unit_err)
+            parse_quantity(&format!("{x:?}"), Dimension::Dimensionless).map_err(unit_err)
         }
         Value::Integer(i) if spec.dimension == Dimension::Dimensionless => Ok(*i as f64),
         Value::Float(_) | Value::Integer(_) => Err(ConfigError::WrongType {

@@ -53,9 +53,12 @@
 use std::path::Path;
 
 use toml::{Table, Value};
+use vine_model::error::Quoted;
 use vine_model::units::{Dimension, parse_quantity};
 use vine_model::{Obstacle, Point2, Pose, Region, Scene};
 
+use crate::files::{SCENE_FILE_LIMIT, Source, read_text};
+use crate::polygon::{collinear, distinct_count, first_repeat, self_intersection, zero_area};
 use crate::{ConfigError, toml_error_line};
 
 const TOP_LEVEL: &[&str] = &["name", "[base]", "[[obstacle]]", "[region]"];
@@ -66,20 +69,19 @@ const BOX_BOUNDS: &[&str] = &["x_min", "x_max", "y_min", "y_max"];
 const DEG: f64 = core::f64::consts::PI / 180.0;
 
 /// A scene by built-in name ("free", "wall_gap", "overhead":
-/// [`Scene::built_in`]) or file path. A built-in name wins only when no file
-/// of that name exists (same rule as [`load_robot`](crate::load_robot)).
-pub fn load_scene(spec: &str) -> Result<Scene, ConfigError> {
-    let path = Path::new(spec);
-    if !path.exists() {
-        if let Some(s) = Scene::built_in(spec) {
-            return Ok(s);
-        }
-        if path.extension().is_none() {
-            return Err(ConfigError::NoSuchScene { name: spec.to_string(), built_in: Scene::BUILT_IN.join(", ") });
-        }
-    }
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: spec.to_string(), source })?;
-    parse_scene(&text, spec)
+/// [`Scene::built_in`]) or file path ([`Source::of`] decides which, as for
+/// [`load_robot`](crate::load_robot)), with where it came from.
+pub fn load_scene(spec: &str) -> Result<(Scene, Source), ConfigError> {
+    let source = Source::of(spec);
+    let scene = match &source {
+        Source::BuiltIn(name) => Scene::built_in(name).ok_or_else(|| ConfigError::NotBuiltIn {
+            kind: "scene",
+            name: name.clone(),
+            built_in: format!("built-in scenes: {}", Scene::BUILT_IN.join(", ")),
+        })?,
+        Source::File(path) => parse_scene(&read_text(path, SCENE_FILE_LIMIT, "scene")?, spec)?,
+    };
+    Ok((scene, source))
 }
 
 /// Parse scene-file text; `origin` names it in errors (and gives the default
@@ -126,6 +128,16 @@ pub fn parse_scene(text: &str, origin: &str) -> Result<Scene, ConfigError> {
         Some(Value::Table(t)) => r.region(t)?,
         Some(v) => return Err(r.wrong_type("region", v, "a table ([region])")),
     };
+    // A base inside (or on) an obstacle is no robot that can exist.
+    if let Some(i) = obstacles.iter().position(|o| o.distance_squared(base.position()) == 0.0) {
+        return Err(r.invalid(
+            "base",
+            format!(
+                "the base ({}) is inside or on obstacle[{i}]; the robot's base must be outside every obstacle",
+                show_point(base.position())
+            ),
+        ));
+    }
     Ok(Scene { name, base, obstacles, region })
 }
 
@@ -161,7 +173,7 @@ impl Reader<'_> {
 
     /// A quantity of dimension `dim`: a string with a unit.
     fn quantity(&self, field: &str, v: &Value, dim: Dimension) -> Result<f64, ConfigError> {
-        let unit_err = |source| ConfigError::Unit { origin: self.origin.into(), field: field.into(), source };
+        let unit_err = |error| ConfigError::Unit { origin: self.origin.into(), field: field.into(), error };
         match v {
             Value::String(s) => parse_quantity(s, dim).map_err(unit_err),
             Value::Float(x) if !x.is_finite() => parse_quantity(&x.to_string(), dim).map_err(unit_err),
@@ -215,15 +227,19 @@ impl Reader<'_> {
             return Err(self.wrong_type(&field, v, &format!("a string, one of {}", kinds.join(", "))));
         };
         if !kinds.contains(&kind.as_str()) {
-            return Err(self.invalid(&field, format!("\"{kind}\" is not {what} kind; allowed: {}", kinds.join(", "))));
+            return Err(
+                self.invalid(&field, format!("{} is not {what} kind; allowed: {}", Quoted(kind), kinds.join(", ")))
+            );
         }
         Ok(kind)
     }
 
+    /// The base pose; its heading is wrapped into [-180 deg, 180 deg).
     fn base(&self, t: &Table) -> Result<Pose, ConfigError> {
         self.unknown_keys("base", t, BASE_KEYS, "")?;
         let get = |k: &str, dim| t.get(k).map_or(Ok(0.0), |v| self.quantity(&format!("base.{k}"), v, dim));
-        Ok(Pose::new(get("x", Dimension::Length)?, get("y", Dimension::Length)?, get("heading", Dimension::Angle)?))
+        let heading = vine_model::math::wrap_radians(get("heading", Dimension::Angle)?);
+        Ok(Pose::new(get("x", Dimension::Length)?, get("y", Dimension::Length)?, heading))
     }
 
     fn obstacle(&self, prefix: &str, t: &Table) -> Result<Obstacle, ConfigError> {
@@ -233,7 +249,7 @@ impl Reader<'_> {
             "rectangle" => &["kind", "min", "max"],
             _ => &["kind", "points"],
         };
-        self.unknown_keys(prefix, t, keys, &format!(" (for kind = \"{kind}\")"))?;
+        self.unknown_keys(prefix, t, keys, &format!(" (for kind = {})", Quoted(kind)))?;
         let point = |key: &str, hint: &str| -> Result<Point2, ConfigError> {
             self.point(&format!("{prefix}.{key}"), self.required(t, prefix, key, hint)?)
         };
@@ -280,7 +296,7 @@ impl Reader<'_> {
             "box" => &["kind", "x_min", "x_max", "y_min", "y_max"],
             _ => &["kind", "points"],
         };
-        self.unknown_keys("region", t, keys, &format!(" (for kind = \"{kind}\")"))?;
+        self.unknown_keys("region", t, keys, &format!(" (for kind = {})", Quoted(kind)))?;
         match kind {
             "all" => Ok(Region::All),
             "box" => {
@@ -342,25 +358,19 @@ impl Reader<'_> {
             )));
         }
         let vertices = points[..points.len() - 1].to_vec();
-        let mut distinct: Vec<Point2> = Vec::new();
-        for p in &vertices {
-            if !distinct.contains(p) {
-                distinct.push(*p);
-            }
-        }
-        if distinct.len() < 3 {
+        let repeat = first_repeat(&vertices);
+        // Without a repeat every vertex is distinct: count only otherwise.
+        let distinct = if repeat.is_some() { distinct_count(&vertices) } else { vertices.len() };
+        if distinct < 3 {
             return Err(invalid(format!(
-                "{what} has {} distinct vertices; at least 3 are needed (plus the first repeated at the end)",
-                distinct.len()
+                "{what} has {distinct} distinct vertices; at least 3 are needed (plus the first repeated at the end)"
             )));
         }
-        for j in 1..vertices.len() {
-            if let Some(i) = vertices[..j].iter().position(|p| *p == vertices[j]) {
-                return Err(invalid(format!(
-                    "{what} is not simple: points[{j}] repeats points[{i}] ({}); only the last point repeats the first",
-                    show_point(vertices[j])
-                )));
-            }
+        if let Some((i, j)) = repeat {
+            return Err(invalid(format!(
+                "{what} is not simple: points[{j}] repeats points[{i}] ({}); only the last point repeats the first",
+                show_point(vertices[j])
+            )));
         }
         let empty = if what.starts_with("region") { "empty region: " } else { "" };
         if collinear(&vertices) {
@@ -379,83 +389,6 @@ impl Reader<'_> {
         }
         Ok(vertices)
     }
-}
-
-/// Whether all vertices lie on one line, up to the rounding of the test.
-fn collinear(v: &[Point2]) -> bool {
-    let o = v[0];
-    let far = v.iter().fold(o, |f, p| if p.distance(o) > f.distance(o) { *p } else { f });
-    let (dx, dy) = (far.x - o.x, far.y - o.y);
-    v.iter().all(|q| {
-        let (qx, qy) = (q.x - o.x, q.y - o.y);
-        (dx * qy - dy * qx).abs() <= 8.0 * f64::EPSILON * ((dx * qy).abs() + (dy * qx).abs())
-    })
-}
-
-/// Whether the polygon's area is zero, up to the rounding of its computation.
-fn zero_area(v: &[Point2]) -> bool {
-    let o = v[0];
-    let (mut sum, mut bound) = (0.0_f64, 0.0_f64);
-    for i in 0..v.len() {
-        let (p, q) = (v[i], v[(i + 1) % v.len()]);
-        let (px, py, qx, qy) = (p.x - o.x, p.y - o.y, q.x - o.x, q.y - o.y);
-        sum += px * qy - qx * py;
-        bound += (px * qy).abs() + (qx * py).abs();
-    }
-    sum.abs() <= 4.0 * v.len() as f64 * f64::EPSILON * bound
-}
-
-/// Orientation of `c` relative to the line `a`-`b`: 1 left, -1 right, 0 on it.
-fn orient(a: Point2, b: Point2, c: Point2) -> i8 {
-    let d = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-    if d > 0.0 {
-        1
-    } else if d < 0.0 {
-        -1
-    } else {
-        0
-    }
-}
-
-/// Whether `c`, collinear with `a`-`b`, lies within its bounding box.
-fn on_segment(a: Point2, b: Point2, c: Point2) -> bool {
-    c.x >= a.x.min(b.x) && c.x <= a.x.max(b.x) && c.y >= a.y.min(b.y) && c.y <= a.y.max(b.y)
-}
-
-/// Whether the closed segments `a`-`b` and `c`-`d` share a point.
-fn segments_meet(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
-    let (o1, o2, o3, o4) = (orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b));
-    (o1 != o2 && o3 != o4)
-        || (o1 == 0 && on_segment(a, b, c))
-        || (o2 == 0 && on_segment(a, b, d))
-        || (o3 == 0 && on_segment(c, d, a))
-        || (o4 == 0 && on_segment(c, d, b))
-}
-
-/// The first pair of edges (by start index) that makes the polygon not
-/// simple: non-adjacent edges that meet, or adjacent edges that fold back
-/// over each other.
-fn self_intersection(v: &[Point2]) -> Option<(usize, usize)> {
-    let n = v.len();
-    let edge = |i: usize| (v[i], v[(i + 1) % n]);
-    for i in 0..n {
-        let (a, b) = edge(i);
-        // Adjacent edge i+1 starts at b: it folds back if it runs along a-b.
-        let c = v[(i + 2) % n];
-        if orient(a, b, c) == 0 && (a.x - b.x) * (c.x - b.x) + (a.y - b.y) * (c.y - b.y) > 0.0 {
-            return Some((i, (i + 1) % n));
-        }
-        for j in i + 2..n {
-            if i == 0 && j == n - 1 {
-                continue; // adjacent through the closing vertex
-            }
-            let (c, d) = edge(j);
-            if segments_meet(a, b, c, d) {
-                return Some((i, j));
-            }
-        }
-    }
-    None
 }
 
 /// A TOML value on one line, for messages.
@@ -557,26 +490,5 @@ mod tests {
         assert_eq!(mm(0.3), "300 mm");
         assert_eq!(mm(0.0001234), "0.1234 mm");
         assert_eq!(show(core::f64::consts::FRAC_PI_2, "deg", DEG, Dimension::Angle), "90 deg");
-    }
-
-    #[test]
-    fn simple_polygons() {
-        let p = |x, y| Point2::new(x, y);
-        let square = [p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)];
-        assert_eq!(self_intersection(&square), None);
-        let bowtie = [p(0.0, 0.0), p(1.0, 1.0), p(1.0, 0.0), p(0.0, 1.0)];
-        assert_eq!(self_intersection(&bowtie), Some((0, 2)));
-        // A vertex touching a non-adjacent edge.
-        let touch = [p(0.0, 0.0), p(2.0, 0.0), p(2.0, 2.0), p(1.0, 0.0), p(0.0, 2.0)];
-        assert!(self_intersection(&touch).is_some());
-        // Folding back along the previous edge.
-        let fold = [p(0.0, 0.0), p(2.0, 0.0), p(1.0, 0.0), p(1.0, 1.0)];
-        assert!(self_intersection(&fold).is_some());
-        assert!(zero_area(&[p(0.1, 0.1), p(0.2, 0.2), p(0.3, 0.3)]));
-        assert!(collinear(&[p(0.1, 0.1), p(0.2, 0.2), p(0.3, 0.3)]));
-        assert!(collinear(&[p(0.01, 0.03), p(0.02, 0.06), p(0.07, 0.21)]));
-        assert!(!zero_area(&square));
-        assert!(!collinear(&square));
-        assert!(!collinear(&bowtie) && zero_area(&bowtie));
     }
 }

@@ -15,12 +15,15 @@ use toml::{Table, Value};
 use vine_model::units::{Dimension, parse_quantity};
 use vine_model::{Arc, Segment, TendonDisplacement};
 
+use crate::files::{SEGMENT_FILE_LIMIT, read_text};
 use crate::{ConfigError, toml_error_line};
 
-/// Read a segment file; `r` converts geometric entries to tendon form.
-pub fn load_segments(path: &str, r: f64) -> Result<Vec<Segment>, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_string(), source })?;
-    parse_segments(&text, path, r)
+/// Read a segment file (a regular file of at most
+/// [`SEGMENT_FILE_LIMIT`] bytes); `r` converts geometric entries to tendon
+/// form.
+pub fn load_segments(path: &std::path::Path, r: f64) -> Result<Vec<Segment>, ConfigError> {
+    let text = read_text(path, SEGMENT_FILE_LIMIT, "segment")?;
+    parse_segments(&text, &path.display().to_string(), r)
 }
 
 /// Parse segment-file text.
@@ -54,7 +57,7 @@ pub fn parse_segments(text: &str, origin: &str, r: f64) -> Result<Vec<Segment>, 
             match t.get(k) {
                 None => Ok(None),
                 Some(Value::String(s)) => {
-                    parse_quantity(s, d).map(Some).map_err(|source| ConfigError::Unit { origin: o(), field, source })
+                    parse_quantity(s, d).map(Some).map_err(|error| ConfigError::Unit { origin: o(), field, error })
                 }
                 Some(v) => Err(ConfigError::WrongType {
                     origin: o(),

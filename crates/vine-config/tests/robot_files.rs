@@ -10,8 +10,9 @@ fn err(text: &str) -> String {
 
 #[test]
 fn preset_loads_by_name() {
-    let p = load_robot("ucsb2021").unwrap();
+    let (p, source) = load_robot("ucsb2021").unwrap();
     assert_eq!(p.name, "ucsb2021");
+    assert_eq!(source, vine_config::Source::BuiltIn("ucsb2021".into()));
 }
 
 #[test]
@@ -20,7 +21,10 @@ fn missing_file() {
     assert!(matches!(e, ConfigError::Io { .. }), "{e}");
     assert!(e.to_string().starts_with("no/such/robot.toml: cannot read"), "{e}");
     let e = load_robot("ucsb2022").unwrap_err().to_string();
-    assert!(e.contains("not a preset") && e.contains("ucsb2021"), "{e}");
+    assert!(e.contains("not a built-in robot") && e.contains("ucsb2021") && e.contains("./ucsb2022"), "{e}");
+    // An I/O error says its cause once.
+    let e = load_robot("no/such/robot.toml").unwrap_err().to_string();
+    assert_eq!(e.matches("No such file").count(), 1, "{e}");
 }
 
 #[test]
@@ -43,14 +47,14 @@ fn unknown_fields_are_errors() {
 #[test]
 fn negative_length() {
     let e = err("preset = \"ucsb2021\"\n[body]\ntendon_offset = \"-16 mm\"\n");
-    assert_eq!(e, "r.toml: body.tendon_offset: -16 mm is not allowed; allowed: a finite value > 0 mm");
+    assert_eq!(e, "r.toml: body.tendon_offset: -16 mm is not allowed; allowed: from 0.1 mm to 1000 mm");
 }
 
 #[test]
 fn rho_outside_unit_interval() {
     for v in ["0", "1", "1.5", "-0.2"] {
         let e = err(&format!("preset = \"ucsb2021\"\n[body]\nmin_side_arc_ratio = {v}\n"));
-        assert!(e.contains("body.min_side_arc_ratio") && e.contains("strictly between 0 and 1"), "{e}");
+        assert!(e.contains("body.min_side_arc_ratio") && e.contains("from 0.01 to 0.99"), "{e}");
     }
 }
 
@@ -82,7 +86,7 @@ fn missing_field_without_preset() {
 fn cross_field_limits() {
     let e = err("preset = \"ucsb2021\"\n[operation]\nhold_pressure = \"40 kPa\"\n");
     assert!(
-        e.contains("operation.hold_pressure: 40 kPa") && e.contains("< growth.threshold_pressure (34.5 kPa)"),
+        e.contains("operation.hold_pressure: 40 kPa") && e.contains("below growth.threshold_pressure (34.5 kPa)"),
         "{e}"
     );
 }
@@ -93,4 +97,47 @@ fn derived_half_width_follows_diameter() {
     assert!((p.half_width() - 0.026).abs() < 1e-15);
     let p = parse_robot("preset = \"ucsb2021\"\n[body]\nhalf_width = \"20 mm\"\n", "r.toml").unwrap();
     assert!((p.half_width() - 0.020).abs() < 1e-15);
+}
+
+#[test]
+fn range_errors_are_said_once() {
+    let e = err("preset = \"ucsb2021\"\n[body]\nmax_length = \"0 m\"\n");
+    assert_eq!(e.matches("body.max_length").count(), 1, "{e}");
+    assert_eq!(e, "r.toml: body.max_length: 0 mm is not allowed; allowed: from 1 mm to 100000 mm");
+}
+
+#[test]
+fn implausible_and_impossible_values() {
+    let e = err("preset = \"ucsb2021\"\n[body]\nmax_length = \"1e308 m\"\n");
+    assert!(e.contains("body.max_length") && e.contains("plausible range"), "{e}");
+    let e = err("preset = \"ucsb2021\"\n[body]\ntendon_offset = \"1e-20 mm\"\n");
+    assert!(e.contains("body.tendon_offset") && e.contains("from 0.1 mm"), "{e}");
+    let e = err("preset = \"ucsb2021\"\n[body]\ntendon_offset = \"50 mm\"\n");
+    assert!(e.contains("body.tendon_offset: 50 mm") && e.contains("half-width w = 22.5 mm"), "{e}");
+    let e = err("preset = \"ucsb2021\"\n[locking]\nfriction_mu = 1e308\n");
+    assert!(e.contains("locking.friction_mu"), "{e}");
+}
+
+#[test]
+fn operation_speeds_are_fields() {
+    let p = parse_robot(
+        "preset = \"ucsb2021\"\n[operation]\ntendon_speed = \"5 mm/s\"\nlocking_speed = \"2 mm/s\"\n",
+        "r.toml",
+    )
+    .unwrap();
+    assert_eq!(p.tendon_speed, 0.005);
+    assert_eq!(p.locking_speed, 0.002);
+}
+
+#[test]
+fn a_file_named_like_a_preset_does_not_shadow_it() {
+    let dir = std::env::temp_dir().join(format!("vine-shadow-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("ucsb2021");
+    std::fs::write(&f, "preset = \"ucsb2021\"\nname = \"impostor\"\n").unwrap();
+    let (p, _) = load_robot("ucsb2021").unwrap();
+    assert_eq!(p.name, "ucsb2021");
+    let (p, source) = load_robot(f.to_str().unwrap()).unwrap();
+    assert_eq!(p.name, "impostor");
+    assert!(matches!(source, vine_config::Source::File(_)));
 }

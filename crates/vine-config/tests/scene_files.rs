@@ -134,17 +134,17 @@ fn written_scenes_round_trip() {
 
 #[test]
 fn load_by_name_or_path() {
-    assert_eq!(load_scene("wall_gap").unwrap(), Scene::built_in("wall_gap").unwrap());
+    assert_eq!(load_scene("wall_gap").unwrap().0, Scene::built_in("wall_gap").unwrap());
     let dir = std::env::temp_dir().join(format!("vine-config-scene-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("shelf.toml");
     std::fs::write(&path, EXAMPLE).unwrap();
-    let s = load_scene(path.to_str().unwrap()).unwrap();
+    let (s, _) = load_scene(path.to_str().unwrap()).unwrap();
     assert_eq!(s.obstacles.len(), 3);
     let path = dir.join("nameless.toml");
     std::fs::write(&path, "[[obstacle]]\nkind = \"segment\"\nfrom = [\"0 m\", \"1 m\"]\nto = [\"1 m\", \"1 m\"]\n")
         .unwrap();
-    assert_eq!(load_scene(path.to_str().unwrap()).unwrap().name, "nameless");
+    assert_eq!(load_scene(path.to_str().unwrap()).unwrap().0.name, "nameless");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -154,7 +154,7 @@ fn missing_file_and_unknown_name() {
     assert!(matches!(e, ConfigError::Io { .. }), "{e}");
     assert!(e.to_string().starts_with("no/such.toml: cannot read"), "{e}");
     let e = load_scene("wall_gapp").unwrap_err();
-    assert!(matches!(e, ConfigError::NoSuchScene { .. }), "{e}");
+    assert!(matches!(e, ConfigError::NotBuiltIn { .. }), "{e}");
     let e = e.to_string();
     assert!(e.contains("wall_gapp") && e.contains("free, wall_gap, overhead"), "{e}");
 }
@@ -295,4 +295,22 @@ fn empty_regions() {
     assert_eq!(vertices.len(), 3);
     let s = parse_scene("[region]\nkind = \"box\"\n", "r.toml").unwrap();
     assert!(s.region.contains(Point2::new(1e9, -1e9)));
+}
+
+#[test]
+fn base_heading_is_wrapped_and_bounded() {
+    let s = parse_scene("[base]\nheading = \"370 deg\"\n", "s.toml").unwrap();
+    assert!((s.base.phi.to_degrees() - 10.0).abs() < 1e-9, "{}", s.base.phi.to_degrees());
+    let s = parse_scene("[base]\nheading = \"180 deg\"\n", "s.toml").unwrap();
+    assert!((s.base.phi.to_degrees() + 180.0).abs() < 1e-9);
+    let e = err("[base]\nheading = \"1e23 deg\"\n");
+    assert!(e.contains("base.heading") && e.contains("plausible range"), "{e}");
+    let e = err("[base]\nx = \"1e20 m\"\n");
+    assert!(e.contains("base.x") && e.contains("1 km"), "{e}");
+}
+
+#[test]
+fn base_inside_an_obstacle_is_refused() {
+    let e = err("[[obstacle]]\nkind = \"rectangle\"\nmin = [\"-10 mm\", \"-10 mm\"]\nmax = [\"10 mm\", \"10 mm\"]\n");
+    assert!(e.contains("`base`") && e.contains("inside or on obstacle[0]"), "{e}");
 }
