@@ -6,6 +6,7 @@ use std::hint::black_box;
 use vine_model::collision::ArcScreen;
 use vine_model::{Pose, RobotParams, Scene};
 use vine_workspace::kernel::{Isa, KernelBins, KernelPose, tip_indices};
+use vine_workspace::poseset::CellWindow;
 use vine_workspace::{Method, Problem, RunOptions, WorkspaceSpec, dp, run};
 
 fn enumerate(c: &mut Criterion) {
@@ -48,17 +49,8 @@ fn pieces(c: &mut Criterion) {
             screen.blocked_from()
         })
     });
-    let k = KernelBins {
-        inv_h: 200.0,
-        inv_delta: 0.2,
-        nb: 72.0,
-        half: 36.0,
-        ix0: -122.0,
-        iy0: -122.0,
-        nx: 245.0,
-        ny: 245.0,
-        trash: 245.0 * 245.0 * 72.0,
-    };
+    let window = CellWindow { ix0: -122, iy0: -122, nx: 245, ny: 245 };
+    let k = KernelBins::new(0.005, 5.0, 72, window).expect("bench bins are in range");
     let n = 128;
     let px: Vec<f64> = (0..n).map(|j| 0.001 * j as f64).collect();
     let py: Vec<f64> = (0..n).map(|j| 0.004 * j as f64).collect();

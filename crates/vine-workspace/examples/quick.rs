@@ -15,7 +15,7 @@ fn main() {
     let use_dp = args.get(6).is_some_and(|s| s == "dp");
     if use_dp {
         spec.method = Method::Propagate;
-        spec.dp_cell = args[7].parse::<f64>().unwrap() * 1e-3;
+        spec.dp_cell = Some(args[7].parse::<f64>().unwrap() * 1e-3);
         spec.dp_bin_deg = args[8].parse().unwrap();
     }
     let p = Problem::new(&robot, &scene, &spec).unwrap();

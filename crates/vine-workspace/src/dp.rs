@@ -33,12 +33,8 @@ use vine_model::Pose;
 use vine_model::math::sin_cos;
 
 use crate::engine::{Ctx, EngineError, Outcome, RunOptions, Worker};
-use crate::grid::Binner;
-use crate::kernel::{KernelBins, KernelPose, padded, tip_indices};
-use crate::problem::Problem;
-
-/// Most keys of the intermediate grid.
-pub const MAX_KEYS: usize = 1 << 24;
+use crate::kernel::{KernelPose, padded, tip_indices};
+use crate::problem::{DpGrid, Problem};
 
 const EMPTY: u64 = u64::MAX;
 
@@ -67,45 +63,6 @@ pub struct State {
     pub step: (u32, u32),
 }
 
-/// The intermediate pose grid.
-struct DpGrid {
-    bins: KernelBins,
-    keys: usize,
-}
-
-impl DpGrid {
-    fn new(p: &Problem) -> Result<Self, crate::spec::SpecError> {
-        let b = Binner::new(p.spec.dp_cell, p.spec.dp_bin_deg);
-        let l = p.params.max_length;
-        let (ix0, ix1) = (b.cell(-l) - 1, b.cell(l) + 1);
-        let n = (ix1 - ix0 + 1) as usize;
-        let keys = n * n * b.nb as usize;
-        if keys > MAX_KEYS {
-            return Err(crate::spec::SpecError {
-                field: "dp-cell",
-                value: format!("{} mm", p.spec.dp_cell * 1e3),
-                allowed: format!(
-                    "a cell and bin giving at most {MAX_KEYS} intermediate poses over the robot's reach (this gives {keys})"
-                ),
-            });
-        }
-        Ok(DpGrid {
-            bins: KernelBins {
-                inv_h: 1.0 / p.spec.dp_cell,
-                inv_delta: 1.0 / p.spec.dp_bin_deg,
-                nb: b.nb as f64,
-                half: (b.nb / 2) as f64,
-                ix0: ix0 as f64,
-                iy0: ix0 as f64,
-                nx: n as f64,
-                ny: n as f64,
-                trash: keys as f64,
-            },
-            keys,
-        })
-    }
-}
-
 /// What propagation produced besides the metrics.
 #[derive(Clone, Debug)]
 pub struct Propagation {
@@ -121,7 +78,8 @@ pub struct Propagation {
 /// collision-free configuration of the grid; states that cannot reach the
 /// region are dropped). The planner searches lock sequences over them.
 pub fn layers(p: &Problem, opts: &RunOptions, depth: u32) -> Result<Vec<Vec<State>>, EngineError> {
-    let grid = DpGrid::new(p).map_err(EngineError::Spec)?;
+    let grid = grid_of(p)?;
+    opts.check(p)?;
     let ctx = Ctx::new(p, opts);
     Ok(build_layers(&ctx, &grid, opts, depth).0)
 }
@@ -140,7 +98,8 @@ fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Vec
 
 /// Run the propagation (any k; k = 0 is the plain enumeration).
 pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
-    let grid = DpGrid::new(p).map_err(EngineError::Spec)?;
+    let grid = grid_of(p)?;
+    opts.check(p)?;
     let ctx = Ctx::new(p, opts);
     let spec = p.spec;
     let (layers, mut evaluated) = build_layers(&ctx, &grid, opts, spec.locks);
@@ -153,10 +112,24 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
         }
         ctx.final_segment(wk, st.pose, st.used, 1);
     });
-    evaluated += last.iter().map(|s| (spec.nl - s.used) as u64 * spec.nc as u64 + (s.used > 0) as u64).sum::<u64>();
+    // The last segments, counted as `final_segment` counts what it keeps:
+    // every (j, m) left, and the empty segment n_c times (its duplicates, as
+    // MODEL.md counts them), so `kept <= samples` always.
+    evaluated += last.iter().map(|s| ((spec.nl - s.used) as u64 + (s.used > 0) as u64) * spec.nc as u64).sum::<u64>();
     let layer_sizes = layers.iter().map(Vec::len).collect();
     let outcome = ctx.finish(acc, evaluated)?;
     Ok(Propagation { outcome, layer_sizes, evaluated })
+}
+
+/// The propagation grid of a problem built for propagation.
+fn grid_of(p: &Problem) -> Result<DpGrid, EngineError> {
+    p.dp.ok_or_else(|| {
+        EngineError::Field(vine_model::FieldError::new(
+            "method",
+            "enumerate",
+            "propagate (the problem was built for enumeration)",
+        ))
+    })
 }
 
 /// The (j, m) steps from the base to state `i` of layer `l`.
@@ -226,7 +199,7 @@ fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions, label: &s
                 if ctx.obstacles {
                     let len = ctx.t.ell[row + jmax];
                     let mut screen = std::mem::take(&mut wk.screen);
-                    screen.reset(p.scene, st.pose, ctx.t.kappa[m as usize], len, p.w, spec.spacing, &mut wk.scratch);
+                    screen.reset(&p.scene, st.pose, ctx.t.kappa[m as usize], len, p.w, spec.spacing, &mut wk.scratch);
                     for j in 1..=jmax {
                         let arc = p.grid.arc(j as u32, m);
                         if !ctx.verdict(&screen, &arc) {

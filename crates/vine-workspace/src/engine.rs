@@ -57,6 +57,30 @@ pub struct RunOptions<'a> {
     /// pose instead of the deepest in the region (distance plus 1 mm per
     /// degree of heading difference).
     pub target: Option<Pose>,
+    /// With `representative`: how many of the best kept samples to keep,
+    /// best first (0 counts as 1); distinct tips only.
+    pub witnesses: usize,
+    /// The most heap the run may hold, all threads together (bytes);
+    /// `None` is [`DEFAULT_MEMORY_LIMIT`]. Checked before anything is
+    /// allocated.
+    pub memory_limit: Option<u64>,
+}
+
+/// The default memory limit of a run: 2 GiB.
+pub const DEFAULT_MEMORY_LIMIT: u64 = 2 << 30;
+
+impl RunOptions<'_> {
+    /// Threads a run uses: every core of the rayon pool when parallel.
+    pub fn threads(&self) -> usize {
+        if self.parallel { rayon::current_num_threads() } else { 1 }
+    }
+
+    /// Refuse `p` when its memory on this run's threads exceeds the limit.
+    pub fn check(&self, p: &Problem) -> Result<(), EngineError> {
+        p.check_memory(self.threads(), self.memory_limit.unwrap_or(DEFAULT_MEMORY_LIMIT))
+            .map(|_| ())
+            .map_err(EngineError::Field)
+    }
 }
 
 /// A kept sample chosen to show: the one whose tip is deepest inside the
@@ -83,14 +107,17 @@ pub struct Outcome {
     pub poses: PoseSet,
     /// The representative sample, when asked for.
     pub representative: Option<Representative>,
+    /// The best kept samples, best first (`RunOptions::witnesses` of them at
+    /// most); the first is the representative.
+    pub witnesses: Vec<Representative>,
 }
 
-/// Something that should not happen happened.
+/// Why a run did not happen, or something that should not happen happened.
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
-    /// The spec does not fit this method.
-    #[error("{0}")]
-    Spec(crate::spec::SpecError),
+    /// A value that does not fit (the grid is too fine for the memory limit).
+    #[error(transparent)]
+    Field(vine_model::FieldError),
     /// A counted tip fell outside the cell window (a bug).
     #[error("internal error: counted tips fell outside the cell window ({0})")]
     OutsideWindow(u64),
@@ -206,6 +233,8 @@ pub(crate) struct Ctx<'a> {
     pub(crate) region_box: Option<[f64; 4]>,
     pub(crate) region_polygon: bool,
     pub(crate) target: Option<Pose>,
+    /// Witnesses to keep.
+    pub(crate) keep: usize,
 }
 
 enum Item {
@@ -222,7 +251,7 @@ pub(crate) struct Worker {
     pub(crate) screen: ArcScreen,
     pub(crate) scratch: Vec<f64>,
     pub(crate) path: Vec<(u32, u32)>,
-    pub(crate) best: Best,
+    pub(crate) best: Vec<Witness>,
     pub(crate) idx: Vec<i64>,
     /// Propagation: this worker's map of the next layer.
     pub(crate) dp: Vec<u64>,
@@ -232,6 +261,7 @@ pub(crate) struct Worker {
 
 /// Run the enumeration.
 pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
+    opts.check(p)?;
     let spec = p.spec;
     let ctx = Ctx::new(p, opts);
     let items: Vec<Item> = if spec.locks == 0 {
@@ -265,7 +295,7 @@ impl<'a> Ctx<'a> {
             (0..spec.nc)
                 .map(|m| {
                     let len = t.ell[t.row(m) + spec.nl as usize];
-                    ArcScreen::new(p.scene, Pose::BASE, t.kappa[m as usize], len, p.w, spec.spacing)
+                    ArcScreen::new(&p.scene, Pose::BASE, t.kappa[m as usize], len, p.w, spec.spacing)
                 })
                 .collect()
         } else {
@@ -284,35 +314,28 @@ impl<'a> Ctx<'a> {
             region_lo,
             region_hi,
             isa: Isa::detect(),
-            bins: KernelBins {
-                inv_h: 1.0 / spec.cell,
-                inv_delta: 1.0 / spec.bin_deg,
-                nb: p.binner.nb as f64,
-                half: (p.binner.nb / 2) as f64,
-                ix0: p.window.ix0 as f64,
-                iy0: p.window.iy0 as f64,
-                nx: p.window.nx as f64,
-                ny: p.window.ny as f64,
-                trash: (p.window.nx * p.window.ny * p.binner.nb as usize) as f64,
-            },
+            bins: p.bins,
             base_sc: sin_cos(base.phi),
             region_box: (p.scene.region != Region::All).then_some([region_lo.x, region_hi.x, region_lo.y, region_hi.y]),
             region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
             target: opts.target,
+            keep: opts.witnesses.max(1),
         }
     }
 
     /// A worker's empty state.
     pub(crate) fn worker(&self) -> Worker {
         let spec = self.p.spec;
+        let set = self.p.pose_set();
+        assert!(self.bins.indexes(&set), "kernel constants and pose set disagree");
         Worker {
-            set: self.p.pose_set(),
+            set,
             kept: 0,
             outside: 0,
             screen: ArcScreen::default(),
             scratch: Vec::new(),
             path: Vec::with_capacity(spec.locks as usize + 1),
-            best: None,
+            best: Vec::new(),
             idx: vec![0; padded(spec.nl as usize).max(crate::kernel::LANES)],
             dp: Vec::new(),
             row: None,
@@ -353,7 +376,9 @@ impl<'a> Ctx<'a> {
             acc.set.union_with(&w.set);
             acc.kept += w.kept;
             acc.outside += w.outside;
-            acc.best = better(acc.best, w.best);
+            for b in w.best {
+                self.offer(&mut acc.best, b);
+            }
             if acc.dp.is_empty() {
                 acc.dp = w.dp;
             } else {
@@ -375,31 +400,41 @@ impl<'a> Ctx<'a> {
             return Err(EngineError::OutsideWindow(acc.outside));
         }
         let metrics = Metrics::of(&acc.set, samples, acc.kept, p.spec.cell, p.spec.bin_deg);
-        let representative = acc.best.map(|(depth, steps, tip)| Representative {
-            arcs: steps.iter().map(|&(j, m)| p.grid.arc(j, m)).collect(),
-            steps,
-            tip,
-            depth,
-        });
-        Ok(Outcome { metrics, poses: acc.set, representative })
+        let witnesses: Vec<Representative> = acc
+            .best
+            .into_iter()
+            .map(|(depth, steps, tip)| Representative {
+                arcs: steps.iter().map(|&(j, m)| p.grid.arc(j, m)).collect(),
+                steps,
+                tip,
+                depth,
+            })
+            .collect();
+        Ok(Outcome { metrics, poses: acc.set, representative: witnesses.first().cloned(), witnesses })
     }
-}
 
-type Best = Option<(f64, Vec<(u32, u32)>, Pose)>;
-
-fn better(a: Best, b: Best) -> Best {
-    match (a, b) {
-        (Some(a), Some(b)) => {
-            if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-                Some(b)
-            } else {
-                Some(a)
-            }
+    /// Offer a kept sample to a worker's best list: kept sorted best first
+    /// (higher score, then the smaller step sequence, so the choice does not
+    /// depend on thread order), distinct tips, at most `self.keep` long.
+    fn offer(&self, best: &mut Vec<Witness>, w: Witness) {
+        let beats = |a: &Witness, b: &Witness| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
+        if best.len() >= self.keep && best.last().is_some_and(|worst| !beats(&w, worst)) {
+            return;
         }
-        (a, None) => a,
-        (None, b) => b,
+        if let Some(same) = best.iter().position(|b| b.2 == w.2) {
+            if !beats(&w, &best[same]) {
+                return;
+            }
+            best.remove(same);
+        }
+        let at = best.iter().position(|b| beats(&w, b)).unwrap_or(best.len());
+        best.insert(at, w);
+        best.truncate(self.keep);
     }
 }
+
+/// A kept sample: its score, its (length step, fraction) path, its tip.
+pub(crate) type Witness = (f64, Vec<(u32, u32)>, Pose);
 
 impl Ctx<'_> {
     /// The world pose of a robot-frame pose: `base.compose(p)` with the
@@ -424,7 +459,7 @@ impl Ctx<'_> {
         if self.exact {
             screen.exact_clear(arc.length)
         } else {
-            screen.sampled_clear(self.p.scene, arc, self.p.w, self.p.spec.spacing)
+            screen.sampled_clear(&self.p.scene, arc, self.p.w, self.p.spec.spacing)
         }
     }
 
@@ -494,7 +529,7 @@ impl Ctx<'_> {
                 let len = self.t.ell[row + jmax as usize];
                 let mut screen = std::mem::take(&mut wk.screen);
                 screen.reset(
-                    self.p.scene,
+                    &self.p.scene,
                     pose,
                     self.t.kappa[m as usize],
                     len,
@@ -577,12 +612,13 @@ impl Ctx<'_> {
                 (None, Region::All) => tip.position().distance(self.p.scene.base.position()),
                 (None, r) => r.depth(tip.position()),
             };
-            let beats = match &wk.best {
-                None => true,
-                Some((d, path, _)) => depth > *d || (depth == *d && wk.path < *path),
-            };
-            if beats {
-                wk.best = Some((depth, wk.path.clone(), tip));
+            let worth = wk.best.len() < self.keep
+                || wk.best.last().is_some_and(|(d, path, _)| depth > *d || (depth == *d && wk.path < *path));
+            if worth {
+                let w = (depth, wk.path.clone(), tip);
+                let mut best = std::mem::take(&mut wk.best);
+                self.offer(&mut best, w);
+                wk.best = best;
             }
         }
     }
@@ -654,7 +690,7 @@ impl Ctx<'_> {
         let r = row + 1..row + 1 + padded(jmax);
         let mut idx = std::mem::take(&mut wk.idx);
         tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..padded(jmax)]);
-        let trash = self.bins.trash as i64;
+        let trash = self.bins.trash() as i64;
         let mut screened = false;
         let mut screen = std::mem::take(&mut wk.screen);
         for j in 1..=jmax {
@@ -674,7 +710,7 @@ impl Ctx<'_> {
             if self.obstacles {
                 if !screened {
                     screen.reset(
-                        self.p.scene,
+                        &self.p.scene,
                         pose,
                         t.kappa[trow as usize],
                         len,
@@ -693,8 +729,10 @@ impl Ctx<'_> {
                 }
             }
             wk.kept += weight;
-            // SAFETY: the kernel gives a non-negative index only inside the
-            // window.
+            // SAFETY: `bit` is a kernel index other than the trash bit, so a
+            // bit of the window of `self.bins` (see `KernelBins`); the
+            // worker's set was made over that same window (`Ctx::new` takes
+            // the bins from the problem, `Ctx::worker` the set).
             unsafe { wk.set.set_unchecked(bit as usize) };
             if self.rep {
                 wk.path.push((j as u32, m));

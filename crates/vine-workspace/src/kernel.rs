@@ -13,7 +13,7 @@
 
 use vine_model::math::{BIN_EPSILON, Pose};
 
-use crate::poseset::PoseSet;
+use crate::poseset::{CellWindow, PoseSet};
 
 /// Rows of the arc tables are padded to a multiple of this (with finite
 /// values), so the vector loop never runs a scalar tail: computing a few
@@ -26,27 +26,76 @@ pub fn padded(n: usize) -> usize {
     n.div_ceil(LANES) * LANES
 }
 
-/// The binning constants a kernel needs, as f64.
+/// The binning constants a kernel needs, as f64, for one window of cells.
+///
+/// Built only by [`KernelBins::new`], which checks that every index the
+/// kernel can produce is an integer below 2^52 (so f64 arithmetic on it is
+/// exact and the float-to-integer conversion is defined). With that, the
+/// kernel's own range test (column, row and heading bin all inside) makes
+/// every index it returns either a bit of the window or the trash bit
+/// [`KernelBins::trash`]: the invariant behind every unchecked bit write.
 #[derive(Clone, Copy, Debug)]
 pub struct KernelBins {
-    /// 1 / h.
-    pub inv_h: f64,
-    /// 1 / delta (per degree).
-    pub inv_delta: f64,
-    /// Bins per turn.
-    pub nb: f64,
-    /// nb / 2.
-    pub half: f64,
-    /// First column of the window.
-    pub ix0: f64,
-    /// First row of the window.
-    pub iy0: f64,
-    /// Columns.
-    pub nx: f64,
-    /// Rows.
-    pub ny: f64,
-    /// The trash bit index (window bits), given to samples outside.
-    pub trash: f64,
+    inv_h: f64,
+    inv_delta: f64,
+    nb: f64,
+    half: f64,
+    ix0: f64,
+    iy0: f64,
+    nx: f64,
+    ny: f64,
+    trash: f64,
+}
+
+/// Largest window (bits) a kernel indexes: f64 integers are exact below 2^53.
+pub const MAX_KERNEL_BITS: u64 = 1 << 52;
+
+impl KernelBins {
+    /// The constants for cell size `h` (m, finite, > 0), heading bins of
+    /// `delta_deg` (deg, dividing 360 into `nb` bins) and `window`; `None`
+    /// when the window's bits or its corner indices reach 2^52.
+    pub fn new(h: f64, delta_deg: f64, nb: usize, window: CellWindow) -> Option<Self> {
+        let bits = (window.nx as u128) * (window.ny as u128) * (nb as u128);
+        let corner_ok = |i: i64| i.unsigned_abs() < MAX_KERNEL_BITS;
+        if !(h.is_finite() && h > 0.0 && delta_deg.is_finite() && delta_deg > 0.0 && nb > 0)
+            || bits >= MAX_KERNEL_BITS as u128
+            || !corner_ok(window.ix0)
+            || !corner_ok(window.iy0)
+        {
+            return None;
+        }
+        Some(KernelBins {
+            inv_h: 1.0 / h,
+            inv_delta: 1.0 / delta_deg,
+            nb: nb as f64,
+            half: (nb / 2) as f64,
+            ix0: window.ix0 as f64,
+            iy0: window.iy0 as f64,
+            nx: window.nx as f64,
+            ny: window.ny as f64,
+            trash: bits as f64,
+        })
+    }
+
+    /// The trash index: the number of bits of the window. Tips outside the
+    /// window (or the region box) get it.
+    #[inline(always)]
+    pub fn trash(&self) -> usize {
+        self.trash as usize
+    }
+
+    /// Whether these constants index `set` (same window and bins), so that
+    /// every kernel index is at most `set.len_bits()`.
+    #[inline]
+    pub fn indexes(&self, set: &PoseSet) -> bool {
+        let w = set.window;
+        self.trash() == set.len_bits()
+            && self.nx == w.nx as f64
+            && self.ny == w.ny as f64
+            && self.ix0 == w.ix0 as f64
+            && self.iy0 == w.iy0 as f64
+            && self.nb == set.nb as f64
+    }
 }
 
 /// Where samples go: the start pose (robot frame), its heading's sin and
@@ -100,7 +149,11 @@ fn index_of<const BASE: bool, const REGION: bool, const FMA: bool>(
     let mut fb = (wrapped * k.inv_delta + BIN_EPSILON).floor() + k.half;
     fb = if fb >= k.nb { fb - k.nb } else { fb };
     fb = if fb < 0.0 { fb + k.nb } else { fb };
-    let mut ok = fx >= 0.0 && fx < k.nx && fy >= 0.0 && fy < k.ny;
+    // The wrap leaves headings in [-180, 180] up to rounding, so one
+    // correction puts the bin in range; for a heading so large that the wrap
+    // has no precision left (or NaN) it may not, and the test below sends
+    // the tip to the trash bit rather than into a neighbouring cell.
+    let mut ok = fx >= 0.0 && fx < k.nx && fy >= 0.0 && fy < k.ny && fb >= 0.0 && fb < k.nb;
     if REGION {
         let [x0, x1, y0, y1] =
             at.region.unwrap_or([f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY]);
@@ -110,9 +163,11 @@ fn index_of<const BASE: bool, const REGION: bool, const FMA: bool>(
     // arithmetic below 2^53, exact fused or not.
     let bit = if FMA { fx.mul_add(k.ny, fy).mul_add(k.nb, fb) } else { (fx * k.ny + fy) * k.nb + fb };
     let v = if ok { bit } else { k.trash };
-    // SAFETY: v is a bit index of the window or the trash bit, an integer below 2^34
-    // (`Problem::new` bounds the window); never NaN or out of range. The
-    // unchecked conversion is what vectorises.
+    // SAFETY: when `ok`, fx, fy and fb are integers inside the window and its
+    // bins, so `bit` is an integer below `trash`; otherwise v is `trash`.
+    // `KernelBins::new` checked trash < 2^52, so v is a finite integer that
+    // fits an i64 and the conversion is defined. (The unchecked conversion is
+    // what vectorises.)
     unsafe { v.to_int_unchecked::<i64>() }
 }
 
@@ -160,8 +215,9 @@ fn into_set<const FMA: bool>(
         let r = from..from + wide;
         fill_any::<FMA>(k, at, &px[r.clone()], &py[r.clone()], &th[r], &mut idx[..wide]);
         for &bit in &idx[..len] {
-            // SAFETY: `index_of` gives a bit of the window or the trash bit,
-            // so bit <= set.len_bits().
+            // SAFETY: `index_of` gives a bit of the window or the trash bit
+            // (see `KernelBins`), and `tips_into_set` checked that `k`
+            // indexes `set`, so bit <= set.len_bits().
             unsafe { set.set_unchecked(bit as usize) };
         }
         from += len;
@@ -234,6 +290,10 @@ impl Isa {
 /// rows): up to [`padded`]`(n)` entries are computed, `n` are used. `idx`
 /// is scratch of at least [`LANES`] entries (reused by the caller, so no
 /// buffer is cleared per call).
+///
+/// # Panics
+/// If `k` does not index `set` ([`KernelBins::indexes`]): the one check that
+/// keeps the unchecked bit writes inside the set.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn tips_into_set(
@@ -247,6 +307,7 @@ pub fn tips_into_set(
     n: usize,
     idx: &mut [i64],
 ) {
+    assert!(k.indexes(set), "kernel constants do not index this pose set");
     match isa {
         // SAFETY: `Isa::Avx512` comes only from `detect` on a CPU with these
         // features.
@@ -282,17 +343,7 @@ mod tests {
     /// baseline, for random poses and arcs (including headings that wrap).
     #[test]
     fn instruction_sets_agree() {
-        let k = KernelBins {
-            inv_h: 200.0,
-            inv_delta: 0.2,
-            nb: 72.0,
-            half: 36.0,
-            ix0: -130.0,
-            iy0: -130.0,
-            nx: 264.0,
-            ny: 264.0,
-            trash: 264.0 * 264.0 * 72.0,
-        };
+        let k = KernelBins::new(0.005, 5.0, 72, CellWindow { ix0: -130, iy0: -130, nx: 264, ny: 264 }).unwrap();
         let mut seed = 0x9e3779b97f4a7c15u64;
         let mut rnd = move || {
             seed ^= seed << 13;
@@ -310,7 +361,10 @@ mod tests {
             let n = 1 + (rnd() * 130.0) as usize;
             let px: Vec<f64> = (0..n + LANES).map(|_| rnd() * 0.6 - 0.3).collect();
             let py: Vec<f64> = (0..n + LANES).map(|_| rnd() * 0.6 - 0.3).collect();
-            let th: Vec<f64> = (0..n + LANES).map(|_| rnd() * 20.0 - 10.0).collect();
+            // Headings up to 1e6 rad in some rounds (the most a plausible
+            // robot reaches): the ISAs still agree there.
+            let big = if round % 5 == 4 { 1e6 } else { 10.0 };
+            let th: Vec<f64> = (0..n + LANES).map(|_| (rnd() * 2.0 - 1.0) * big).collect();
             let phi = rnd() * 20.0 - 10.0;
             let base = (round % 3 == 0).then_some((Pose::new(0.01, -0.02, 0.3), 0.3f64.sin(), 0.3f64.cos()));
             let region = (round % 2 == 0).then_some([-0.2, f64::INFINITY, f64::NEG_INFINITY, 0.25]);
@@ -327,6 +381,18 @@ mod tests {
                 let mut got = vec![0i64; padded(n)];
                 tip_indices(isa, &k, &at, &px, &py, &th, &mut got);
                 assert_eq!(&got[..n], &want[..n], "{isa:?} round {round}");
+            }
+            // Absurd headings (the wrap has no precision left), NaN and
+            // infinities: every ISA still gives a bit of the window or the
+            // trash bit, never an index past the set.
+            let wild = [1e23, -1e23, 1e300, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 3e15];
+            let th: Vec<f64> = (0..n + LANES).map(|i| wild[i % wild.len()] * (1.0 + rnd())).collect();
+            for &isa in &isas {
+                let mut got = vec![0i64; padded(n)];
+                tip_indices(isa, &k, &at, &px, &py, &th, &mut got);
+                for &b in &got[..n] {
+                    assert!(b >= 0 && b as usize <= k.trash(), "{isa:?}: index {b} outside 0..={}", k.trash());
+                }
             }
         }
     }

@@ -29,7 +29,7 @@ pub mod problem;
 pub mod reference;
 pub mod spec;
 
-pub use engine::{EngineError, Outcome, Progress, Representative, RunOptions, run};
+pub use engine::{DEFAULT_MEMORY_LIMIT, EngineError, Outcome, Progress, Representative, RunOptions, run};
 
 /// A run by the spec's method, with what the method reports.
 #[derive(Clone, Debug)]
@@ -54,5 +54,5 @@ pub fn compute(p: &Problem, opts: &RunOptions) -> Result<Computed, EngineError> 
     }
 }
 pub use poseset::{CellWindow, Metrics, PoseSet};
-pub use problem::Problem;
-pub use spec::{CollisionMode, Method, SpecError, WorkspaceSpec};
+pub use problem::{Memory, Problem};
+pub use spec::{CollisionMode, Method, WorkspaceSpec};

@@ -1,8 +1,8 @@
 //! What to compute: the sampling grid, the metric binning, the collision rule.
 
-use std::fmt;
-
 use serde::Serialize;
+use vine_model::FieldError;
+use vine_model::units::number_text;
 
 /// How a body is tested against obstacles.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
@@ -51,8 +51,9 @@ pub struct WorkspaceSpec {
     pub collision: CollisionMode,
     /// Enumeration or propagation.
     pub method: Method,
-    /// Propagation: cell size of the intermediate pose grid (m).
-    pub dp_cell: f64,
+    /// Propagation: cell size of the intermediate pose grid (m); `None`
+    /// sizes it to the robot ([`WorkspaceSpec::dp_cell_for`]).
+    pub dp_cell: Option<f64>,
     /// Propagation: heading bin of the intermediate pose grid (degrees).
     pub dp_bin_deg: f64,
 }
@@ -68,30 +69,11 @@ impl Default for WorkspaceSpec {
             spacing: 0.005,
             collision: CollisionMode::Reference,
             method: Method::Enumerate,
-            dp_cell: 0.005,
+            dp_cell: None,
             dp_bin_deg: 5.0,
         }
     }
 }
-
-/// A spec field outside its allowed range.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SpecError {
-    /// The field.
-    pub field: &'static str,
-    /// Its value as given.
-    pub value: String,
-    /// What is allowed.
-    pub allowed: String,
-}
-
-impl fmt::Display for SpecError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {} is not allowed; allowed: {}", self.field, self.value, self.allowed)
-    }
-}
-
-impl std::error::Error for SpecError {}
 
 /// Largest n_L and n_c (indices are 16-bit in the propagation).
 pub const MAX_STEPS: u32 = 65_535;
@@ -99,15 +81,34 @@ pub const MAX_STEPS: u32 = 65_535;
 /// Largest number of locks accepted.
 pub const MAX_LOCKS: u32 = 8;
 
+/// Smallest cell, bin and spacing length (m): 1 um.
+pub const MIN_SIZE: f64 = 1e-6;
+
+/// Largest cell, bin and spacing length (m): 1 km.
+pub const MAX_SIZE: f64 = 1e3;
+
 impl WorkspaceSpec {
     /// Heading bins per turn (360 / delta).
     pub fn bins(&self) -> u32 {
         (360.0 / self.bin_deg).round() as u32
     }
 
+    /// The propagation cell for a robot of length `l_max` (m): the spec's
+    /// `dp_cell`, or by default 5 mm, coarsened for long robots so that the
+    /// grid spans the reach in at most 400 cells a side (`2 l_max / 400`
+    /// rounded up to 0.5 mm): 5 mm up to a 1 m robot, 6 mm at 1.2 m, 15 mm at
+    /// 3 m. The pose grid then holds at most about 12 million poses at 5 deg.
+    pub fn dp_cell_for(&self, l_max: f64) -> f64 {
+        self.dp_cell.unwrap_or_else(|| {
+            let fit = (2.0 * l_max / 400.0 / 0.0005).ceil() * 0.0005;
+            fit.max(0.005)
+        })
+    }
+
     /// Check every field; the message names the field, value and range.
-    pub fn validate(&self) -> Result<(), SpecError> {
-        let err = |field, value: String, allowed: &str| Err(SpecError { field, value, allowed: allowed.into() });
+    pub fn validate(&self) -> Result<(), FieldError> {
+        let err = |field: &str, value: String, allowed: &str| Err(FieldError::new(field, value, allowed));
+        let size = |v: f64| v.is_finite() && (MIN_SIZE..=MAX_SIZE).contains(&v);
         if self.locks > MAX_LOCKS {
             return err("locks", self.locks.to_string(), "0 to 8");
         }
@@ -117,24 +118,25 @@ impl WorkspaceSpec {
         if self.nc < 2 || self.nc > MAX_STEPS {
             return err("nc", self.nc.to_string(), "2 to 65535");
         }
-        if !(self.cell.is_finite() && self.cell > 0.0) {
-            return err("h", format!("{} mm", self.cell * 1e3), "a finite cell size > 0 mm");
+        let sizes = "from 0.001 mm (1 um) to 1000000 mm (1 km)";
+        if !size(self.cell) {
+            return err("h", format!("{} mm", number_text(self.cell * 1e3)), sizes);
         }
+        let bins =
+            "a bin width of at least 0.01 deg that divides 180 deg (1, 2, 2.5, 3, 4, 5, 6, 9, 10, 12, 15, ... deg)";
         if !divides_180(self.bin_deg) {
-            return err(
-                "delta",
-                format!("{} deg", self.bin_deg),
-                "a bin width that divides 180 deg (1, 2, 2.5, 3, 4, 5, 6, 9, 10, 12, 15, ... deg)",
-            );
+            return err("delta", format!("{} deg", number_text(self.bin_deg)), bins);
         }
-        if !(self.spacing.is_finite() && self.spacing > 0.0) {
-            return err("spacing", format!("{} mm", self.spacing * 1e3), "a finite spacing > 0 mm");
+        if !size(self.spacing) {
+            return err("spacing", format!("{} mm", number_text(self.spacing * 1e3)), sizes);
         }
-        if !(self.dp_cell.is_finite() && self.dp_cell > 0.0) {
-            return err("dp-cell", format!("{} mm", self.dp_cell * 1e3), "a finite cell size > 0 mm");
+        if let Some(c) = self.dp_cell
+            && !size(c)
+        {
+            return err("dp-cell", format!("{} mm", number_text(c * 1e3)), sizes);
         }
         if !divides_180(self.dp_bin_deg) {
-            return err("dp-bin", format!("{} deg", self.dp_bin_deg), "a bin width that divides 180 deg");
+            return err("dp-bin", format!("{} deg", number_text(self.dp_bin_deg)), bins);
         }
         if self.method == Method::Propagate && (self.nl > 1023 || self.nc > 1023) {
             return err("nl/nc", format!("{}/{}", self.nl, self.nc), "at most 1023 each with --method propagate");
@@ -159,7 +161,7 @@ impl WorkspaceSpec {
 }
 
 fn divides_180(d: f64) -> bool {
-    if !(d.is_finite() && d > 0.0 && d <= 180.0) {
+    if !(d.is_finite() && (0.01..=180.0).contains(&d)) {
         return false;
     }
     let n = 180.0 / d;
@@ -186,6 +188,22 @@ mod tests {
         assert!(s.validate().unwrap_err().to_string().starts_with("nc: 1 is not allowed"));
         let s = WorkspaceSpec { cell: f64::NAN, ..Default::default() };
         assert_eq!(s.validate().unwrap_err().field, "h");
+        let s = WorkspaceSpec { cell: 1e-23, ..Default::default() };
+        assert_eq!(s.validate().unwrap_err().field, "h");
+        let s = WorkspaceSpec { bin_deg: 1e-300, ..Default::default() };
+        assert_eq!(s.validate().unwrap_err().field, "delta");
+        let s = WorkspaceSpec { dp_bin_deg: 1.0, dp_cell: Some(1e-23), ..Default::default() };
+        assert_eq!(s.validate().unwrap_err().field, "dp-cell");
         assert!(WorkspaceSpec::default().validate().is_ok());
+    }
+
+    #[test]
+    fn propagation_cell_fits_the_robot() {
+        let s = WorkspaceSpec::default();
+        assert_eq!(s.dp_cell_for(0.6), 0.005);
+        assert!((s.dp_cell_for(1.2) - 0.006).abs() < 1e-12);
+        assert!((s.dp_cell_for(3.0) - 0.015).abs() < 1e-12);
+        let s = WorkspaceSpec { dp_cell: Some(0.002), ..Default::default() };
+        assert_eq!(s.dp_cell_for(3.0), 0.002);
     }
 }

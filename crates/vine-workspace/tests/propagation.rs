@@ -80,3 +80,27 @@ fn representative_is_a_real_clear_body() {
     assert!((tip.x - r.tip.x).abs() < 1e-12 && (tip.y - r.tip.y).abs() < 1e-12);
     assert!(scene.region.contains(tip.position()));
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+    /// Every engine counts what it keeps among what it counts as samples:
+    /// `kept <= samples`, whatever the grid, lock count or scene (the
+    /// propagation once reported 5350 kept of 5050).
+    #[test]
+    fn kept_never_exceeds_samples(locks in 0u32..4, nl in 1u32..24, nc in 1u32..8, scene in 0usize..Scene::BUILT_IN.len()) {
+        let robot = RobotParams::ucsb2021();
+        let scene = Scene::built_in(Scene::BUILT_IN[scene]).unwrap();
+        let nc = 2 * nc + 1;
+        for method in [Method::Enumerate, Method::Propagate] {
+            if method == Method::Enumerate && locks > 2 {
+                continue;
+            }
+            let s = WorkspaceSpec { locks, nl, nc, method, ..Default::default() };
+            let p = Problem::new(&robot, &scene, &s).unwrap();
+            let opts = RunOptions { parallel: false, ..Default::default() };
+            let m = if method == Method::Propagate && locks > 0 { dp::run(&p, &opts).unwrap().outcome.metrics } else { run(&p, &opts).unwrap().metrics };
+            proptest::prop_assert!(m.kept <= m.samples, "{method:?} k={locks} nl={nl} nc={nc}: kept {} of {}", m.kept, m.samples);
+            proptest::prop_assert!(m.cells <= m.kept);
+        }
+    }
+}
