@@ -85,5 +85,6 @@ pub fn clutter_scene() -> vine_model::Scene {
 }
 
 pub use search::{
-    Failure, Nearest, Plan, PlanError, PlanOptions, PlanRequest, Reason, SearchStats, TipError, Tolerance, plan,
+    Failure, MAX_FAMILY_CANDIDATES, Nearest, Plan, PlanError, PlanOptions, PlanRequest, Reason, SearchStats,
+    TOLERANCE_EPSILON, TipError, Tolerance, plan, plan_observed,
 };

@@ -6,8 +6,9 @@ use vine_model::collision::{arc_distance, body_clearance};
 use vine_model::kinematics::{advance, tip_pose};
 use vine_model::math::wrap_radians;
 use vine_model::state::check_segment;
+use vine_model::units::number_text;
 use vine_model::{Arc, Point2, Pose, Region, RobotParams, Scene, Segment};
-use vine_workspace::{Method, Problem, RunOptions, WorkspaceSpec, dp};
+use vine_workspace::{CollisionMode, Method, Problem, Progress, RunOptions, WorkspaceSpec, dp};
 
 use crate::ik::{TwoArcs, single_arcs, two_segment_family};
 use crate::plan::{ExecError, Execution, HoldOut, PoseOut, Pressures, SCHEMA, SegmentOut, Step, execute};
@@ -39,8 +40,16 @@ pub struct PlanOptions {
     pub dp_nl: u32,
     /// Fractions of the propagation grid.
     pub dp_nc: u32,
+    /// Cell of the propagation's intermediate pose grid (m); `None` sizes it
+    /// to the robot (`WorkspaceSpec::dp_cell_for`).
+    pub dp_cell: Option<f64>,
+    /// Heading bin of the propagation's intermediate pose grid (deg).
+    pub dp_bin_deg: f64,
     /// Most prefixes of a lock sequence to complete exactly.
     pub max_prefixes: usize,
+    /// Most heap the workspace engines may hold (bytes); `None` is the
+    /// engine's default (2 GiB).
+    pub memory_limit: Option<u64>,
 }
 
 impl Default for PlanOptions {
@@ -51,7 +60,10 @@ impl Default for PlanOptions {
             clearance_slack: 0.002,
             dp_nl: 40,
             dp_nc: 21,
+            dp_cell: None,
+            dp_bin_deg: 5.0,
             max_prefixes: 600,
+            memory_limit: None,
         }
     }
 }
@@ -156,10 +168,10 @@ pub struct Plan {
     pub locks: usize,
     /// The final shape, base first.
     pub segments: Vec<SegmentOut>,
-    /// Predicted tip (world).
-    pub tip: PoseOut,
-    /// Predicted tip against the target.
-    pub tip_error: TipError,
+    /// Predicted tip (world); null when unreachable.
+    pub tip: Option<PoseOut>,
+    /// Predicted tip against the target; null when unreachable.
+    pub tip_error: Option<TipError>,
     /// Smallest distance from the body to an obstacle less the half-width
     /// (m); null in a scene without obstacles.
     pub clearance_m: Option<f64>,
@@ -180,16 +192,9 @@ pub struct Plan {
 /// Bad input.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PlanError {
-    /// A request value out of range.
-    #[error("{field}: {value} is not allowed; allowed: {allowed}")]
-    Request {
-        /// Field.
-        field: &'static str,
-        /// Value.
-        value: String,
-        /// Allowed.
-        allowed: &'static str,
-    },
+    /// A request, option, robot or scene value out of range.
+    #[error(transparent)]
+    Field(#[from] vine_model::FieldError),
     /// The workspace engine refused (a bug or a bad robot).
     #[error("{0}")]
     Engine(String),
@@ -248,13 +253,26 @@ struct Chosen {
 
 struct Ctx<'a> {
     params: &'a RobotParams,
+    /// The scene without the obstacles out of the robot's reach.
     scene: &'a Scene,
+    /// For each obstacle of `scene`, its index in the scene given.
+    obstacle_index: &'a [usize],
     opts: &'a PlanOptions,
+    progress: Option<&'a dyn Progress>,
     w: f64,
     stats: SearchStats,
     rejections: Rejections,
     prefixes: Vec<Prefix>,
 }
+
+/// Position and heading slack on top of a tolerance: what floating point
+/// cannot tell from zero (1 nm, 1e-9 rad). A tolerance of 0 asks for the
+/// exact pose up to this.
+pub const TOLERANCE_EPSILON: (f64, f64) = (1e-9, 1e-9);
+
+/// Most shapes one exact one-lock search may produce before any is
+/// checked; the search estimates its count first and refuses beyond this.
+pub const MAX_FAMILY_CANDIDATES: f64 = 4e6;
 
 /// Plan a steer / grow / lock sequence that brings the tip to `req.target`.
 ///
@@ -271,16 +289,46 @@ struct Ctx<'a> {
 /// };
 /// let p = plan(&robot, &scene, &req, &PlanOptions::default())?;
 /// assert!(p.reachable);
-/// assert!(p.tip_error.position_m < 1e-9);
+/// assert!(p.tip_error.unwrap().position_m < 1e-9);
 /// # Ok::<(), vine_plan::PlanError>(())
 /// ```
 pub fn plan(params: &RobotParams, scene: &Scene, req: &PlanRequest, opts: &PlanOptions) -> Result<Plan, PlanError> {
+    plan_observed(params, scene, req, opts, None)
+}
+
+/// [`plan`], reporting the progress of its long phases (propagation, lock
+/// sequences, the nearest-pose search) to `progress`.
+///
+/// The search, in order: a single arc; the exact one-lock family; lock
+/// sequences of 2..=`max_locks` (propagated prefixes completed exactly).
+/// A target up to the position tolerance beyond the robot's reach is aimed
+/// at the nearest point of the reach instead. When none of these gives a
+/// feasible shape, the nearest reachable poses of the workspace engine
+/// (the same limits, lock pitch, exact clearance and hold check as a plan)
+/// are tried: one within the tolerance is the plan, else the nearest is
+/// reported with the reason. So the planner never refuses a target while
+/// reporting a reachable pose within its tolerance.
+pub fn plan_observed(
+    params: &RobotParams,
+    scene: &Scene,
+    req: &PlanRequest,
+    opts: &PlanOptions,
+    progress: Option<&dyn Progress>,
+) -> Result<Plan, PlanError> {
     check_request(req)?;
+    check_options(opts)?;
+    params.validate()?;
+    scene.check_plausible()?;
+    check_work(params, opts)?;
+    let w = params.half_width();
+    let (near, obstacle_index) = scene.within(params.max_length + w);
     let mut ctx = Ctx {
         params,
-        scene,
+        scene: &near,
+        obstacle_index: &obstacle_index,
         opts,
-        w: params.half_width(),
+        progress,
+        w,
         stats: SearchStats::default(),
         rejections: Rejections::default(),
         prefixes: vec![Prefix::default()],
@@ -288,51 +336,68 @@ pub fn plan(params: &RobotParams, scene: &Scene, req: &PlanRequest, opts: &PlanO
     let t = scene.base.inverse_transform_point(req.target.position());
     let phi = req.target.phi - scene.base.phi;
     let dist = t.x.hypot(t.y);
-    if dist > params.max_length {
-        let reason = Reason::TooFar { distance_m: dist, reach_m: params.max_length };
-        return Ok(failed(&mut ctx, req, reason));
+    let reach = params.max_length;
+    if dist > reach + req.tol_position + TOLERANCE_EPSILON.0 {
+        let reason = Reason::TooFar { distance_m: dist, reach_m: reach };
+        return failed(&mut ctx, req, reason);
     }
+    // Beyond the reach but within the tolerance: aim at the reach.
+    let aim = if dist > reach { Point2::new(t.x * reach / dist, t.y * reach / dist) } else { t };
     let mut chosen = None;
-    // No lock first.
-    let singles = zero_lock(&mut ctx, t, phi, req.tol_heading);
+    let singles = zero_lock(&mut ctx, aim, phi, req.tol_heading);
     chosen = chosen.or_else(|| choose(&mut ctx, singles));
     if chosen.is_none() && req.max_locks >= 1 {
-        let c = one_lock(&mut ctx, Pose::BASE, 0, t, phi);
+        let c = one_lock(&mut ctx, Pose::BASE, 0, aim, phi);
         chosen = choose(&mut ctx, c);
     }
     let mut k = 2;
     while chosen.is_none() && k <= req.max_locks {
-        let c = more_locks(&mut ctx, k, t, phi)?;
+        let c = more_locks(&mut ctx, k, aim, phi)?;
         chosen = choose(&mut ctx, c);
         k += 1;
     }
-    let Some(best) = chosen else {
-        let reason = if let Some(needed) = ctx.rejections.cannot_hold {
-            Reason::CannotHold { needed_kpa: needed, max_kpa: params.max_locking_pressure / 1e3 }
-        } else if let Some((_, obstacle)) = ctx.rejections.blocked {
-            Reason::Blocked { obstacle }
-        } else {
-            Reason::HeadingOutOfRange
-        };
-        return Ok(failed(&mut ctx, req, reason));
-    };
+    match chosen {
+        Some(best) => Ok(reachable(&ctx, req, best)),
+        None => {
+            let reason = if let Some(needed) = ctx.rejections.cannot_hold {
+                Reason::CannotHold { needed_kpa: needed, max_kpa: params.max_locking_pressure / 1e3 }
+            } else if let Some((_, obstacle)) = ctx.rejections.blocked {
+                Reason::Blocked { obstacle }
+            } else {
+                Reason::HeadingOutOfRange
+            };
+            failed(&mut ctx, req, reason)
+        }
+    }
+}
+
+/// Whether a tip is within the request's tolerance (plus
+/// [`TOLERANCE_EPSILON`]).
+fn within_tolerance(req: &PlanRequest, tip: Pose) -> bool {
+    tip.position().distance(req.target.position()) <= req.tol_position + TOLERANCE_EPSILON.0
+        && wrap_radians(tip.phi - req.target.phi).abs() <= req.tol_heading + TOLERANCE_EPSILON.1
+}
+
+/// The plan document of a chosen shape.
+fn reachable(ctx: &Ctx, req: &PlanRequest, best: Chosen) -> Plan {
+    let params = ctx.params;
     let r = params.tendon_offset;
-    let tip = scene.base.compose(tip_pose(&best.arcs));
+    let tip = ctx.scene.base.compose(tip_pose(&best.arcs));
     let err = TipError {
         position_m: tip.position().distance(req.target.position()),
         heading_deg: wrap_radians(tip.phi - req.target.phi).abs().to_degrees(),
     };
-    Ok(Plan {
+    Plan {
         schema: SCHEMA,
         reachable: true,
         robot: params.name.clone(),
-        scene: scene.name.clone(),
+        scene: ctx.scene.name.clone(),
         target: req.target.into(),
         tolerance: tolerance(req),
         locks: best.segments.len() - 1,
         segments: best.segments.iter().map(|s| SegmentOut::of(s, r)).collect(),
-        tip: tip.into(),
-        tip_error: err,
+        tip: Some(tip.into()),
+        tip_error: Some(err),
         clearance_m: best.clearance.is_finite().then_some(best.clearance),
         hold: best.exec.hold,
         pressures: best.exec.pressures,
@@ -340,7 +405,48 @@ pub fn plan(params: &RobotParams, scene: &Scene, req: &PlanRequest, opts: &PlanO
         steps: best.exec.steps,
         failure: None,
         search: ctx.stats,
-    })
+    }
+}
+
+/// Options within their documented ranges.
+fn check_options(opts: &PlanOptions) -> Result<(), PlanError> {
+    use vine_model::FieldError;
+    if !(2..=65536).contains(&opts.samples) {
+        return Err(FieldError::new("samples", opts.samples.to_string(), "2 to 65536").into());
+    }
+    if !(1..=1023).contains(&opts.dp_nl) || !(2..=1023).contains(&opts.dp_nc) {
+        return Err(FieldError::new(
+            "dp grid",
+            format!("{} x {}", opts.dp_nl, opts.dp_nc),
+            "1 to 1023 length steps and 2 to 1023 fractions",
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// Refuse a robot whose exact one-lock search would produce more than
+/// [`MAX_FAMILY_CANDIDATES`] shapes: it can coil so many turns that the
+/// branches of the family (one per 2 pi of total bend) and the intervals
+/// within each multiply past what a plan should cost.
+fn check_work(params: &RobotParams, opts: &PlanOptions) -> Result<(), PlanError> {
+    let estimate = family_estimate(params, opts);
+    let kmax = params.max_curvature();
+    let total_bend = kmax * params.max_length / (1.0 + kmax * params.tendon_offset);
+    let pi = core::f64::consts::PI;
+    if estimate > MAX_FAMILY_CANDIDATES {
+        return Err(vine_model::FieldError::new(
+            "body.max_length",
+            format!("{} mm", number_text(params.max_length * 1e3)),
+            format!(
+                "a robot the planner can search: this one bends up to {:.0} turns over its length, and one exact \
+                 one-lock search would produce about {estimate:.2e} shapes (the limit is {MAX_FAMILY_CANDIDATES:.0e})",
+                total_bend / (2.0 * pi)
+            ),
+        )
+        .into());
+    }
+    Ok(())
 }
 
 fn tolerance(req: &PlanRequest) -> Tolerance {
@@ -348,26 +454,31 @@ fn tolerance(req: &PlanRequest) -> Tolerance {
 }
 
 fn check_request(req: &PlanRequest) -> Result<(), PlanError> {
+    use vine_model::FieldError;
     let t = req.target;
-    if !(t.x.is_finite() && t.y.is_finite() && t.phi.is_finite()) {
-        return Err(PlanError::Request { field: "target", value: format!("{t:?}"), allowed: "finite x, y and phi" });
+    if !(t.x.is_finite() && t.y.is_finite() && t.phi.is_finite() && t.x.abs() <= 1e3 && t.y.abs() <= 1e3) {
+        return Err(FieldError::new(
+            "target",
+            format!("{} mm, {} mm, {} deg", t.x * 1e3, t.y * 1e3, t.phi.to_degrees()),
+            "finite coordinates within 1 km and a finite heading",
+        )
+        .into());
     }
-    if !(req.tol_position.is_finite() && req.tol_position >= 0.0) {
-        return Err(PlanError::Request {
-            field: "tol",
-            value: format!("{} mm", req.tol_position * 1e3),
-            allowed: ">= 0 mm",
-        });
+    if !(req.tol_position.is_finite() && (0.0..=1e3).contains(&req.tol_position)) {
+        return Err(
+            FieldError::new("tol", format!("{} mm", number_text(req.tol_position * 1e3)), "0 mm to 1 km").into()
+        );
     }
-    if !(req.tol_heading.is_finite() && req.tol_heading >= 0.0) {
-        return Err(PlanError::Request {
-            field: "tol",
-            value: format!("{} deg", req.tol_heading.to_degrees()),
-            allowed: ">= 0 deg",
-        });
+    if !(req.tol_heading.is_finite() && (0.0..=core::f64::consts::PI).contains(&req.tol_heading)) {
+        return Err(FieldError::new(
+            "tol",
+            format!("{} deg", number_text(req.tol_heading.to_degrees())),
+            "0 deg to 180 deg",
+        )
+        .into());
     }
     if req.max_locks > 8 {
-        return Err(PlanError::Request { field: "max-locks", value: req.max_locks.to_string(), allowed: "0 to 8" });
+        return Err(FieldError::new("max-locks", req.max_locks.to_string(), "0 to 8").into());
     }
     Ok(())
 }
@@ -506,36 +617,78 @@ fn pitch_roots(ctx: &Ctx, t: Point2, phi: f64, lo: f64, hi: f64, used: f64, f: &
     }
 }
 
+/// The robot and length steps of a workspace grid for the planner: `nl`
+/// steps of L_max / nl, or, with a lock pitch, steps that are whole
+/// multiples of the pitch (the robot's length rounded down to a multiple of
+/// them), so that every locked length of the grid is on the pitch.
+fn grid_robot(params: &RobotParams, nl: u32) -> (RobotParams, u32) {
+    let Some(pitch) = params.lock_pitch else { return (params.clone(), nl) };
+    let pitches = (params.max_length / pitch * (1.0 + 1e-9)).floor().max(1.0);
+    // Steps of m pitches, as many as fit within nl.
+    let m = (pitches / nl as f64).ceil().max(1.0);
+    let steps = (pitches / m).floor().max(1.0);
+    let robot = RobotParams { max_length: (steps * m * pitch).min(params.max_length), ..params.clone() };
+    (robot, steps as u32)
+}
+
+/// Engine options for the planner's workspace runs.
+fn run_options<'a>(ctx: &Ctx<'a>) -> RunOptions<'a> {
+    RunOptions { parallel: true, progress: ctx.progress, memory_limit: ctx.opts.memory_limit, ..Default::default() }
+}
+
+/// An engine error as the planner reports it: a refused value keeps its
+/// field (the planner's flags have the engine's names); anything else is
+/// internal.
+fn engine_error(e: vine_workspace::EngineError) -> PlanError {
+    match e {
+        vine_workspace::EngineError::Field(f) => PlanError::Field(f),
+        other => PlanError::Engine(other.to_string()),
+    }
+}
+
 /// k >= 2 locks: complete propagated prefixes of k - 1 segments exactly.
 fn more_locks(ctx: &mut Ctx, k: u32, t: Point2, phi: f64) -> Result<Vec<Candidate>, PlanError> {
     let p = ctx.params;
+    let (grid_robot, nl) = grid_robot(p, ctx.opts.dp_nl);
     let spec = WorkspaceSpec {
         locks: k - 1,
-        nl: ctx.opts.dp_nl,
+        nl,
         nc: ctx.opts.dp_nc,
         method: Method::Propagate,
+        collision: CollisionMode::Exact,
+        dp_cell: ctx.opts.dp_cell,
+        dp_bin_deg: ctx.opts.dp_bin_deg,
         ..Default::default()
     };
     let open = Scene { region: Region::All, ..ctx.scene.clone() };
-    let problem = Problem::new(p, &open, &spec).map_err(|e| PlanError::Engine(e.to_string()))?;
-    let layers = dp::layers(&problem, &RunOptions { parallel: true, ..Default::default() }, k - 1)
-        .map_err(|e| PlanError::Engine(e.to_string()))?;
+    let problem = Problem::new(&grid_robot, &open, &spec)?;
+    let layers = dp::layers(&problem, &run_options(ctx), k - 1).map_err(engine_error)?;
     let last = layers.last().expect("layers");
-    let step = p.max_length / spec.nl as f64;
+    let step = grid_robot.max_length / spec.nl as f64;
     // Prefixes that can still reach the target, most slack first.
     let mut ranked: Vec<(f64, usize)> = last
         .iter()
         .enumerate()
         .filter_map(|(i, s)| {
-            let remaining = (spec.nl - s.used) as f64 * step;
+            let remaining = p.max_length - s.used as f64 * step;
             let d = s.pose.position().distance(t);
             (s.used > 0 && d < remaining).then_some((remaining - d, i))
         })
         .collect();
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    // Bound the shapes all completions may produce.
+    let per_completion = family_estimate(p, ctx.opts).max(1.0);
+    let take = ctx.opts.max_prefixes.min((MAX_FAMILY_CANDIDATES / per_completion).max(1.0) as usize);
+    let n = ranked.len().min(take);
+    if let Some(pr) = ctx.progress {
+        pr.start(&format!("completing {k}-lock sequences"), n as u64);
+    }
     let mut out = Vec::new();
     let mut path = Vec::new();
-    for &(_, i) in ranked.iter().take(ctx.opts.max_prefixes) {
+    for &(_, i) in ranked.iter().take(n) {
+        if let Some(pr) = ctx.progress {
+            pr.advance(1);
+        }
         path.clear();
         dp::path_to(&layers, layers.len() - 1, i, &mut path);
         if path.iter().any(|&(j, _)| j == 0) {
@@ -550,6 +703,19 @@ fn more_locks(ctx: &mut Ctx, k: u32, t: Point2, phi: f64) -> Result<Vec<Candidat
         out.extend(one_lock(ctx, start, id, t, phi));
     }
     Ok(out)
+}
+
+/// About how many shapes one exact one-lock search produces for this robot:
+/// one branch per 2 pi of total bend, breakpoints every pi / 4 bases within
+/// the half-bend range (see `ik::family_bends`), each valid interval
+/// sampled at least 32 times, `samples` at least per branch.
+fn family_estimate(params: &RobotParams, opts: &PlanOptions) -> f64 {
+    let kmax = params.max_curvature();
+    let total_bend = kmax * params.max_length / (1.0 + kmax * params.tendon_offset);
+    let pi = core::f64::consts::PI;
+    let branches = (2.0 * total_bend / (2.0 * pi)).floor() + 1.0;
+    let intervals = 4.0 * (total_bend / pi).ceil() + 2.0;
+    branches * (opts.samples as f64).max(32.0 * intervals)
 }
 
 /// The first obstacle closer than w to a body, if any (robot frame).
@@ -622,8 +788,23 @@ fn choose(ctx: &mut Ctx, mut cands: Vec<Candidate>) -> Option<Chosen> {
     })
 }
 
-fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Plan {
-    let nearest = nearest(ctx, req);
+/// No exact shape: search the nearest reachable poses; one within the
+/// tolerance is the plan, else the failure names the reason and the nearest.
+fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Result<Plan, PlanError> {
+    let nearest = match nearest(ctx, req)? {
+        Some((chosen, tip)) if within_tolerance(req, tip) => return Ok(reachable(ctx, req, chosen)),
+        Some((_, tip)) => Some(Nearest {
+            pose: tip.into(),
+            distance_m: tip.position().distance(req.target.position()),
+            heading_error_deg: wrap_radians(tip.phi - req.target.phi).abs().to_degrees(),
+            locks: req.max_locks.min(NEAREST_LOCKS),
+        }),
+        None => None,
+    };
+    let reason = match reason {
+        Reason::Blocked { obstacle } => Reason::Blocked { obstacle: ctx.obstacle_index[obstacle] },
+        r => r,
+    };
     let message = match &reason {
         Reason::TooFar { distance_m, reach_m } => format!(
             "unreachable: the target is {:.1} mm from the base and the robot is {:.1} mm long",
@@ -641,9 +822,15 @@ fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Plan {
                 req.max_locks
             )
         }
-        Reason::CannotHold { needed_kpa, max_kpa } => format!(
-            "unreachable: the locks would need {needed_kpa:.1} kPa of locking pressure, above the allowed {max_kpa:.1} kPa"
-        ),
+        Reason::CannotHold { needed_kpa, max_kpa } => {
+            if needed_kpa.is_finite() {
+                format!(
+                    "unreachable: the locks would need {needed_kpa:.1} kPa of locking pressure, above the allowed {max_kpa:.1} kPa"
+                )
+            } else {
+                "unreachable: the locks cannot hold the shapes that reach the target at any locking pressure (too little contact on the curved guides)".to_string()
+            }
+        }
     };
     let message = match &nearest {
         Some(n) => format!(
@@ -654,9 +841,9 @@ fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Plan {
             n.distance_m * 1e3,
             n.heading_error_deg
         ),
-        None => format!("{message}; nothing is reachable in this scene"),
+        None => format!("{message}; no reachable pose was found near it"),
     };
-    Plan {
+    Ok(Plan {
         schema: SCHEMA,
         reachable: false,
         robot: ctx.params.name.clone(),
@@ -665,8 +852,8 @@ fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Plan {
         tolerance: tolerance(req),
         locks: 0,
         segments: Vec::new(),
-        tip: PoseOut { x_m: f64::NAN, y_m: f64::NAN, phi_deg: f64::NAN },
-        tip_error: TipError { position_m: f64::NAN, heading_deg: f64::NAN },
+        tip: None,
+        tip_error: None,
         clearance_m: None,
         hold: Vec::new(),
         pressures: Pressures {
@@ -678,29 +865,60 @@ fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Plan {
         steps: Vec::new(),
         failure: Some(Failure { reason, message, nearest }),
         search: ctx.stats,
-    }
+    })
 }
 
-/// The kept workspace sample nearest the target (1 mm per degree), with up
-/// to one lock enumerated on a 60 x 41 grid, or propagated for more.
-fn nearest(ctx: &Ctx, req: &PlanRequest) -> Option<Nearest> {
-    let locks = req.max_locks.min(3);
+/// Most locks the nearest-pose search uses.
+const NEAREST_LOCKS: u32 = 2;
+
+/// Witnesses the nearest-pose search checks, nearest first.
+const NEAREST_WITNESSES: usize = 64;
+
+/// The nearest reachable pose that is a plan: the workspace engine's kept
+/// samples nearest the target (distance plus 1 mm per degree), on a grid
+/// with the planner's rules (exact clearance, lengths on the lock pitch;
+/// one lock enumerated on 60 x 41, two locks propagated on the planner's
+/// grid), each checked as a plan (limits, hold, execution) until one
+/// passes. Returns that plan and its tip (world).
+fn nearest(ctx: &mut Ctx, req: &PlanRequest) -> Result<Option<(Chosen, Pose)>, PlanError> {
+    let locks = req.max_locks.min(NEAREST_LOCKS);
+    let (nl, nc) = if locks <= 1 { (60, 41) } else { (ctx.opts.dp_nl, ctx.opts.dp_nc) };
+    let (grid_robot, nl) = grid_robot(ctx.params, nl);
     let spec = WorkspaceSpec {
         locks,
-        nl: 60,
-        nc: 41,
+        nl,
+        nc,
         method: if locks <= 1 { Method::Enumerate } else { Method::Propagate },
+        collision: CollisionMode::Exact,
+        dp_cell: ctx.opts.dp_cell,
+        dp_bin_deg: ctx.opts.dp_bin_deg,
         ..Default::default()
     };
     let open = Scene { region: Region::All, ..ctx.scene.clone() };
-    let problem = Problem::new(ctx.params, &open, &spec).ok()?;
-    let opts = RunOptions { parallel: true, representative: true, target: Some(req.target), ..Default::default() };
-    let out = vine_workspace::compute(&problem, &opts).ok()?;
-    let rep = out.outcome.representative?;
-    Some(Nearest {
-        pose: rep.tip.into(),
-        distance_m: rep.tip.position().distance(req.target.position()),
-        heading_error_deg: wrap_radians(rep.tip.phi - req.target.phi).abs().to_degrees(),
-        locks,
-    })
+    let problem = Problem::new(&grid_robot, &open, &spec)?;
+    let opts =
+        RunOptions { representative: true, target: Some(req.target), witnesses: NEAREST_WITNESSES, ..run_options(ctx) };
+    let out = vine_workspace::compute(&problem, &opts).map_err(engine_error)?;
+    for wit in out.outcome.witnesses {
+        let arcs: Vec<Arc> = wit.arcs.into_iter().filter(|a| a.length > 0.0).collect();
+        if arcs.is_empty() {
+            continue;
+        }
+        let Some(segments) = segments_of(ctx.params, &arcs) else { continue };
+        if !on_pitch(ctx.params, segments[..segments.len() - 1].iter().map(|s| s.length)) {
+            continue;
+        }
+        if crate::plan::hold_margin(ctx.params, segments[..segments.len() - 1].iter()).is_err() {
+            continue;
+        }
+        let clearance =
+            if ctx.scene.obstacles.is_empty() { f64::INFINITY } else { body_clearance(ctx.scene, &arcs, ctx.w) };
+        if clearance < 0.0 {
+            continue;
+        }
+        if let Ok(exec) = execute(ctx.params, ctx.scene, &segments) {
+            return Ok(Some((Chosen { arcs, segments, clearance, exec }, wit.tip)));
+        }
+    }
+    Ok(None)
 }

@@ -183,3 +183,53 @@ fn bad_requests_are_errors() {
     req.tol_position = 0.001;
     assert!(plan(&robot, &scene, &req, &PlanOptions::default()).unwrap_err().to_string().contains("max-locks"));
 }
+
+/// A newcomer's lab robot: the preset with a 30 mm body, 15 mm tendon
+/// offset, `max_length` long, locks on a 40 mm guide pitch.
+fn lab_robot(max_length: f64) -> RobotParams {
+    let mut r = RobotParams::ucsb2021();
+    r.name = "lab".into();
+    r.body_diameter = 0.030;
+    r.tendon_offset = 0.015;
+    r.max_length = max_length;
+    r.lock_pitch = Some(0.04);
+    r.validate().unwrap();
+    r
+}
+
+/// A shelf: a board at y 450..475 mm from x -600 to 50 mm, a box on it, a
+/// wall at x = -600 mm; tips count on top of the board.
+fn shelf() -> Scene {
+    use vine_model::{Obstacle, Point2, Region};
+    Scene {
+        name: "shelf".into(),
+        base: Pose::BASE,
+        obstacles: vec![
+            Obstacle::Rectangle { min: Point2::new(-0.600, 0.450), max: Point2::new(0.050, 0.475) },
+            Obstacle::Rectangle { min: Point2::new(-0.400, 0.475), max: Point2::new(-0.300, 0.575) },
+            Obstacle::Segment { a: Point2::new(-0.600, -0.100), b: Point2::new(-0.600, 0.900) },
+        ],
+        region: Region::Box { x_min: -0.600, x_max: 0.050, y_min: 0.475, y_max: f64::INFINITY },
+    }
+}
+
+#[test]
+fn long_robots_plan_onto_the_shelf() {
+    let scene = shelf();
+    for (max_length, x, y) in [(1.2, -0.150, 0.520), (1.19, -0.151, 0.5205)] {
+        let robot = lab_robot(max_length);
+        let req = request(x, y, -90.0, 2);
+        let p = plan(&robot, &scene, &req, &PlanOptions::default()).unwrap();
+        check_plan(&robot, &scene, &req, &p);
+        assert!(p.locks >= 1, "over the board needs a lock");
+        // Every lock ends on a guide segment of the 40 mm pitch.
+        let mut locked = 0.0;
+        for s in &p.segments[..p.locks] {
+            locked += s.material_length_m;
+            assert!((locked / 0.04 - (locked / 0.04).round()).abs() < 1e-6, "locked length {locked}");
+        }
+        // Clear of the shelf by the half-width at every point of the body.
+        let arcs: Vec<Arc> = segments(&p).iter().map(|s| s.arc(robot.tendon_offset)).collect();
+        assert!(scene.chain_clear(&arcs, robot.half_width(), 0.001));
+    }
+}
