@@ -68,17 +68,40 @@ pub(crate) fn render<F: Figure>(out: &Path, figure: &F) -> Result<(), PlotError>
     if !ensure_font() {
         return Err(PlotError::Draw { path, message: "the bundled font could not be loaded".into() });
     }
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| PlotError::Io {
-            path: path.clone(),
-            message: format!("cannot create directory {}: {e}", parent.display()),
-        })?;
-    }
-    let result = match format {
-        Format::Svg => draw_on(SVGBackend::new(out, SIZE).into_drawing_area(), figure),
-        Format::Png => draw_on(BitMapBackend::new(out, SIZE).into_drawing_area(), figure),
+    // Draw in memory, then write the file atomically: a failed write leaves
+    // no truncated figure, and every I/O error is ours, naming the path.
+    let draw_err =
+        |e: &dyn std::fmt::Display| PlotError::Draw { path: path.clone(), message: one_line(&e.to_string()) };
+    let bytes = match format {
+        Format::Svg => {
+            let mut svg = String::new();
+            draw_on(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), figure).map_err(|e| draw_err(&e))?;
+            svg.into_bytes()
+        }
+        Format::Png => {
+            let mut rgb = vec![0u8; SIZE.0 as usize * SIZE.1 as usize * 3];
+            draw_on(BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(), figure)
+                .map_err(|e| draw_err(&e))?;
+            let mut png = Vec::new();
+            image::ImageEncoder::write_image(
+                image::codecs::png::PngEncoder::new(&mut png),
+                &rgb,
+                SIZE.0,
+                SIZE.1,
+                image::ColorType::Rgb8,
+            )
+            .map_err(|e| draw_err(&e))?;
+            png
+        }
     };
-    result.map_err(|e| PlotError::Draw { path, message: one_line(&e.to_string()) })
+    vine_config::write_atomic(out, &bytes).map_err(|e| {
+        let message = match e {
+            vine_config::ConfigError::Io { what, error, .. } => format!("{what}: {error}"),
+            vine_config::ConfigError::NotAFile { message, .. } => message,
+            other => other.to_string(),
+        };
+        PlotError::Io { path: path.clone(), message }
+    })
 }
 
 fn draw_on<DB: DrawingBackend, F: Figure>(root: DrawingArea<DB, Shift>, figure: &F) -> DrawResult
