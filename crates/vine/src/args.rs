@@ -46,10 +46,10 @@ pub enum Command {
 /// `vine plan`.
 #[derive(Args, Debug)]
 pub struct PlanArgs {
-    /// Robot: a preset name (ucsb2021) or a robot file.
+    /// Robot: a preset name (ucsb2021) or a robot file (a path with a / or a .toml name).
     #[arg(long, default_value = "ucsb2021")]
     pub robot: String,
-    /// Scene: free, wall_gap, overhead or a scene file.
+    /// Scene: free, wall_gap, overhead or a scene file (a path with a / or a .toml name).
     #[arg(long, default_value = "free")]
     pub scene: String,
     /// Target tip pose X,Y,PHI in the scene frame, PHI the approach angle
@@ -62,9 +62,22 @@ pub struct PlanArgs {
     /// Most lock events to use.
     #[arg(long = "max-locks", default_value_t = 2)]
     pub max_locks: u32,
-    /// First-bend samples per branch of the one-lock family.
-    #[arg(long, default_value_t = 512)]
-    pub samples: usize,
+    /// First-bend samples per branch of the one-lock family (2 to 65536).
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(2..=65536))]
+    pub samples: u32,
+    /// Propagation (plans with two or more locks): intermediate pose grid
+    /// cell; default 5 mm, coarser for robots over 1 m (2 L_max / 400).
+    #[arg(long = "dp-cell", value_parser = quantity::positive_length, allow_hyphen_values = true)]
+    pub dp_cell: Option<f64>,
+    /// Propagation: intermediate heading bin (must divide 180 deg).
+    #[arg(long = "dp-bin", default_value = "5deg", value_parser = quantity::angle, allow_hyphen_values = true)]
+    pub dp_bin: f64,
+    /// Most memory the search may hold, all threads together.
+    #[arg(long = "max-memory", default_value = "2GiB", value_parser = quantity::bytes)]
+    pub max_memory: u64,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
     /// Draw the plan (scene, steps, final shape, target) to OUT.svg or OUT.png.
     #[arg(long, value_name = "OUT")]
     pub plot: Option<PathBuf>,
@@ -75,10 +88,10 @@ pub struct PlanArgs {
 /// `vine workspace`.
 #[derive(Args, Debug)]
 pub struct WorkspaceArgs {
-    /// Robot: a preset name (ucsb2021) or a robot file.
+    /// Robot: a preset name (ucsb2021) or a robot file (a path with a / or a .toml name).
     #[arg(long, default_value = "ucsb2021")]
     pub robot: String,
-    /// Scene: free, wall_gap, overhead or a scene file.
+    /// Scene: free, wall_gap, overhead or a scene file (a path with a / or a .toml name).
     #[arg(long, default_value = "free")]
     pub scene: String,
     /// Lock events k (0 = a non-locking robot).
@@ -106,15 +119,20 @@ pub struct WorkspaceArgs {
     /// auto: enumerate every sample for k <= 1, propagate pose sets for k >= 2.
     #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
     pub method: MethodArg,
-    /// Propagation: intermediate pose grid cell.
-    #[arg(long = "dp-cell", default_value = "5mm", value_parser = quantity::positive_length, allow_hyphen_values = true)]
-    pub dp_cell: f64,
+    /// Propagation: intermediate pose grid cell; default 5 mm, coarser for
+    /// robots over 1 m (2 L_max / 400).
+    #[arg(long = "dp-cell", value_parser = quantity::positive_length, allow_hyphen_values = true)]
+    pub dp_cell: Option<f64>,
     /// Propagation: intermediate heading bin.
     #[arg(long = "dp-bin", default_value = "5deg", value_parser = quantity::angle, allow_hyphen_values = true)]
     pub dp_bin: f64,
     /// Use one thread (identical counts; for comparison).
     #[arg(long)]
     pub serial: bool,
+    /// Most memory the run may hold, all threads together (it is estimated
+    /// before anything is allocated).
+    #[arg(long = "max-memory", default_value = "2GiB", value_parser = quantity::bytes)]
+    pub max_memory: u64,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -169,7 +187,7 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
-    /// Robot: a preset name (ucsb2021) or a robot file.
+    /// Robot: a preset name (ucsb2021) or a robot file (a path with a / or a .toml name).
     #[arg(long, default_value = "ucsb2021")]
     pub robot: String,
     /// Also propagate k = 2 and 3 locks for each scene (tens of seconds).
@@ -214,7 +232,7 @@ pub struct JsonArg {
 /// `vine fk`.
 #[derive(Args, Debug)]
 pub struct FkArgs {
-    /// Robot: a preset name (ucsb2021) or a robot file.
+    /// Robot: a preset name (ucsb2021) or a robot file (a path with a / or a .toml name).
     #[arg(long, default_value = "ucsb2021")]
     pub robot: String,
     /// A segment from the base outward as material length and tendon
@@ -239,7 +257,7 @@ pub struct FkArgs {
 /// `vine hold`.
 #[derive(Args, Debug)]
 pub struct HoldArgs {
-    /// Robot: a preset name (ucsb2021) or a robot file.
+    /// Robot: a preset name (ucsb2021) or a robot file (a path with a / or a .toml name).
     #[arg(long, default_value = "ucsb2021")]
     pub robot: String,
     /// Main body pressure, e.g. 28kPa.

@@ -1,20 +1,61 @@
-//! Output: readable tables by default, JSON on request.
+//! Output: readable tables by default, JSON on request, files written
+//! atomically.
 //!
-//! Everything goes through [`write_out`]: when the reader of stdout goes
-//! away (`vine ... | head`), vine stops quietly instead of panicking.
+//! - Everything printed goes through [`write_out`]. When the reader of
+//!   stdout goes away (`vine ... | head`) vine stops at once with status
+//!   141, as a program killed by SIGPIPE does, without a message; any other
+//!   write error is a one-line error and status 1. (A stdout closed before
+//!   vine starts is refused in `main`.)
+//! - Every file written goes through [`write_file`]: refused if it is one
+//!   of this run's input files (`--json scene.toml` would overwrite the
+//!   scene), then written atomically (`vine_config::write_atomic`).
+//! - Every report is checked for non-finite numbers before it is printed
+//!   ([`crate::finite`]).
 
 use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
-/// Write to stdout; a closed pipe ends the process quietly (exit 0).
+/// Exit status when stdout's reader has gone (128 + SIGPIPE).
+pub const STDOUT_CLOSED: i32 = 141;
+
+/// Write to stdout; a closed pipe ends the process with status 141.
 pub fn write_out(args: std::fmt::Arguments) {
     let mut out = std::io::stdout().lock();
     if let Err(e) = out.write_fmt(args).and_then(|_| out.flush()) {
         if e.kind() == std::io::ErrorKind::BrokenPipe {
-            std::process::exit(0);
+            std::process::exit(STDOUT_CLOSED);
         }
         eprintln!("error: cannot write to stdout: {e}");
         std::process::exit(1);
     }
+}
+
+/// The files this run read.
+static INPUTS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Remember `path` as an input of this run.
+pub fn note_input(path: &Path) {
+    INPUTS.lock().unwrap_or_else(|e| e.into_inner()).push(path.to_path_buf());
+}
+
+/// Refuse to write `path` when it is one of this run's inputs.
+pub fn check_output(path: &Path) -> anyhow::Result<()> {
+    let inputs = INPUTS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(input) = inputs.iter().find(|i| vine_config::files::same_file(i, path)) {
+        anyhow::bail!(
+            "{}: is an input of this run ({}); refusing to overwrite it, give another output file",
+            path.display(),
+            input.display()
+        );
+    }
+    Ok(())
+}
+
+/// Write `bytes` to `path`: checked against the inputs, then atomically.
+pub fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    check_output(path)?;
+    Ok(vine_config::write_atomic(path, bytes)?)
 }
 
 /// `print!` through [`write_out`].
@@ -30,13 +71,14 @@ macro_rules! outln {
     ($($t:tt)*) => { $crate::output::write_out(format_args!("{}\n", format_args!($($t)*))) };
 }
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::Serialize;
 
 use crate::args::JsonArg;
 
 /// Print `value` as JSON and/or the table `table()` renders, as `--json` asks.
 pub fn emit<T: Serialize>(json: &JsonArg, value: &T, table: impl FnOnce() -> String) -> Result<()> {
+    crate::finite::check(value).map_err(|at| anyhow::anyhow!("internal error: a non-finite number at {at}"))?;
     match json.json.as_deref() {
         Some(p) if p.as_os_str() == "-" => {
             let text = serde_json::to_string_pretty(value)?;
@@ -51,13 +93,12 @@ pub fn emit<T: Serialize>(json: &JsonArg, value: &T, table: impl FnOnce() -> Str
     Ok(())
 }
 
-/// Write `value` as pretty JSON to `path`, creating parent directories.
-pub fn write_json<T: Serialize>(path: &std::path::Path, value: &T) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create directory", dir.display()))?;
-    }
-    let text = serde_json::to_string_pretty(value)?;
-    std::fs::write(path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
+/// Write `value` as pretty JSON to `path` ([`write_file`]: atomically,
+/// never over an input), after the finite-number check.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    crate::finite::check(value).map_err(|at| anyhow::anyhow!("internal error: a non-finite number at {at}"))?;
+    let text = serde_json::to_string_pretty(value)? + "\n";
+    write_file(path, text.as_bytes())
 }
 
 /// A plain text table with right-aligned columns.

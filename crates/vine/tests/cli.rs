@@ -153,7 +153,7 @@ fn bad_cli_values() {
         (&["fk", "--segment", "700mm,0mm,0mm"], "L_max"),
         (&["fk", "--segment", "100mm,0mm"], "L,dA,dB"),
         (&["fk"], "no segments"),
-        (&["fk", "--robot", "nosuch", "--segment", "1mm,0mm,0mm"], "not a preset"),
+        (&["fk", "--robot", "nosuch", "--segment", "1mm,0mm,0mm"], "not a built-in robot"),
     ];
     for (args, want) in cases {
         let e = fails(args);

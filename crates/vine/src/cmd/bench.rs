@@ -210,7 +210,7 @@ fn plan(a: BenchArgs) -> Result<()> {
             target_us,
             meets_target: med <= target_us,
             locks: first.locks,
-            tip_error_m: first.tip_error.position_m,
+            tip_error_m: first.tip_error.map_or(0.0, |e| e.position_m),
             baseline: "nearest sample of the n_L 120 x n_c 81 one-lock grid",
             baseline_ms: base_ms,
             baseline_error_m: base_err,

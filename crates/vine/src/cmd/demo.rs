@@ -10,7 +10,7 @@ use vine_model::{RobotParams, Scene};
 use vine_plot::study::{body, heading_points, span_grid};
 use vine_workspace::{Computed, Method, RunOptions, WorkspaceSpec};
 
-use super::workspace::{CaseReport, ensure_dir, run_case};
+use super::workspace::{CaseReport, Named, ensure_dir, run_case};
 use crate::args::DemoArgs;
 use crate::output::{sig3, write_json};
 use crate::progress::Bar;
@@ -30,10 +30,15 @@ struct Case {
     report: CaseReport,
 }
 
-fn run_one(robot: &RobotParams, scene: &Scene, locks: u32, bar: &Bar) -> Result<Case> {
+fn run_one(robot: &RobotParams, robot_source: &str, scene: &Scene, locks: u32, bar: &Bar) -> Result<Case> {
     let rep = !scene.obstacles.is_empty();
-    let opts = RunOptions { parallel: true, representative: rep, progress: Some(bar), target: None };
-    let (computed, report) = run_case(robot, scene, &spec(locks), &opts)?;
+    let opts = RunOptions { parallel: true, representative: rep, progress: Some(bar), ..Default::default() };
+    let (computed, report) = run_case(
+        Named { value: robot, source: robot_source.to_string() },
+        Named { value: scene, source: "built-in".into() },
+        &spec(locks),
+        &opts,
+    )?;
     Ok(Case { computed, report })
 }
 
@@ -49,14 +54,16 @@ fn both(out: &Path, stem: &str, mut f: impl FnMut(&Path) -> Result<(), vine_plot
 
 pub fn run(a: DemoArgs) -> Result<()> {
     let t0 = Instant::now();
-    let robot = super::load_robot(&a.robot)?;
+    let (robot, robot_source) = super::load_robot(&a.robot)?;
+    let robot_source = robot_source.describe();
     ensure_dir(&a.out)?;
     let bar = Bar::new(!a.quiet);
     let locks: Vec<u32> = if a.more_locks { vec![0, 1, 2, 3] } else { vec![0, 1] };
     let mut cases: Vec<(String, Vec<Case>)> = Vec::new();
     for name in Scene::BUILT_IN {
         let scene = Scene::built_in(name).expect("built-in scene");
-        let runs = locks.iter().map(|&k| run_one(&robot, &scene, k, &bar)).collect::<Result<Vec<_>>>()?;
+        let runs =
+            locks.iter().map(|&k| run_one(&robot, &robot_source, &scene, k, &bar)).collect::<Result<Vec<_>>>()?;
         cases.push((name.to_string(), runs));
     }
     bar.finish();
@@ -68,7 +75,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let free = &cases[0].1;
     let free_grid0 = span_grid(&free[0].computed.outcome.poses, h, d);
     written.extend(both(&a.out, "fig5a_positions_nolock", |p| {
-        vine_plot::positions(p, "Fig. 5(a): positions reached without locking (ucsb2021)", &free_grid0)
+        vine_plot::positions(p, &format!("Fig. 5(a): positions reached without locking ({})", robot.name), &free_grid0)
     })?);
     let free_grid1 = span_grid(&free[1].computed.outcome.poses, h, d);
     written.extend(both(&a.out, "fig5b_heading_span_lock1", |p| {
@@ -99,9 +106,9 @@ pub fn run(a: DemoArgs) -> Result<()> {
     }
 
     let reports: Vec<&CaseReport> = cases.iter().flat_map(|(_, r)| r.iter().map(|c| &c.report)).collect();
-    let md = markdown(&reports, &cases);
+    let md = markdown(&robot, &reports, &cases);
     let md_path = a.out.join("metrics.md");
-    std::fs::write(&md_path, &md)?;
+    crate::output::write_file(&md_path, md.as_bytes())?;
     let json_path = a.out.join("metrics.json");
     write_json(&json_path, &reports)?;
     written.push(md_path);
@@ -120,12 +127,15 @@ pub fn run(a: DemoArgs) -> Result<()> {
     Ok(())
 }
 
-fn markdown(reports: &[&CaseReport], cases: &[(String, Vec<Case>)]) -> String {
-    let mut s = String::from(
-        "# Workspace metrics (MODEL.md section 7)\n\nRobot `ucsb2021`; cells 5 mm, heading bins 5 deg, reference collision rule \
-         (points every 5 mm at >= 22.5 mm from obstacles). Propagation rows (k >= 2) are an inner approximation.\n\n\
+fn markdown(robot: &RobotParams, reports: &[&CaseReport], cases: &[(String, Vec<Case>)]) -> String {
+    let mut s = format!(
+        "# Workspace metrics (MODEL.md section 7)\n\nRobot `{}` ({}); cells 5 mm, heading bins 5 deg, reference collision rule \
+         (points every 5 mm at >= {} mm from obstacles). Propagation rows (k >= 2) are an inner approximation.\n\n\
          | scene | mode | n_L | n_c | method | samples | kept | cells | area (m^2) | pose bins | mean heading span (deg) | dexterous cells | time (s) | peak (MB) |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        robot.name,
+        reports.first().map_or("built-in".to_string(), |r| r.robot_source.clone()),
+        sig3(robot.half_width() * 1e3)
     );
     for r in reports {
         let _ = writeln!(

@@ -27,11 +27,15 @@ struct FkReport {
     body_points: Vec<BodyPoint>,
 }
 
+/// Most body points `vine fk` lists.
+const MAX_BODY_POINTS: f64 = 100_000.0;
+
 pub fn run(a: FkArgs) -> Result<()> {
-    let robot = super::load_robot(&a.robot)?;
+    let (robot, _) = super::load_robot(&a.robot)?;
     let r = robot.tendon_offset;
     let segments: Vec<Segment> = if let Some(path) = &a.file {
-        vine_config::load_segments(&path.to_string_lossy(), r)?
+        crate::output::note_input(path);
+        vine_config::load_segments(path, r)?
     } else if !a.arcs.is_empty() {
         a.arcs.iter().map(|[t, l]| Segment::from_arc(Arc::new(*t, *l), r)).collect()
     } else {
@@ -54,7 +58,19 @@ pub fn run(a: FkArgs) -> Result<()> {
     let arcs: Vec<Arc> = segments.iter().map(|s| s.arc(r)).collect();
     let tip = tip_pose(&arcs);
     let total = chain_length(&arcs);
-    let n = (total / a.step).ceil().max(1.0) as usize;
+    // Estimate the list before allocating it.
+    let count = (total / a.step).ceil().max(1.0);
+    if count > MAX_BODY_POINTS {
+        bail!(
+            "step: {} mm is not allowed; allowed: a step giving at most {} body points ({} mm or more for this {} mm body; this one gives {:.3e})",
+            a.step * 1e3,
+            MAX_BODY_POINTS,
+            fixed(total / MAX_BODY_POINTS * 1e3, 4),
+            fixed(total * 1e3, 1),
+            count
+        );
+    }
+    let n = count as usize;
     let body_points = (0..=n)
         .map(|i| {
             let s = (a.step * i as f64).min(total);

@@ -26,7 +26,23 @@ struct HoldReport {
 }
 
 pub fn run(a: HoldArgs) -> Result<()> {
-    let robot = super::load_robot(&a.robot)?;
+    let (robot, _) = super::load_robot(&a.robot)?;
+    // The span is the inner side arc of a locked segment; the tightest the
+    // tendons make it is (1 - rho) L over rho L at bend (1 - rho) L / 2r.
+    let rho = robot.min_side_arc_ratio;
+    let max_kappa = (1.0 - rho) / (2.0 * robot.tendon_offset * rho);
+    let kappa = a.bend.abs() / a.span;
+    if kappa > max_kappa * (1.0 + 1e-9) {
+        anyhow::bail!(
+            "bend: {} deg over a {} mm span is not allowed; allowed: a span curvature of at most {} 1/m for robot {} \
+             ((1 - rho) / (2 r rho), the tendon fully shortened); this is {} 1/m",
+            sig3(a.bend.to_degrees()),
+            sig3(a.span * 1e3),
+            sig3(max_kappa),
+            robot.name,
+            sig3(kappa)
+        );
+    }
     let h = span_hold(&robot, a.pressure, a.bend, a.span, a.locking_pressure);
     let report = HoldReport {
         robot: robot.name.clone(),

@@ -30,12 +30,26 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Load a robot by preset name or file.
-pub fn load_robot(spec: &str) -> Result<vine_model::RobotParams> {
-    Ok(vine_config::load_robot(spec)?)
+/// Load a robot by preset name or file (the file is remembered as an input,
+/// so no output may overwrite it).
+pub fn load_robot(spec: &str) -> Result<(vine_model::RobotParams, vine_config::Source)> {
+    let (robot, source) = vine_config::load_robot(spec)?;
+    if let Some(p) = source.path() {
+        crate::output::note_input(p);
+    }
+    Ok((robot, source))
 }
 
-/// Load a scene by built-in name or file.
-pub fn load_scene(spec: &str) -> Result<vine_model::Scene> {
-    Ok(vine_config::load_scene(spec)?)
+/// Load a scene by built-in name or file (remembered as an input).
+pub fn load_scene(spec: &str) -> Result<(vine_model::Scene, vine_config::Source)> {
+    let (scene, source) = vine_config::load_scene(spec)?;
+    if let Some(p) = source.path() {
+        crate::output::note_input(p);
+    }
+    Ok((scene, source))
+}
+
+/// Print a warning on stderr (one line, said once).
+pub fn warn(message: &str) {
+    eprintln!("warning: {message}");
 }

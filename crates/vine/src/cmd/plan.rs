@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use vine_model::{Point2, Pose, Scene, Segment, TendonDisplacement};
-use vine_plan::{Action, Plan, PlanOptions, PlanRequest, SegmentOut, plan};
+use vine_plan::{Action, Plan, PlanOptions, PlanRequest, SegmentOut};
 
 use super::workspace::check_plot_path;
 use crate::args::PlanArgs;
@@ -24,13 +24,13 @@ impl std::fmt::Display for Unreachable {
 impl std::error::Error for Unreachable {}
 
 pub fn run(a: PlanArgs) -> Result<()> {
-    let robot = super::load_robot(&a.robot)?;
-    let scene = super::load_scene(&a.scene)?;
+    let (robot, _) = super::load_robot(&a.robot)?;
+    let (scene, _) = super::load_scene(&a.scene)?;
     if let Some(p) = &a.plot {
         check_plot_path(p)?;
     }
-    if a.samples < 2 {
-        anyhow::bail!("samples: {} is not allowed; allowed: 2 or more", a.samples);
+    if let Some(p) = a.json.json.as_deref().filter(|p| p.as_os_str() != "-") {
+        crate::output::check_output(p)?;
     }
     let [x, y, phi] = a.target;
     let req = PlanRequest {
@@ -39,17 +39,16 @@ pub fn run(a: PlanArgs) -> Result<()> {
         tol_heading: a.tol[1],
         max_locks: a.max_locks,
     };
-    let opts = PlanOptions { samples: a.samples, ..Default::default() };
-    let p = plan(&robot, &scene, &req, &opts)?;
-    if p.reachable
-        && (p.tip_error.position_m > req.tol_position || p.tip_error.heading_deg.to_radians() > req.tol_heading)
-    {
-        anyhow::bail!(
-            "internal error: the plan misses the target by {:.3} mm, {:.3} deg",
-            p.tip_error.position_m * 1e3,
-            p.tip_error.heading_deg
-        );
-    }
+    let opts = PlanOptions {
+        samples: a.samples as usize,
+        dp_cell: a.dp_cell,
+        dp_bin_deg: a.dp_bin.to_degrees(),
+        memory_limit: Some(a.max_memory),
+        ..Default::default()
+    };
+    let bar = crate::progress::Bar::new(!a.quiet);
+    let p = vine_plan::plan_observed(&robot, &scene, &req, &opts, Some(&bar))?;
+    bar.finish();
     if let (Some(path), true) = (&a.plot, p.reachable) {
         draw(path, &scene, &p, robot.tendon_offset)?;
         eprintln!("wrote {}", path.display());
@@ -62,6 +61,11 @@ pub fn run(a: PlanArgs) -> Result<()> {
 }
 
 fn table(p: &Plan) -> String {
+    if !p.reachable {
+        // The reason (with the target and the nearest pose) is the one-line
+        // error on stderr; stdout stays empty so a script sees no plan.
+        return String::new();
+    }
     let mm = |v: f64| fixed(v * 1e3, 1);
     let mut s = format!(
         "plan for robot {} in scene {}: target x = {} mm, y = {} mm, approach {} deg\n",
@@ -71,18 +75,13 @@ fn table(p: &Plan) -> String {
         mm(p.target.y_m),
         fixed(p.target.phi_deg, 1)
     );
-    if !p.reachable {
-        if let Some(f) = &p.failure {
-            s.push_str(&format!("  {}\n", f.message));
-        }
-        return s;
-    }
+    let err = p.tip_error.unwrap_or(vine_plan::TipError { position_m: 0.0, heading_deg: 0.0 });
     s.push_str(&format!(
         "  {} lock(s), {} mm of body, tip error {} mm / {} deg, clearance {}, {} s in all\n",
         p.locks,
         mm(p.segments.iter().map(|g| g.material_length_m).sum::<f64>()),
-        fixed(p.tip_error.position_m * 1e3, 4),
-        fixed(p.tip_error.heading_deg, 4),
+        fixed(err.position_m * 1e3, 4),
+        fixed(err.heading_deg, 4),
         p.clearance_m.map_or("- (no obstacles)".into(), |c| format!("{} mm", fixed(c * 1e3, 1))),
         short(p.total_time_s)
     ));

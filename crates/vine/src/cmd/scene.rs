@@ -8,17 +8,22 @@ use crate::args::SceneCommand;
 pub fn run(c: SceneCommand) -> Result<()> {
     match c {
         SceneCommand::Check { scene } => {
-            let s = super::load_scene(&scene)?;
-            crate::outln!("{scene}: ok (scene \"{}\", {} obstacle(s))", s.name, s.obstacles.len());
+            let (s, source) = super::load_scene(&scene)?;
+            crate::outln!(
+                "{scene}: ok (scene \"{}\", {}, {} obstacle(s))",
+                s.name,
+                source.describe(),
+                s.obstacles.len()
+            );
         }
         SceneCommand::Show { scene, toml } => {
-            let s = super::load_scene(&scene)?;
+            let (s, source) = super::load_scene(&scene)?;
             if toml {
                 crate::out!("{}", vine_config::scene_to_toml(&s));
                 return Ok(());
             }
             let mm = |v: f64| format!("{:.1}", v * 1e3);
-            crate::outln!("scene {}", s.name);
+            crate::outln!("scene {} ({})", s.name, source.describe());
             crate::outln!(
                 "  base: x = {} mm, y = {} mm, heading = {:.1} deg",
                 mm(s.base.x),

@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::Serialize;
 use vine_model::{RobotParams, Scene};
 use vine_workspace::{CollisionMode, Computed, Method, Metrics, Problem, RunOptions, WorkspaceSpec, compute};
@@ -37,6 +37,10 @@ pub struct CaseReport {
     pub scene: String,
     /// Robot name.
     pub robot: String,
+    /// Where the robot came from: "built-in" or "file PATH".
+    pub robot_source: String,
+    /// Where the scene came from.
+    pub scene_source: String,
     /// Lock events.
     pub locks: u32,
     /// n_L.
@@ -78,14 +82,28 @@ pub struct CaseReport {
     pub representative: Option<RepOut>,
 }
 
-/// Run one case and describe it.
+/// A robot or scene with where it came from.
+pub struct Named<'a, T> {
+    /// The value.
+    pub value: &'a T,
+    /// "built-in" or "file PATH".
+    pub source: String,
+}
+
+/// Run one case and describe it; warnings about values that defeat a check
+/// go to stderr first.
 pub fn run_case(
-    robot: &RobotParams,
-    scene: &Scene,
+    robot: Named<RobotParams>,
+    scene: Named<Scene>,
     spec: &WorkspaceSpec,
     opts: &RunOptions,
 ) -> Result<(Computed, CaseReport)> {
-    let problem = Problem::new(robot, scene, spec)?;
+    let problem = Problem::new(robot.value, scene.value, spec)?;
+    for w in problem.warnings() {
+        super::warn(&w);
+    }
+    let (robot_source, scene_source) = (robot.source, scene.source);
+    let (robot, scene) = (robot.value, scene.value);
     let meter = PeakMeter::start();
     let t = Instant::now();
     let c = compute(&problem, opts)?;
@@ -96,6 +114,8 @@ pub fn run_case(
         mode: if spec.locks == 0 { "nolock".into() } else { format!("lock{}", spec.locks) },
         scene: scene.name.clone(),
         robot: robot.name.clone(),
+        robot_source,
+        scene_source,
         locks: spec.locks,
         nl: spec.nl,
         nc: spec.nc,
@@ -109,9 +129,9 @@ pub fn run_case(
         delta_deg: spec.bin_deg,
         spacing_m: spec.spacing,
         grid_samples: c.grid_samples as f64,
-        threads: if opts.parallel { rayon::current_num_threads() } else { 1 },
+        threads: opts.threads(),
         layer_sizes: c.layer_sizes.clone(),
-        dp_grid: (spec.method == Method::Propagate).then_some((spec.dp_cell, spec.dp_bin_deg)),
+        dp_grid: (spec.method == Method::Propagate).then_some((spec.dp_cell_for(robot.max_length), spec.dp_bin_deg)),
         representative: c.outcome.representative.as_ref().map(|r| RepOut {
             steps: r.steps.clone(),
             x_m: r.tip.x,
@@ -151,9 +171,11 @@ fn spec_of(a: &WorkspaceArgs) -> WorkspaceSpec {
 /// A readable summary of one case.
 pub fn table(r: &CaseReport) -> String {
     let mut s = format!(
-        "workspace of robot {} in scene {}: {} ({} lock{}), n_L = {}, n_c = {}, {}, {} collision\n",
+        "workspace of robot {} ({}) in scene {} ({}): {} ({} lock{}), n_L = {}, n_c = {}, {}, {} collision\n",
         r.robot,
+        r.robot_source,
         r.scene,
+        r.scene_source,
         r.mode,
         r.locks,
         if r.locks == 1 { "" } else { "s" },
@@ -200,15 +222,30 @@ pub fn table(r: &CaseReport) -> String {
 }
 
 pub fn run(a: WorkspaceArgs) -> Result<()> {
-    let robot = super::load_robot(&a.robot)?;
-    let scene = super::load_scene(&a.scene)?;
+    let (robot, robot_source) = super::load_robot(&a.robot)?;
+    let (scene, scene_source) = super::load_scene(&a.scene)?;
     let spec = spec_of(&a);
     if let Some(p) = &a.plot {
         check_plot_path(p)?;
     }
+    if let Some(p) = a.json.json.as_deref().filter(|p| p.as_os_str() != "-") {
+        crate::output::check_output(p)?;
+    }
     let bar = Bar::new(!a.quiet);
-    let opts = RunOptions { parallel: !a.serial, representative: a.plot.is_some(), progress: Some(&bar), target: None };
-    let (c, report) = run_case(&robot, &scene, &spec, &opts)?;
+    let opts = RunOptions {
+        parallel: !a.serial,
+        representative: a.plot.is_some(),
+        progress: Some(&bar),
+        target: None,
+        witnesses: 1,
+        memory_limit: Some(a.max_memory),
+    };
+    let (c, report) = run_case(
+        Named { value: &robot, source: robot_source.describe() },
+        Named { value: &scene, source: scene_source.describe() },
+        &spec,
+        &opts,
+    )?;
     bar.finish();
     if let Some(path) = &a.plot {
         plot_case(path, &scene, &c, &report)?;
@@ -216,10 +253,11 @@ pub fn run(a: WorkspaceArgs) -> Result<()> {
     emit(&a.json, &report, || table(&report))
 }
 
-/// Refuse a plot path of an unknown format before computing.
+/// Refuse a plot path of an unknown format, or one that is an input,
+/// before computing.
 pub fn check_plot_path(p: &Path) -> Result<()> {
     match p.extension().and_then(|e| e.to_str()) {
-        Some("svg") | Some("png") => Ok(()),
+        Some("svg") | Some("png") => crate::output::check_output(p),
         _ => anyhow::bail!("--plot {}: the file name must end in .svg or .png", p.display()),
     }
 }
@@ -248,5 +286,5 @@ fn plot_case(path: &Path, scene: &Scene, c: &Computed, r: &CaseReport) -> Result
 
 /// Make sure a folder exists.
 pub fn ensure_dir(p: &Path) -> Result<()> {
-    std::fs::create_dir_all(p).with_context(|| format!("{}: cannot create directory", p.display()))
+    std::fs::create_dir_all(p).map_err(|e| anyhow::anyhow!("{}: cannot create directory: {e}", p.display()))
 }
