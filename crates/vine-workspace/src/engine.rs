@@ -732,7 +732,8 @@ impl Ctx<'_> {
             // SAFETY: `bit` is a kernel index other than the trash bit, so a
             // bit of the window of `self.bins` (see `KernelBins`); the
             // worker's set was made over that same window (`Ctx::new` takes
-            // the bins from the problem, `Ctx::worker` the set).
+            // the bins from the problem, `Ctx::worker` the set and asserts
+            // `KernelBins::indexes` on the pair).
             unsafe { wk.set.set_unchecked(bit as usize) };
             if self.rep {
                 wk.path.push((j as u32, m));

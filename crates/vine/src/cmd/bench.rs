@@ -137,8 +137,8 @@ struct PlanRow {
     median_us: f64,
     min_us: f64,
     max_us: f64,
-    target_us: f64,
-    meets_target: bool,
+    target_us: Option<f64>,
+    meets_target: Option<bool>,
     locks: usize,
     tip_error_m: f64,
     baseline: &'static str,
@@ -154,7 +154,7 @@ fn plan(a: BenchArgs) -> Result<()> {
     use vine_model::Pose;
     use vine_plan::{PlanOptions, PlanRequest, clutter_scene};
     let robot = RobotParams::ucsb2021();
-    let runs = a.runs.max(1);
+    let runs = if a.quick { 1 } else { a.runs.max(1) };
     let opts = PlanOptions::default();
     let cases: Vec<(Scene, (f64, f64, f64), f64)> = vec![
         (Scene::built_in("free").expect("built-in"), (0.15, 0.30, 60.0), 100.0),
@@ -170,7 +170,7 @@ fn plan(a: BenchArgs) -> Result<()> {
             max_locks: 1,
         };
         let first = vine_plan::plan(&robot, &scene, &req, &opts)?;
-        let per_run = 200;
+        let per_run = if a.quick { 5 } else { 200 };
         let mut times = Vec::with_capacity(runs);
         for _ in 0..runs {
             let t = Instant::now();
@@ -207,8 +207,8 @@ fn plan(a: BenchArgs) -> Result<()> {
             median_us: med,
             min_us: times[0],
             max_us: times[times.len() - 1],
-            target_us,
-            meets_target: med <= target_us,
+            target_us: (!a.quick).then_some(target_us),
+            meets_target: (!a.quick).then_some(med <= target_us),
             locks: first.locks,
             tip_error_m: first.tip_error.map_or(0.0, |e| e.position_m),
             baseline: "nearest sample of the n_L 120 x n_c 81 one-lock grid",
@@ -235,8 +235,8 @@ fn plan(a: BenchArgs) -> Result<()> {
                 r.case.clone(),
                 sig3(r.median_us),
                 format!("{}..{}", sig3(r.min_us), sig3(r.max_us)),
-                sig3(r.target_us),
-                if r.meets_target { "yes".into() } else { "NO".into() },
+                r.target_us.map_or("-".into(), sig3),
+                r.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
                 format!("{:.2e}", r.tip_error_m * 1e3),
                 sig3(r.baseline_ms),
                 sig3(r.baseline_error_m * 1e3),
@@ -244,8 +244,9 @@ fn plan(a: BenchArgs) -> Result<()> {
             ]);
         }
         format!(
-            "one-lock plans ({} runs of 200 plans each; median per plan), against searching the one-lock grid for the nearest sample\n{}",
+            "one-lock plans ({} runs of {} plans each; median per plan), against searching the one-lock grid for the nearest sample\n{}",
             runs,
+            rows.first().map_or(0, |r| r.plans_per_run),
             t.render()
         )
     })
@@ -253,14 +254,16 @@ fn plan(a: BenchArgs) -> Result<()> {
 
 fn workspace(a: BenchArgs) -> Result<()> {
     let robot = RobotParams::ucsb2021();
-    let runs = a.runs.max(1);
-    let k0 = WorkspaceSpec { locks: 0, nl: 600, nc: 401, ..Default::default() };
-    let k1 = WorkspaceSpec { locks: 1, nl: 120, nc: 81, ..Default::default() };
+    let (runs, q) = if a.quick { (1, 4) } else { (a.runs.max(1), 1) };
+    // --quick: a quarter of each grid dimension and no targets.
+    let target = |t: f64| (!a.quick).then_some(t);
+    let k0 = WorkspaceSpec { locks: 0, nl: 600 / q, nc: 400 / q + 1, ..Default::default() };
+    let k1 = WorkspaceSpec { locks: 1, nl: 120 / q, nc: 80 / q + 1, ..Default::default() };
     let mut rows = vec![
-        bench_case(&robot, "free", k0.clone(), runs, Some(0.005))?,
-        bench_case(&robot, "free", k1.clone(), runs, Some(0.05))?,
-        bench_case(&robot, "wall_gap", k1.clone(), runs, Some(0.10))?,
-        bench_case(&robot, "overhead", k1.clone(), runs, Some(0.10))?,
+        bench_case(&robot, "free", k0.clone(), runs, target(0.005))?,
+        bench_case(&robot, "free", k1.clone(), runs, target(0.05))?,
+        bench_case(&robot, "wall_gap", k1.clone(), runs, target(0.10))?,
+        bench_case(&robot, "overhead", k1.clone(), runs, target(0.10))?,
     ];
     let mut acc = Vec::new();
     for scene in Scene::BUILT_IN {
@@ -280,7 +283,7 @@ fn workspace(a: BenchArgs) -> Result<()> {
         }
         for k in [2, 3] {
             let spec = WorkspaceSpec { locks: k, method: Method::Propagate, ..k1.clone() };
-            rows.push(bench_case(&robot, scene, spec, 1, Some(30.0))?);
+            rows.push(bench_case(&robot, scene, spec, 1, target(30.0))?);
         }
     }
     let report =
