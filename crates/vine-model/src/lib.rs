@@ -47,6 +47,7 @@ pub mod kinematics;
 pub mod math;
 pub mod params;
 pub mod scene;
+pub mod selfcollision;
 pub mod state;
 pub mod statics;
 pub mod units;

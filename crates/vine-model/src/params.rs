@@ -153,6 +153,9 @@ impl RobotParams {
                 field.check(v, self)?;
             }
         }
+        // The body must be able to take its tightest bend without folding
+        // into itself: w < R_min (self-collision, model section 7a).
+        crate::selfcollision::SelfRule::new(self)?;
         Ok(())
     }
 

@@ -5,6 +5,7 @@ use serde::Serialize;
 use vine_model::collision::{arc_distance, body_clearance};
 use vine_model::kinematics::{advance, tip_pose};
 use vine_model::math::wrap_radians;
+use vine_model::selfcollision::{SelfRule, chain_self_collides};
 use vine_model::state::check_segment;
 use vine_model::units::number_text;
 use vine_model::{Arc, Point2, Pose, Region, RobotParams, Scene, Segment};
@@ -260,9 +261,31 @@ struct Ctx<'a> {
     opts: &'a PlanOptions,
     progress: Option<&'a dyn Progress>,
     w: f64,
+    /// The self-collision rule: no plan's body passes through itself.
+    self_rule: SelfRule,
+    /// The target (robot frame) and tolerance (m, rad, epsilon included):
+    /// every candidate's tip is checked against it.
+    goal: (Pose, f64, f64),
     stats: SearchStats,
     rejections: Rejections,
     prefixes: Vec<Prefix>,
+}
+
+/// Sample spacing of the self-collision test of a plan's body: finer than
+/// the workspace's reference 5 mm, since a plan is one real body.
+const PLAN_SELF_SPACING: f64 = 0.001;
+
+/// Whether a plan's body passes through itself (model section 7a, on
+/// points every [`PLAN_SELF_SPACING`]); bodies whose headings span less
+/// than the rule's bound are clear without a look at their points.
+fn self_collides(rule: &SelfRule, arcs: &[Arc]) -> bool {
+    let (mut phi, mut lo, mut hi) = (0.0f64, 0.0f64, 0.0f64);
+    for a in arcs {
+        phi += a.bend;
+        lo = lo.min(phi);
+        hi = hi.max(phi);
+    }
+    rule.may_collide(hi - lo) && chain_self_collides(rule, arcs, PLAN_SELF_SPACING)
 }
 
 /// Position and heading slack on top of a tolerance: what floating point
@@ -329,6 +352,15 @@ pub fn plan_observed(
         opts,
         progress,
         w,
+        self_rule: SelfRule::new(params)?,
+        goal: (
+            {
+                let t = scene.base.inverse_transform_point(req.target.position());
+                Pose::new(t.x, t.y, req.target.phi - scene.base.phi)
+            },
+            req.tol_position + TOLERANCE_EPSILON.0,
+            req.tol_heading + TOLERANCE_EPSILON.1,
+        ),
         stats: SearchStats::default(),
         rejections: Rejections::default(),
         prefixes: vec![Prefix::default()],
@@ -761,6 +793,16 @@ fn choose(ctx: &mut Ctx, mut cands: Vec<Candidate>) -> Option<Chosen> {
             }
             continue;
         }
+        if self_collides(&ctx.self_rule, &cand.arcs(&ctx.prefixes)) {
+            continue;
+        }
+        // A shape the solver produced must reach the target: recomputed from
+        // its arcs, so no solver branch can return a wrong plan.
+        let tip = tip_pose(&cand.arcs(&ctx.prefixes));
+        let (goal, tol_p, tol_h) = ctx.goal;
+        if tip.position().distance(goal.position()) > tol_p || wrap_radians(tip.phi - goal.phi).abs() > tol_h {
+            continue;
+        }
         match crate::plan::hold_margin(ctx.params, cand.locked(&ctx.prefixes)) {
             Ok((_, margin)) => {
                 if feasible.is_empty() {
@@ -913,7 +955,7 @@ fn nearest(ctx: &mut Ctx, req: &PlanRequest) -> Result<Option<(Chosen, Pose)>, P
         }
         let clearance =
             if ctx.scene.obstacles.is_empty() { f64::INFINITY } else { body_clearance(ctx.scene, &arcs, ctx.w) };
-        if clearance < 0.0 {
+        if clearance < 0.0 || self_collides(&ctx.self_rule, &arcs) {
             continue;
         }
         if let Ok(exec) = execute(ctx.params, ctx.scene, &segments) {

@@ -90,6 +90,9 @@ proptest! {
             Arc::from_contraction(l1, f1 * c_max, robot.tendon_offset),
             Arc::from_contraction(l2, f2 * c_max, robot.tendon_offset),
         ];
+        // A body that passes through itself is no configuration to plan for.
+        let rule = vine_model::selfcollision::SelfRule::new(&robot).unwrap();
+        prop_assume!(!vine_model::selfcollision::chain_self_collides(&rule, &arcs, 0.001));
         let tip = tip_pose(&arcs);
         let req = PlanRequest { target: tip, tol_position: 0.002, tol_heading: 2f64.to_radians(), max_locks: 1 };
         let p = plan(&robot, &scene, &req, &PlanOptions::default()).unwrap();
@@ -232,4 +235,49 @@ fn long_robots_plan_onto_the_shelf() {
         let arcs: Vec<Arc> = segments(&p).iter().map(|s| s.arc(robot.tendon_offset)).collect();
         assert!(scene.chain_clear(&arcs, robot.half_width(), 0.001));
     }
+}
+
+/// No plan's body passes through itself (model section 7a), and targets
+/// near or behind the base that a self-free shape reaches are still planned
+/// (the grid: x -150..150 mm, y -150..40 mm, eight approach angles).
+#[test]
+fn no_plan_self_collides() {
+    use vine_model::selfcollision::{SelfRule, chain_self_collides};
+    let robot = RobotParams::ucsb2021();
+    let rule = SelfRule::new(&robot).unwrap();
+    let scene = Scene::built_in("free").unwrap();
+    let mut planned = 0;
+    let mut tried = 0;
+    for xi in 0..5 {
+        for yi in 0..5 {
+            for a in 0..8 {
+                let (x, y) = (-0.150 + 0.075 * xi as f64, -0.150 + 0.0475 * yi as f64);
+                if x.hypot(y) < 0.03 {
+                    continue;
+                }
+                tried += 1;
+                let req = request(x, y, -180.0 + 45.0 * a as f64, 2);
+                let p = plan(&robot, &scene, &req, &PlanOptions::default()).unwrap();
+                if !p.reachable {
+                    continue;
+                }
+                planned += 1;
+                check_plan(&robot, &scene, &req, &p);
+                let arcs: Vec<Arc> = segments(&p).iter().map(|s| s.arc(robot.tendon_offset)).collect();
+                assert!(
+                    !chain_self_collides(&rule, &arcs, 0.001),
+                    "({x}, {y}, {}): {arcs:?}",
+                    -180.0 + 45.0 * a as f64
+                );
+            }
+        }
+    }
+    // Most of these are reachable by a body that does not cross itself.
+    assert!(planned * 2 > tried, "planned {planned} of {tried}");
+    // The example: behind the base, pointing back.
+    let req = request(-0.08, 0.0, -90.0, 2);
+    let p = plan(&robot, &scene, &req, &PlanOptions::default()).unwrap();
+    check_plan(&robot, &scene, &req, &p);
+    let arcs: Vec<Arc> = segments(&p).iter().map(|s| s.arc(robot.tendon_offset)).collect();
+    assert!(!chain_self_collides(&rule, &arcs, 0.001));
 }

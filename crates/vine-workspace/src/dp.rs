@@ -88,8 +88,7 @@ fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Vec
     let mut layers: Vec<Vec<State>> = vec![vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }]];
     let mut evaluated = 0u64;
     for layer in 1..=depth {
-        let prev = layers.last().expect("layer 0");
-        let (next, n) = expand(ctx, grid, prev, opts, &format!("propagating layer {layer}/{depth}"));
+        let (next, n) = expand(ctx, grid, &layers, opts, &format!("propagating layer {layer}/{depth}"));
         evaluated += n;
         layers.push(next);
     }
@@ -110,6 +109,7 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
             wk.path.clear();
             path_to(&layers, layers.len() - 1, i, &mut wk.path);
         }
+        load_body(&ctx, wk, &layers, layers.len() - 1, i, (spec.nl - st.used) as usize);
         ctx.final_segment(wk, st.pose, st.used, 1);
     });
     // The last segments, counted as `final_segment` counts what it keeps:
@@ -132,6 +132,39 @@ fn grid_of(p: &Problem) -> Result<DpGrid, EngineError> {
     })
 }
 
+/// Self-collision: make `wk.body` the body of state `i` of layer `l`, or
+/// leave it empty when no arc of at most `jmax` steps can make it collide
+/// (its heading range plus the largest turn left stays below the rule's
+/// bound). Own-arc collisions are tested from the tables either way.
+fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &[Vec<State>], l: usize, i: usize, jmax: usize) {
+    let Some(rule) = &ctx.selfc else { return };
+    wk.body.clear();
+    let mut steps = std::mem::take(&mut wk.steps);
+    steps.clear();
+    path_to(layers, l, i, &mut steps);
+    // Heading range of the prefix, from the tables' bends.
+    let (mut phi, mut lo, mut hi) = (0.0f64, 0.0f64, 0.0f64);
+    for &(j, m) in &steps {
+        phi += ctx.t.th[ctx.t.row(m) + j as usize];
+        lo = lo.min(phi);
+        hi = hi.max(phi);
+    }
+    // Neutral length never exceeds material length.
+    let max_turn = ctx.p.params.max_curvature() * jmax as f64 * ctx.p.params.max_length / ctx.p.spec.nl as f64;
+    if rule.may_collide(hi - lo + max_turn) {
+        let mut pose = Pose::BASE;
+        for &(j, m) in &steps {
+            if j == 0 {
+                continue;
+            }
+            let arc = ctx.p.grid.arc(j, m);
+            wk.body.push(pose, arc, ctx.p.spec.spacing);
+            pose = vine_model::kinematics::advance(pose, &arc);
+        }
+    }
+    wk.steps = steps;
+}
+
 /// The (j, m) steps from the base to state `i` of layer `l`.
 pub fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u32)>) {
     let mut steps = Vec::with_capacity(l);
@@ -147,7 +180,8 @@ pub fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u3
 }
 
 /// Extend every state of `prev` by one segment into a new layer.
-fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions, label: &str) -> (Vec<State>, u64) {
+fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, label: &str) -> (Vec<State>, u64) {
+    let prev = layers.last().expect("layer 0");
     let p = ctx.p;
     let spec = p.spec;
     let nl = spec.nl;
@@ -183,6 +217,7 @@ fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions, label: &s
             let jmax = (nl - st.used) as usize;
             let (s, c) = sin_cos(st.pose.phi);
             let at = KernelPose { start: st.pose, s, c, base: None, region: None };
+            load_body(ctx, wk, layers, layers.len() - 1, si, jmax);
             for m in 0..spec.nc {
                 let row = ctx.t.row(m);
                 let r = row + 1..row + 1 + padded(jmax);
@@ -196,8 +231,9 @@ fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions, label: &s
                     &mut idx[..padded(jmax)],
                 );
                 n += jmax as u64;
+                let len = ctx.t.ell[row + jmax];
+                let sscreen = ctx.self_screen(wk, &ctx.t, m, st.pose, len);
                 if ctx.obstacles {
-                    let len = ctx.t.ell[row + jmax];
                     let mut screen = std::mem::take(&mut wk.screen);
                     screen.reset(&p.scene, st.pose, ctx.t.kappa[m as usize], len, p.w, spec.spacing, &mut wk.scratch);
                     for j in 1..=jmax {
@@ -208,16 +244,23 @@ fn expand(ctx: &Ctx, grid: &DpGrid, prev: &[State], opts: &RunOptions, label: &s
                             }
                             continue;
                         }
+                        if !ctx.self_clear(&ctx.t, &sscreen, m, j as u32, arc.length) {
+                            continue;
+                        }
                         let k = idx[j - 1] as usize;
                         map[k] = map[k].min(pack(st.used + j as u32, si as u32, j as u32, m));
                     }
                     wk.screen = screen;
                 } else {
                     for j in 1..=jmax {
+                        if !ctx.self_clear(&ctx.t, &sscreen, m, j as u32, ctx.t.ell[row + j]) {
+                            continue;
+                        }
                         let k = idx[j - 1] as usize;
                         map[k] = map[k].min(pack(st.used + j as u32, si as u32, j as u32, m));
                     }
                 }
+                wk.sscreen = sscreen;
             }
         }
         // The worker's `kept` counts evaluated candidates here.

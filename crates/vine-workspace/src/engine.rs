@@ -29,6 +29,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use vine_model::collision::ArcScreen;
 use vine_model::math::{Point2, sin_cos};
 use vine_model::scene::Region;
+use vine_model::selfcollision::{Body, SelfRule, SelfScreen, arc_self_collides};
 use vine_model::{Arc, Pose};
 
 use crate::kernel::{Isa, KernelBins, KernelPose, padded, tip_indices, tips_into_set};
@@ -134,6 +135,12 @@ pub(crate) struct Tables {
     pub(crate) mx: Vec<f64>,
     pub(crate) my: Vec<f64>,
     pub(crate) kappa: Vec<f64>,
+    /// Self-collision on: whether each arc collides with itself (model
+    /// section 7a), indexed like `px`; empty when off.
+    pub(crate) own: Vec<bool>,
+    /// Per row: the first length step whose arc collides with itself
+    /// (n_L + 1 if none); every shorter arc of the row is clear of itself.
+    pub(crate) own_first: Vec<u32>,
 }
 
 impl Tables {
@@ -164,7 +171,47 @@ impl Tables {
         let column = |k: usize| -> Vec<f64> { rows.iter().flat_map(|r| r.iter().map(move |v| v[k])).collect() };
         let kappa = (0..nc).map(|m| p.grid.arc(nl, m).curvature()).collect();
         let (mx, my) = if midpoints { (column(4), column(5)) } else { (Vec::new(), Vec::new()) };
-        Tables { nl1, px: column(0), py: column(1), th: column(2), ell: column(3), mx, my, kappa }
+        let mut t = Tables {
+            nl1,
+            px: column(0),
+            py: column(1),
+            th: column(2),
+            ell: column(3),
+            mx,
+            my,
+            kappa,
+            own: Vec::new(),
+            own_first: Vec::new(),
+        };
+        t.fill_own(p, 0..nc);
+        t
+    }
+
+    /// The self-collision tables of rows `ms` (the table's rows 0.. in
+    /// order), when the problem has a self-collision rule.
+    fn fill_own(&mut self, p: &Problem, ms: std::ops::Range<u32>) {
+        self.own.clear();
+        self.own_first.clear();
+        let Some(rule) = p.self_rule else { return };
+        let nl = p.spec.nl;
+        for m in ms {
+            let mut first = nl + 1;
+            for jj in 0..self.nl1 {
+                let j = (jj as u32).min(nl);
+                let hit = j > 0 && arc_self_collides(&rule, p.grid.arc(j, m), p.spec.spacing);
+                if hit && first > nl {
+                    first = j;
+                }
+                self.own.push(hit);
+            }
+            self.own_first.push(first);
+        }
+    }
+
+    /// Whether arc (row `trow`, step `j`) collides with itself.
+    #[inline(always)]
+    pub(crate) fn own(&self, trow: u32, j: u32) -> bool {
+        !self.own.is_empty() && self.own[self.row(trow) + j as usize]
     }
 
     /// No rows (k = 0 computes its rows on the fly, each used once).
@@ -178,6 +225,8 @@ impl Tables {
             mx: Vec::new(),
             my: Vec::new(),
             kappa: Vec::new(),
+            own: Vec::new(),
+            own_first: Vec::new(),
         }
     }
 
@@ -207,6 +256,7 @@ impl Tables {
         }
         self.kappa.clear();
         self.kappa.push(p.grid.arc(nl, m).curvature());
+        self.fill_own(p, m..m + 1);
     }
 
     #[inline(always)]
@@ -235,6 +285,8 @@ pub(crate) struct Ctx<'a> {
     pub(crate) target: Option<Pose>,
     /// Witnesses to keep.
     pub(crate) keep: usize,
+    /// The self-collision rule, if on.
+    pub(crate) selfc: Option<SelfRule>,
 }
 
 enum Item {
@@ -253,6 +305,12 @@ pub(crate) struct Worker {
     pub(crate) path: Vec<(u32, u32)>,
     pub(crate) best: Vec<Witness>,
     pub(crate) idx: Vec<i64>,
+    /// The body so far (self-collision), and the screen of the next arc
+    /// against it.
+    pub(crate) body: Body,
+    pub(crate) sscreen: SelfScreen,
+    /// Propagation: the steps of the state being extended.
+    pub(crate) steps: Vec<(u32, u32)>,
     /// Propagation: this worker's map of the next layer.
     pub(crate) dp: Vec<u64>,
     /// k = 0: the row of the fraction being enumerated.
@@ -320,6 +378,7 @@ impl<'a> Ctx<'a> {
             region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
             target: opts.target,
             keep: opts.witnesses.max(1),
+            selfc: p.self_rule,
         }
     }
 
@@ -337,6 +396,9 @@ impl<'a> Ctx<'a> {
             path: Vec::with_capacity(spec.locks as usize + 1),
             best: Vec::new(),
             idx: vec![0; padded(spec.nl as usize).max(crate::kernel::LANES)],
+            body: Body::new(),
+            sscreen: SelfScreen::default(),
+            steps: Vec::new(),
             dp: Vec::new(),
             row: None,
         }
@@ -497,9 +559,14 @@ impl Ctx<'_> {
                 if self.obstacles && !self.verdict(&self.top[m as usize], &arc) {
                     return;
                 }
+                if self.t.own(m, j) {
+                    return;
+                }
                 let child = self.child(Pose::BASE, 0.0, 1.0, self.t.row(m) + j as usize);
                 wk.path.push((j, m));
+                self.push_body(wk, Pose::BASE, arc);
                 self.visit(wk, 1, child, j, 1);
+                self.pop_body(wk);
                 wk.path.pop();
             }
         }
@@ -537,6 +604,7 @@ impl Ctx<'_> {
                     spec.spacing,
                     &mut wk.scratch,
                 );
+                let sscreen = self.self_screen(wk, &self.t, m, pose, len);
                 for j in 1..=jmax {
                     let arc = self.p.grid.arc(j, m);
                     if !self.verdict(&screen, &arc) {
@@ -545,21 +613,69 @@ impl Ctx<'_> {
                         }
                         continue;
                     }
+                    if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
+                        continue;
+                    }
                     let child = self.child(pose, s, c, row + j as usize);
                     wk.path.push((j, m));
+                    self.push_body(wk, pose, arc);
                     // The recursion reuses wk.screen; this level keeps its own.
                     self.visit(wk, depth + 1, child, used + j, weight);
+                    self.pop_body(wk);
                     wk.path.pop();
                 }
+                wk.sscreen = sscreen;
                 wk.screen = screen;
             } else {
+                let len = self.t.ell[row + jmax as usize];
+                let sscreen = self.self_screen(wk, &self.t, m, pose, len);
                 for j in 1..=jmax {
+                    let arc = self.p.grid.arc(j, m);
+                    if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
+                        continue;
+                    }
                     let child = self.child(pose, s, c, row + j as usize);
                     wk.path.push((j, m));
+                    self.push_body(wk, pose, arc);
                     self.visit(wk, depth + 1, child, used + j, weight);
+                    self.pop_body(wk);
                     wk.path.pop();
                 }
+                wk.sscreen = sscreen;
             }
+        }
+    }
+
+    /// Self-collision: the screen of every arc of fraction `m` (up to
+    /// neutral length `len`) from `pose` against the body so far, taken out
+    /// of the worker (give it back with `wk.sscreen = ...`).
+    #[inline]
+    pub(crate) fn self_screen(&self, wk: &mut Worker, t: &Tables, trow: u32, pose: Pose, len: f64) -> SelfScreen {
+        let mut sscreen = std::mem::take(&mut wk.sscreen);
+        if let Some(rule) = &self.selfc {
+            sscreen.reset(rule, &wk.body, pose, t.kappa[trow as usize], len);
+        }
+        sscreen
+    }
+
+    /// Whether arc (j, m) of neutral length `ell` is clear of itself and
+    /// of the body so far (always, with self-collision off).
+    #[inline(always)]
+    pub(crate) fn self_clear(&self, t: &Tables, sscreen: &SelfScreen, trow: u32, j: u32, ell: f64) -> bool {
+        self.selfc.is_none() || (!t.own(trow, j) && sscreen.clear(ell, self.p.spec.spacing))
+    }
+
+    #[inline(always)]
+    pub(crate) fn push_body(&self, wk: &mut Worker, start: Pose, arc: Arc) {
+        if self.selfc.is_some() {
+            wk.body.push(start, arc, self.p.spec.spacing);
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn pop_body(&self, wk: &mut Worker) {
+        if self.selfc.is_some() {
+            wk.body.pop();
         }
     }
 
@@ -644,8 +760,19 @@ impl Ctx<'_> {
         }
         let (s, c) = sc.unwrap_or_else(|| sin_cos(pose.phi));
         let row = t.row(trow);
+        // Self-collision: lengths 1..=j_clear are clear of themselves and of
+        // the body so far; only the longer ones are tested one by one.
+        let sscreen = self.self_screen(wk, t, trow, pose, t.ell[row + jmax]);
+        let j_clear = if self.selfc.is_some() {
+            let own = t.own_first[trow as usize].saturating_sub(1) as usize;
+            let below = sscreen.clear_below();
+            let screen = (1..=jmax).take_while(|&j| t.ell[row + j] <= below).last().unwrap_or(0);
+            own.min(screen).min(jmax)
+        } else {
+            jmax
+        };
         if self.free_kernel {
-            wk.kept += weight * jmax as u64;
+            wk.kept += weight * j_clear as u64;
             let r = row + 1..row + t.nl1;
             let at = KernelPose {
                 start: pose,
@@ -662,11 +789,37 @@ impl Ctx<'_> {
                 &t.px[r.clone()],
                 &t.py[r.clone()],
                 &t.th[r],
-                jmax,
+                j_clear,
                 &mut wk.idx,
             );
+            if j_clear < jmax {
+                self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), &sscreen);
+            }
+            wk.sscreen = sscreen;
             return;
         }
+        self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, j_clear, jmax), &sscreen);
+        wk.sscreen = sscreen;
+    }
+
+    /// Final segments of fraction `m` from `pose`, lengths `j_from + 1
+    /// ..= jmax`, one by one: region, obstacles and, past `j_clear`,
+    /// self-collision.
+    #[allow(clippy::too_many_arguments)]
+    fn final_each(
+        &self,
+        wk: &mut Worker,
+        t: &Tables,
+        trow: u32,
+        pose: Pose,
+        (s, c): (f64, f64),
+        weight: u64,
+        m: u32,
+        (j_from, j_clear, jmax): (usize, usize, usize),
+        sscreen: &SelfScreen,
+    ) {
+        let spec = self.p.spec;
+        let row = t.row(trow);
         let len = t.ell[row + jmax];
         if self.region_box.is_some() {
             // The arc lies within len/2 of its midpoint: skip it when that
@@ -693,7 +846,7 @@ impl Ctx<'_> {
         let trash = self.bins.trash() as i64;
         let mut screened = false;
         let mut screen = std::mem::take(&mut wk.screen);
-        for j in 1..=jmax {
+        for j in j_from + 1..=jmax {
             let bit = idx[j - 1];
             if bit == trash {
                 continue;
@@ -727,6 +880,9 @@ impl Ctx<'_> {
                     }
                     continue;
                 }
+            }
+            if j > j_clear && !self.self_clear(t, sscreen, trow, j as u32, t.ell[row + j]) {
+                continue;
             }
             wk.kept += weight;
             // SAFETY: `bit` is a kernel index other than the trash bit, so a

@@ -4,6 +4,7 @@
 
 use std::borrow::Cow;
 
+use vine_model::selfcollision::SelfRule;
 use vine_model::units::number_text;
 use vine_model::{FieldError, Pose, RobotParams, Scene};
 
@@ -37,6 +38,8 @@ pub struct Problem<'a> {
     pub w: f64,
     /// For each obstacle of `scene`, its index in the scene given.
     pub obstacle_index: Vec<usize>,
+    /// The self-collision rule, when the spec asks for it.
+    pub self_rule: Option<SelfRule>,
     /// The propagation grid (with `Method::Propagate`).
     pub(crate) dp: Option<DpGrid>,
 }
@@ -81,6 +84,7 @@ impl<'a> Problem<'a> {
         })?;
         let dp = if spec.method == Method::Propagate { Some(DpGrid::new(spec, l_max)?) } else { None };
         let (scene, obstacle_index) = scene.within(l_max + w);
+        let self_rule = if spec.self_collision { Some(SelfRule::new(params)?) } else { None };
         Ok(Problem {
             params,
             scene,
@@ -91,6 +95,7 @@ impl<'a> Problem<'a> {
             bins,
             w,
             obstacle_index,
+            self_rule,
             dp,
         })
     }

@@ -1,9 +1,10 @@
-//! The slow, obvious implementation of MODEL.md section 7: every sample,
-//! every point, a `BTreeSet` of (cell, bin). It exists to check the fast
+//! The slow, obvious implementation of the model's section 7: every sample,
+//! every point (obstacles and, section 7a, every pair for self-collision), a `BTreeSet` of (cell, bin). It exists to check the fast
 //! engine; use it on small grids only.
 
 use std::collections::BTreeSet;
 
+use vine_model::selfcollision::chain_self_collides;
 use vine_model::{Arc, tip_pose};
 
 use crate::poseset::{Metrics, dexterous_bins};
@@ -39,7 +40,9 @@ pub fn reference_run(p: &Problem, limit: u64) -> Metrics {
                 }
                 samples += 1;
                 let arcs: Vec<Arc> = js.iter().zip(&ms).map(|(&j, &m)| p.grid.arc(j, m)).collect();
-                if p.scene.chain_clear(&arcs, p.w, p.spec.spacing) {
+                let self_clear =
+                    p.self_rule.as_ref().is_none_or(|rule| !chain_self_collides(rule, &arcs, p.spec.spacing));
+                if self_clear && p.scene.chain_clear(&arcs, p.w, p.spec.spacing) {
                     let tip = p.world(tip_pose(&arcs));
                     if p.scene.region.contains(tip.position()) {
                         kept += 1;

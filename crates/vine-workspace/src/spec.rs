@@ -56,6 +56,9 @@ pub struct WorkspaceSpec {
     pub dp_cell: Option<f64>,
     /// Propagation: heading bin of the intermediate pose grid (degrees).
     pub dp_bin_deg: f64,
+    /// Drop samples whose body passes through itself (model section 7a);
+    /// `false` gives revision 1's counts.
+    pub self_collision: bool,
 }
 
 impl Default for WorkspaceSpec {
@@ -71,6 +74,7 @@ impl Default for WorkspaceSpec {
             method: Method::Enumerate,
             dp_cell: None,
             dp_bin_deg: 5.0,
+            self_collision: true,
         }
     }
 }

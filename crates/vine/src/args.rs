@@ -116,6 +116,10 @@ pub struct WorkspaceArgs {
     /// (the continuous body).
     #[arg(long, value_enum, default_value_t = CollisionArg::Reference)]
     pub collision: CollisionArg,
+    /// Self-collision (model section 7a): drop bodies that pass through
+    /// themselves; off reproduces revision 1's counts.
+    #[arg(long = "self-collision", value_enum, default_value_t = OnOff::On)]
+    pub self_collision: OnOff,
     /// auto: enumerate every sample for k <= 1, propagate pose sets for k >= 2.
     #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
     pub method: MethodArg,
@@ -150,6 +154,15 @@ pub enum CollisionArg {
     Reference,
     /// The continuous body.
     Exact,
+}
+
+/// A switch.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OnOff {
+    /// On.
+    On,
+    /// Off.
+    Off,
 }
 
 /// Workspace methods.

@@ -9,7 +9,7 @@ use vine_model::{RobotParams, Scene};
 use vine_workspace::{CollisionMode, Computed, Method, Metrics, Problem, RunOptions, WorkspaceSpec, compute};
 
 use crate::alloc::PeakMeter;
-use crate::args::{CollisionArg, MethodArg, WorkspaceArgs};
+use crate::args::{CollisionArg, MethodArg, OnOff, WorkspaceArgs};
 use crate::output::{emit, short};
 use crate::progress::Bar;
 
@@ -61,6 +61,9 @@ pub struct CaseReport {
     pub method: Method,
     /// reference or exact.
     pub collision: CollisionMode,
+    /// Whether bodies passing through themselves were dropped (model
+    /// section 7a).
+    pub self_collision: bool,
     /// Cell size (m).
     pub h_m: f64,
     /// Heading bin (deg).
@@ -125,6 +128,7 @@ pub fn run_case(
         peak_bytes: peak,
         method: spec.method,
         collision: spec.collision,
+        self_collision: spec.self_collision,
         h_m: spec.cell,
         delta_deg: spec.bin_deg,
         spacing_m: spec.spacing,
@@ -165,13 +169,14 @@ fn spec_of(a: &WorkspaceArgs) -> WorkspaceSpec {
         method,
         dp_cell: a.dp_cell,
         dp_bin_deg: a.dp_bin.to_degrees(),
+        self_collision: a.self_collision == OnOff::On,
     }
 }
 
 /// A readable summary of one case.
 pub fn table(r: &CaseReport) -> String {
     let mut s = format!(
-        "workspace of robot {} ({}) in scene {} ({}): {} ({} lock{}), n_L = {}, n_c = {}, {}, {} collision\n",
+        "workspace of robot {} ({}) in scene {} ({}): {} ({} lock{}), n_L = {}, n_c = {}, {}, {} collision, self-collision {}\n",
         r.robot,
         r.robot_source,
         r.scene,
@@ -192,7 +197,8 @@ pub fn table(r: &CaseReport) -> String {
         match r.collision {
             CollisionMode::Reference => format!("reference ({} mm points)", short(r.spacing_m * 1e3)),
             CollisionMode::Exact => "exact".to_string(),
-        }
+        },
+        if r.self_collision { "on" } else { "off" }
     );
     let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<28} {v}\n"));
     line("samples", format!("{}", r.metrics.samples));
