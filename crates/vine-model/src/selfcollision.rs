@@ -176,14 +176,9 @@ pub fn arc_self_collides(rule: &SelfRule, arc: Arc, spacing: f64) -> bool {
         return false;
     }
     let q_max = sample_intervals(arc.length, spacing);
-    let lim = rule.two_w - EDGE;
-    let p0 = arc.point_at(0.0);
     let ds = arc.length / q_max as f64;
     let kappa = arc.curvature().abs();
-    let test = |q: u32| {
-        let s = arc.length * q as f64 / q_max as f64;
-        s >= rule.s_ex - EDGE && arc.point_at(s).distance_squared(p0) < lim * lim
-    };
+    let test = |q: u32| with_start_collides(rule, arc, q, q_max);
     if kappa == 0.0 || ds <= 0.0 {
         return false; // straight: every chord is its arc length
     }
@@ -215,12 +210,16 @@ pub fn arc_self_collides(rule: &SelfRule, arc: Arc, spacing: f64) -> bool {
 /// pairs from p_0 stand for all).
 pub fn arc_self_collides_plain(rule: &SelfRule, arc: Arc, spacing: f64) -> bool {
     let q_max = sample_intervals(arc.length, spacing);
+    (1..=q_max).any(|q| with_start_collides(rule, arc, q, q_max))
+}
+
+/// Whether sample point `q` of `q_max` intervals of `arc` collides with its
+/// first point (the rule's edges included).
+#[inline]
+fn with_start_collides(rule: &SelfRule, arc: Arc, q: u32, q_max: u32) -> bool {
+    let s = arc.length * q as f64 / q_max as f64;
     let lim = rule.two_w - EDGE;
-    let p0 = arc.point_at(0.0);
-    (1..=q_max).any(|q| {
-        let s = arc.length * q as f64 / q_max as f64;
-        s >= rule.s_ex - EDGE && arc.point_at(s).distance_squared(p0) < lim * lim
-    })
+    s >= rule.s_ex - EDGE && arc.point_at(s).distance_squared(arc.point_at(0.0)) < lim * lim
 }
 
 /// The part of an earlier body that can touch the next arc, and the

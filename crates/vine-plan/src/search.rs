@@ -365,8 +365,8 @@ pub fn plan_observed(
         rejections: Rejections::default(),
         prefixes: vec![Prefix::default()],
     };
-    let t = scene.base.inverse_transform_point(req.target.position());
-    let phi = req.target.phi - scene.base.phi;
+    let (goal, _, _) = ctx.goal;
+    let (t, phi) = (goal.position(), goal.phi);
     let dist = t.x.hypot(t.y);
     let reach = params.max_length;
     if dist > reach + req.tol_position + TOLERANCE_EPSILON.0 {
@@ -784,21 +784,22 @@ fn choose(ctx: &mut Ctx, mut cands: Vec<Candidate>) -> Option<Chosen> {
         if cand.length > limit {
             break;
         }
-        let clearance = if free { f64::INFINITY } else { body_clearance(ctx.scene, &cand.arcs(&ctx.prefixes), ctx.w) };
+        let arcs = cand.arcs(&ctx.prefixes);
+        let clearance = if free { f64::INFINITY } else { body_clearance(ctx.scene, &arcs, ctx.w) };
         if clearance < 0.0 {
             if ctx.rejections.blocked.is_none_or(|(l, _)| cand.length < l)
-                && let Some(o) = blocking(ctx, &cand.arcs(&ctx.prefixes))
+                && let Some(o) = blocking(ctx, &arcs)
             {
                 ctx.rejections.blocked = Some((cand.length, o));
             }
             continue;
         }
-        if self_collides(&ctx.self_rule, &cand.arcs(&ctx.prefixes)) {
+        if self_collides(&ctx.self_rule, &arcs) {
             continue;
         }
         // A shape the solver produced must reach the target: recomputed from
         // its arcs, so no solver branch can return a wrong plan.
-        let tip = tip_pose(&cand.arcs(&ctx.prefixes));
+        let tip = tip_pose(&arcs);
         let (goal, tol_p, tol_h) = ctx.goal;
         if tip.position().distance(goal.position()) > tol_p || wrap_radians(tip.phi - goal.phi).abs() > tol_h {
             continue;

@@ -137,7 +137,7 @@ fn grid_of(p: &Problem) -> Result<DpGrid, EngineError> {
 /// (its heading range plus the largest turn left stays below the rule's
 /// bound). Own-arc collisions are tested from the tables either way.
 fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &[Vec<State>], l: usize, i: usize, jmax: usize) {
-    let Some(rule) = &ctx.selfc else { return };
+    let Some(rule) = &ctx.p.self_rule else { return };
     wk.body.clear();
     let mut steps = std::mem::take(&mut wk.steps);
     steps.clear();

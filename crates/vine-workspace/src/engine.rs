@@ -29,7 +29,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use vine_model::collision::ArcScreen;
 use vine_model::math::{Point2, sin_cos};
 use vine_model::scene::Region;
-use vine_model::selfcollision::{Body, SelfRule, SelfScreen, arc_self_collides};
+use vine_model::selfcollision::{Body, SelfScreen, arc_self_collides};
 use vine_model::{Arc, Pose};
 
 use crate::kernel::{Isa, KernelBins, KernelPose, padded, tip_indices, tips_into_set};
@@ -285,8 +285,6 @@ pub(crate) struct Ctx<'a> {
     pub(crate) target: Option<Pose>,
     /// Witnesses to keep.
     pub(crate) keep: usize,
-    /// The self-collision rule, if on.
-    pub(crate) selfc: Option<SelfRule>,
 }
 
 enum Item {
@@ -378,7 +376,6 @@ impl<'a> Ctx<'a> {
             region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
             target: opts.target,
             keep: opts.witnesses.max(1),
-            selfc: p.self_rule,
         }
     }
 
@@ -652,7 +649,7 @@ impl Ctx<'_> {
     #[inline]
     pub(crate) fn self_screen(&self, wk: &mut Worker, t: &Tables, trow: u32, pose: Pose, len: f64) -> SelfScreen {
         let mut sscreen = std::mem::take(&mut wk.sscreen);
-        if let Some(rule) = &self.selfc {
+        if let Some(rule) = &self.p.self_rule {
             sscreen.reset(rule, &wk.body, pose, t.kappa[trow as usize], len);
         }
         sscreen
@@ -662,19 +659,19 @@ impl Ctx<'_> {
     /// of the body so far (always, with self-collision off).
     #[inline(always)]
     pub(crate) fn self_clear(&self, t: &Tables, sscreen: &SelfScreen, trow: u32, j: u32, ell: f64) -> bool {
-        self.selfc.is_none() || (!t.own(trow, j) && sscreen.clear(ell, self.p.spec.spacing))
+        self.p.self_rule.is_none() || (!t.own(trow, j) && sscreen.clear(ell, self.p.spec.spacing))
     }
 
     #[inline(always)]
     pub(crate) fn push_body(&self, wk: &mut Worker, start: Pose, arc: Arc) {
-        if self.selfc.is_some() {
+        if self.p.self_rule.is_some() {
             wk.body.push(start, arc, self.p.spec.spacing);
         }
     }
 
     #[inline(always)]
     pub(crate) fn pop_body(&self, wk: &mut Worker) {
-        if self.selfc.is_some() {
+        if self.p.self_rule.is_some() {
             wk.body.pop();
         }
     }
@@ -763,10 +760,11 @@ impl Ctx<'_> {
         // Self-collision: lengths 1..=j_clear are clear of themselves and of
         // the body so far; only the longer ones are tested one by one.
         let sscreen = self.self_screen(wk, t, trow, pose, t.ell[row + jmax]);
-        let j_clear = if self.selfc.is_some() {
+        let j_clear = if self.p.self_rule.is_some() {
             let own = t.own_first[trow as usize].saturating_sub(1) as usize;
             let below = sscreen.clear_below();
-            let screen = (1..=jmax).take_while(|&j| t.ell[row + j] <= below).last().unwrap_or(0);
+            // Neutral lengths grow with j along a row.
+            let screen = t.ell[row + 1..=row + jmax].partition_point(|&ell| ell <= below);
             own.min(screen).min(jmax)
         } else {
             jmax

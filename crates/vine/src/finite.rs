@@ -112,13 +112,13 @@ impl<'a> ser::Serializer for Checker<'a> {
         self.nested(format!(".{variant}"), v)
     }
     fn serialize_seq(self, _: Option<usize>) -> Result<Compound<'a>, Found> {
-        Ok(Compound { path: self.path, index: 0 })
+        Ok(Compound::of(self.path))
     }
     fn serialize_tuple(self, _: usize) -> Result<Compound<'a>, Found> {
-        Ok(Compound { path: self.path, index: 0 })
+        Ok(Compound::of(self.path))
     }
     fn serialize_tuple_struct(self, _: &'static str, _: usize) -> Result<Compound<'a>, Found> {
-        Ok(Compound { path: self.path, index: 0 })
+        Ok(Compound::of(self.path))
     }
     fn serialize_tuple_variant(
         self,
@@ -127,13 +127,13 @@ impl<'a> ser::Serializer for Checker<'a> {
         _: &'static str,
         _: usize,
     ) -> Result<Compound<'a>, Found> {
-        Ok(Compound { path: self.path, index: 0 })
+        Ok(Compound::of(self.path))
     }
     fn serialize_map(self, _: Option<usize>) -> Result<Compound<'a>, Found> {
-        Ok(Compound { path: self.path, index: 0 })
+        Ok(Compound::of(self.path))
     }
     fn serialize_struct(self, _: &'static str, _: usize) -> Result<Compound<'a>, Found> {
-        Ok(Compound { path: self.path, index: 0 })
+        Ok(Compound::of(self.path))
     }
     fn serialize_struct_variant(
         self,
@@ -142,7 +142,7 @@ impl<'a> ser::Serializer for Checker<'a> {
         _: &'static str,
         _: usize,
     ) -> Result<Compound<'a>, Found> {
-        Ok(Compound { path: self.path, index: 0 })
+        Ok(Compound::of(self.path))
     }
 }
 
@@ -152,7 +152,12 @@ struct Compound<'a> {
     index: usize,
 }
 
-impl Compound<'_> {
+impl<'a> Compound<'a> {
+    /// A compound at `path`, before its first element.
+    fn of(path: &'a mut Vec<String>) -> Self {
+        Compound { path, index: 0 }
+    }
+
     fn element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), Found> {
         let part = format!("[{}]", self.index);
         self.index += 1;

@@ -71,6 +71,17 @@ fn assert_finite_json(args: &[&str], o: &Output) {
     walk(&v, "", args);
 }
 
+/// Run `args` (which print JSON on stdout): a success whose numbers are
+/// all finite, or a clean refusal.
+fn finite_or_refused(args: &[&str]) {
+    let o = vine(args);
+    if o.status.success() {
+        assert_finite_json(args, &o);
+    } else {
+        assert_refused(args, &o);
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Crashes and memory.
 
@@ -220,12 +231,7 @@ fn hold_never_prints_a_non_finite_number() {
     refused(&["hold", "--pressure", "28kPa", "--bend", "15deg", "--span", "1e308m"], "--span");
     let r = file("mu.toml", "preset = \"ucsb2021\"\n[locking]\nfriction_mu = 1e308\n");
     refused(&["hold", "--robot", &r, "--pressure", "28kPa", "--bend", "15deg", "--span", "2cm"], "friction_mu");
-    let o = vine(&["hold", "--pressure", "10MPa", "--bend", "3600deg", "--span", "1um", "--json", "-"]);
-    if o.status.success() {
-        assert_finite_json(&["hold"], &o);
-    } else {
-        assert_refused(&["hold"], &o);
-    }
+    finite_or_refused(&["hold", "--pressure", "10MPa", "--bend", "3600deg", "--span", "1um", "--json", "-"]);
 }
 
 #[test]
@@ -447,12 +453,7 @@ fn extreme_robot_and_scene_fields() {
         for v in EXTREMES {
             let r = file(&format!("x{i}.toml"), &format!("preset = \"ucsb2021\"\n{field} = \"{v} {unit}\"\n"));
             let args = ["workspace", "--robot", &r, "--locks", "1", "--nl", "8", "--nc", "5", "--json", "-"];
-            let o = vine(&args);
-            if o.status.success() {
-                assert_finite_json(&args, &o);
-            } else {
-                assert_refused(&args, &o);
-            }
+            finite_or_refused(&args);
         }
     }
     for key in ["x", "y", "heading"] {
@@ -460,12 +461,7 @@ fn extreme_robot_and_scene_fields() {
         for v in EXTREMES {
             let s = file(&format!("b{key}.toml"), &format!("[base]\n{key} = \"{v} {unit}\"\n"));
             let args = ["workspace", "--scene", &s, "--locks", "2", "--nl", "8", "--nc", "5", "--json", "-"];
-            let o = vine(&args);
-            if o.status.success() {
-                assert_finite_json(&args, &o);
-            } else {
-                assert_refused(&args, &o);
-            }
+            finite_or_refused(&args);
         }
     }
 }
