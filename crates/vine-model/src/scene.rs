@@ -251,7 +251,7 @@ impl Scene {
         let (obstacles, region) = match name {
             "free" => (Vec::new(), Region::All),
             "wall_gap" => (
-                alloc::vec![seg(-0.15, -0.10, -0.15, 0.20), seg(-0.15, 0.30, -0.15, 0.80)],
+                alloc::vec![seg(-0.15, -2.0, -0.15, 0.20), seg(-0.15, 0.30, -0.15, 2.0)],
                 Region::Box { x_min: -inf, x_max: -0.15, y_min: -inf, y_max: inf },
             ),
             "overhead" => (

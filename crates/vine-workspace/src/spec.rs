@@ -57,7 +57,7 @@ pub struct WorkspaceSpec {
     /// Propagation: heading bin of the intermediate pose grid (degrees).
     pub dp_bin_deg: f64,
     /// Drop samples whose body passes through itself (model section 7a);
-    /// `false` gives revision 1's counts.
+    /// `false` gives the counts without the rule (vine before 2026-12-16).
     pub self_collision: bool,
 }
 

@@ -1,5 +1,5 @@
 //! Self-collision (model section 7a): the engines against the plain rule,
-//! the known answer, and revision 1's counts with the rule off.
+//! the known answer, and the counts without the rule (vine before 2026-12-16) with it off.
 
 use vine_model::selfcollision::{SelfRule, chain_self_collides};
 use vine_model::{RobotParams, Scene};

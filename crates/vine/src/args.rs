@@ -117,7 +117,7 @@ pub struct WorkspaceArgs {
     #[arg(long, value_enum, default_value_t = CollisionArg::Reference)]
     pub collision: CollisionArg,
     /// Self-collision (model section 7a): drop bodies that pass through
-    /// themselves; off reproduces revision 1's counts.
+    /// themselves; off gives the counts without the rule (vine before 2026-12-16).
     #[arg(long = "self-collision", value_enum, default_value_t = OnOff::On)]
     pub self_collision: OnOff,
     /// auto: enumerate every sample for k <= 1, propagate pose sets for k >= 2.
