@@ -791,7 +791,7 @@ fn odd_files(sections: &[&str]) -> Vec<String> {
 const ROBOT_TOKENS: &[&str] = &[
     "preset", "\"ucsb2021\"", "[body]", "[locking]", "[growth]", "[operation]", "[tendons]", "[wrinkle]",
     "diameter", "tendon_offset", "min_side_arc_ratio", "half_width", "max_length", "lock_pitch", "body_diameter",
-    "friction_mu", "friction_c", "curvature_beta", "max_pressure", "offset", "threshold_pressure", "rate",
+    "friction_mu", "friction_c", "curvature_beta", "max_pressure", "min_pressure", "offset", "threshold_pressure", "rate",
     "reel_radius", "hold_pressure", "grow_pressure", "\"2 mm/s/kPa\"", "\"0.376 N/cm^2\"", "body.", "locking.",
 ];
 

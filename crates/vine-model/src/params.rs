@@ -40,6 +40,9 @@ pub struct RobotParams {
     pub friction_curvature_beta: f64,
     /// Highest locking pressure the robot may use (Pa).
     pub max_locking_pressure: f64,
+    /// Lowest locking pressure at which a locking body is everted and stiff
+    /// enough to lock (Pa): plans never lock below it.
+    pub min_locking_pressure: f64,
     /// Wrinkle offset K (N).
     pub wrinkle_offset: f64,
     /// Growth threshold pressure P_g (Pa).
@@ -90,6 +93,11 @@ impl RobotParams {
             friction_curvature_beta: 0.0199,
             // ASSUMPTION: the highest locking pressure tested (Sec. V-C).
             max_locking_pressure: 34_500.0,
+            // ASSUMPTION (MODEL.md 5): the paper gives no eversion pressure
+            // for the locking bodies; 14 kPa is the lowest body pressure of
+            // its wrinkle tests (Sec. V-B), where the fabric tube stood
+            // everted and stiff.
+            min_locking_pressure: 14_000.0,
             wrinkle_offset: 3.0,
             growth_threshold: 34_500.0,
             // ASSUMPTION (MODEL.md 6): 2 mm/s per kPa.
@@ -177,6 +185,8 @@ pub enum Relation {
     BelowGrowthThreshold,
     /// > growth.threshold_pressure.
     AboveGrowthThreshold,
+    /// <= locking.max_pressure.
+    AtMostMaxLockingPressure,
     /// <= the collision half-width w (the tendon line lies within the
     /// body's outline).
     AtMostHalfWidth,
@@ -247,6 +257,10 @@ impl FieldSpec {
             Relation::AboveGrowthThreshold => {
                 (v > thr, format!("above growth.threshold_pressure ({})", self.display(thr)))
             }
+            Relation::AtMostMaxLockingPressure => (
+                v <= p.max_locking_pressure,
+                format!("at most locking.max_pressure ({})", self.display(p.max_locking_pressure)),
+            ),
             Relation::AtMostHalfWidth => (
                 v <= p.half_width(),
                 format!(
@@ -389,6 +403,17 @@ pub static FIELDS: &[FieldSpec] = &[
         true,
         "highest allowed locking pressure",
         max_locking_pressure
+    ),
+    field!(
+        "locking.min_pressure",
+        Pressure,
+        "kPa",
+        1e3,
+        [0.0, MAX_PRESSURE, false],
+        AtMostMaxLockingPressure,
+        true,
+        "lowest locking pressure at which a locking body is everted and stiff; plans never lock below it",
+        min_locking_pressure
     ),
     field!(
         "wrinkle.offset",

@@ -48,7 +48,8 @@
 //! speed, the active tendon paying in with the growth so the segment keeps
 //! one curvature, then back to the hold pressure), lock (locking reels pay
 //! out twice the locked length, at the locking pressure: the hold check's
-//! minimum at the grow pressure plus 3 kPa, capped at the robot's maximum).
+//! minimum at the grow pressure plus 3 kPa, capped at the robot's maximum
+//! and never below its `locking.min_pressure`: [`plan::locking_pressure`]).
 //! Replaying the steps through `vine_model::RobotState` is valid at every
 //! step; the tests do it.
 #![deny(missing_docs)]

@@ -179,6 +179,15 @@ pub enum ExecError {
     },
 }
 
+/// The locking pressure a plan uses when the hold check needs `min` (Pa,
+/// at most the robot's maximum): the minimum plus
+/// [`LOCKING_PRESSURE_MARGIN`], capped at `locking.max_pressure`, and never
+/// below `locking.min_pressure` (a locking body is not everted and stiff
+/// below it). Validation keeps the minimum at or below the maximum.
+pub fn locking_pressure(params: &RobotParams, min: f64) -> f64 {
+    (min + LOCKING_PRESSURE_MARGIN).min(params.max_locking_pressure).max(params.min_locking_pressure)
+}
+
 /// The locking pressure (Pa) and the smallest hold margin (N) of locked
 /// segments, without building a state: what [`locking_for`] gives, for
 /// ranking many candidates.
@@ -212,7 +221,7 @@ pub fn hold_margin<'a>(
     if min > params.max_locking_pressure {
         return Err(ExecError::CannotHold { needed_kpa: min / 1e3, max_kpa: params.max_locking_pressure / 1e3 });
     }
-    let pl = (min + LOCKING_PRESSURE_MARGIN).min(params.max_locking_pressure);
+    let pl = locking_pressure(params, min);
     let margin = locked
         .map(|s| {
             let (a, b) = s.side_arcs();
@@ -239,7 +248,7 @@ pub fn locking_for(params: &RobotParams, segments: &[Segment]) -> Result<(f64, V
     if min > params.max_locking_pressure {
         return Err(ExecError::CannotHold { needed_kpa: min / 1e3, max_kpa: params.max_locking_pressure / 1e3 });
     }
-    let pl = (min + LOCKING_PRESSURE_MARGIN).min(params.max_locking_pressure);
+    let pl = locking_pressure(params, min);
     let check = hold_check(params, &state, params.grow_pressure, pl);
     let hold = check
         .segments

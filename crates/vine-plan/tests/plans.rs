@@ -67,6 +67,7 @@ fn check_plan(robot: &RobotParams, scene: &Scene, req: &PlanRequest, p: &Plan) {
     assert!((replayed.x - tip.x).abs() < 1e-12 && (replayed.y - tip.y).abs() < 1e-12);
     if p.locks > 0 {
         assert!(p.pressures.locking_kpa * 1e3 <= robot.max_locking_pressure + 1e-9);
+        assert!(p.pressures.locking_kpa * 1e3 >= robot.min_locking_pressure - 1e-9, "{:?}", p.pressures);
         assert!(p.hold.iter().all(|h| h.margin_n >= 0.0), "{:?}", p.hold);
         let last = p.steps.last().unwrap();
         assert!((last.targets.locking_reel_a_m - 2.0 * state.locked_length()).abs() < 1e-12);
@@ -98,6 +99,34 @@ proptest! {
         let p = plan(&robot, &scene, &req, &PlanOptions::default()).unwrap();
         check_plan(&robot, &scene, &req, &p);
     }
+}
+
+#[test]
+fn locks_never_below_the_minimum_locking_pressure() {
+    let scene = Scene::built_in("free").unwrap();
+    // A long, gently bent first segment: the hold check alone would ask
+    // for a few kPa.
+    let mut robot = RobotParams::ucsb2021();
+    let c_max = robot.max_contraction();
+    let arcs = [
+        Arc::from_contraction(0.30, 0.1 * c_max, robot.tendon_offset),
+        Arc::from_contraction(0.15, -0.8 * c_max, robot.tendon_offset),
+    ];
+    let req =
+        PlanRequest { target: tip_pose(&arcs), tol_position: 0.002, tol_heading: 2f64.to_radians(), max_locks: 1 };
+    let p = plan(&robot, &scene, &req, &PlanOptions::default()).unwrap();
+    check_plan(&robot, &scene, &req, &p);
+    assert_eq!(p.locks, 1);
+    assert_eq!(p.pressures.locking_kpa, 14.0, "the preset's minimum");
+    for min_kpa in [20.0, 34.5] {
+        robot.min_locking_pressure = min_kpa * 1e3;
+        robot.validate().unwrap();
+        let p = plan(&robot, &scene, &req, &PlanOptions::default()).unwrap();
+        check_plan(&robot, &scene, &req, &p);
+        assert_eq!(p.pressures.locking_kpa, min_kpa);
+    }
+    robot.min_locking_pressure = 35e3;
+    assert_eq!(robot.validate().unwrap_err().field, "locking.min_pressure");
 }
 
 #[test]
