@@ -172,36 +172,81 @@ pub fn chain_self_collides(rule: &SelfRule, arcs: &[Arc], spacing: f64) -> bool 
 /// n >= 0), so only the d near those are measured, with the same point
 /// arithmetic as the plain rule ([`arc_self_collides_plain`]).
 pub fn arc_self_collides(rule: &SelfRule, arc: Arc, spacing: f64) -> bool {
-    if !rule.may_collide(arc.bend.abs()) {
-        return false;
+    TurnWindows::new(rule, arc.curvature()).arc_collides(rule, arc, spacing)
+}
+
+/// The arc-length windows about whole turns where an arc of one curvature
+/// can come back within 2 w of its start: what [`arc_self_collides`]
+/// computes once per curvature, so a row of arcs of one curvature and many
+/// lengths shares it.
+#[derive(Clone, Copy, Debug)]
+pub struct TurnWindows {
+    /// Half-width of each window, s_x = 2 R asin(w / R) (0 when straight).
+    s_x: f64,
+    /// One turn, 2 pi R (infinite when straight).
+    period: f64,
+}
+
+impl TurnWindows {
+    /// The windows of curvature `kappa` (1/m, either sign).
+    pub fn new(rule: &SelfRule, kappa: f64) -> TurnWindows {
+        let kappa = kappa.abs();
+        if kappa == 0.0 {
+            return TurnWindows { s_x: 0.0, period: f64::INFINITY };
+        }
+        let r = 1.0 / kappa;
+        let s_x = 2.0 * r * libm::asin((rule.two_w / 2.0 / r).min(1.0));
+        TurnWindows { s_x, period: 2.0 * core::f64::consts::PI * r }
     }
-    let q_max = sample_intervals(arc.length, spacing);
-    let ds = arc.length / q_max as f64;
-    let kappa = arc.curvature().abs();
-    let test = |q: u32| with_start_collides(rule, arc, q, q_max);
-    if kappa == 0.0 || ds <= 0.0 {
-        return false; // straight: every chord is its arc length
-    }
-    let r = 1.0 / kappa;
-    let s_x = 2.0 * r * libm::asin((rule.two_w / 2.0 / r).min(1.0));
-    let period = 2.0 * core::f64::consts::PI * r;
-    let mut n = 0.0;
-    loop {
-        let centre = n * period;
-        if centre - s_x > arc.length + ds {
+
+    /// [`arc_self_collides`] for an arc of this curvature.
+    pub fn arc_collides(&self, rule: &SelfRule, arc: Arc, spacing: f64) -> bool {
+        if !rule.may_collide(arc.bend.abs()) || self.period == f64::INFINITY {
+            return false; // straight: every chord is its arc length
+        }
+        // No pair collides in the window about n = 0: the chord
+        // 2 R sin(u / 2R) of u in [s_ex - 1 nm, 2 pi R - s_x] on a circle of
+        // R >= R_min is at least 2 R_min sin((s_ex - 1 nm) / 2 R_min)
+        // > 2 w - 0.9 nm, clear of the rule's 2 w - 1 nm by far more than
+        // rounding (~1e-16 m). So every colliding point lies within s_x of
+        // a whole turn n >= 1, and arcs shorter than the first window are
+        // clear without a point computed.
+        let (s_x, period) = (self.s_x, self.period);
+        // (ds <= 2 spacing, so this implies the loop's first exit below.)
+        if period - s_x > arc.length + 2.0 * spacing {
             return false;
         }
-        // Two steps of slack on each side: rounding never hides a candidate.
-        let lo = libm::floor((centre - s_x) / ds - 2.0).max(1.0);
-        let hi = libm::ceil((centre + s_x) / ds + 2.0).min(q_max as f64);
-        let mut q = lo;
-        while q <= hi {
-            if test(q as u32) {
+        let q_max = sample_intervals(arc.length, spacing);
+        let ds = arc.length / q_max as f64;
+        if ds <= 0.0 {
+            return false;
+        }
+        let test = |q: u32| with_start_collides(rule, arc, q, q_max);
+        let mut n = 1.0;
+        loop {
+            let centre = n * period;
+            if centre - s_x > arc.length + ds {
+                return false;
+            }
+            // Two steps of slack on each side: rounding never hides a
+            // candidate.
+            let lo = libm::floor((centre - s_x) / ds - 2.0).max(1.0);
+            let hi = libm::ceil((centre + s_x) / ds + 2.0).min(q_max as f64);
+            // The point nearest the whole turn first: it is the one most
+            // likely to collide (the verdict is the same in any order).
+            let near = libm::round(centre / ds);
+            if near >= lo && near <= hi && test(near as u32) {
                 return true;
             }
-            q += 1.0;
+            let mut q = lo;
+            while q <= hi {
+                if test(q as u32) {
+                    return true;
+                }
+                q += 1.0;
+            }
+            n += 1.0;
         }
-        n += 1.0;
     }
 }
 

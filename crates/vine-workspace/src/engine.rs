@@ -29,7 +29,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use vine_model::collision::ArcScreen;
 use vine_model::math::{Point2, sin_cos};
 use vine_model::scene::Region;
-use vine_model::selfcollision::{Body, SelfScreen, arc_self_collides};
+use vine_model::selfcollision::{Body, SelfScreen, TurnWindows};
 use vine_model::{Arc, Pose};
 
 use crate::kernel::{Isa, KernelBins, KernelPose, padded, tip_indices, tips_into_set};
@@ -196,9 +196,10 @@ impl Tables {
         let nl = p.spec.nl;
         for m in ms {
             let mut first = nl + 1;
+            let windows = TurnWindows::new(&rule, p.grid.arc(nl, m).curvature());
             for jj in 0..self.nl1 {
                 let j = (jj as u32).min(nl);
-                let hit = j > 0 && arc_self_collides(&rule, p.grid.arc(j, m), p.spec.spacing);
+                let hit = j > 0 && windows.arc_collides(&rule, p.grid.arc(j, m), p.spec.spacing);
                 if hit && first > nl {
                     first = j;
                 }
