@@ -27,6 +27,7 @@ pub mod kernel;
 pub mod poseset;
 pub mod problem;
 pub mod reference;
+pub mod resolution;
 pub mod spec;
 
 pub use engine::{DEFAULT_MEMORY_LIMIT, EngineError, Outcome, Progress, Representative, RunOptions, run};

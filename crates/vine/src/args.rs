@@ -97,12 +97,15 @@ pub struct WorkspaceArgs {
     /// Lock events k (0 = a non-locking robot).
     #[arg(long, default_value_t = 1)]
     pub locks: u32,
-    /// Length steps n_L (lengths j L_max / n_L).
-    #[arg(long, default_value_t = 120)]
-    pub nl: u32,
-    /// Contraction fractions n_c on [-c_max, c_max].
-    #[arg(long, default_value_t = 81)]
-    pub nc: u32,
+    /// Length steps n_L (lengths j L_max / n_L). Without --nl and --nc an
+    /// enumeration refines its grid until the cells converge (model section
+    /// 7b) and reports the grid; with either, the reference grid: n_L 600,
+    /// n_c 401 for no lock, n_L 120, n_c 81 otherwise.
+    #[arg(long)]
+    pub nl: Option<u32>,
+    /// Contraction fractions n_c on [-c_max, c_max] (see --nl).
+    #[arg(long)]
+    pub nc: Option<u32>,
     /// Metric cell size h.
     #[arg(long, default_value = "5mm", value_parser = quantity::positive_length, allow_hyphen_values = true)]
     pub h: f64,
@@ -143,6 +146,12 @@ pub struct WorkspaceArgs {
     /// Draw the reached cells (and the scene) to OUT.svg or OUT.png.
     #[arg(long, value_name = "OUT")]
     pub plot: Option<PathBuf>,
+    /// Write the map as CSV: a name ending in cells.csv (one row per cell:
+    /// x_mm, y_mm, heading_bins, heading_min_deg, heading_max_deg) or
+    /// poses.csv (one row per cell and heading bin), or cells:FILE /
+    /// poses:FILE. May be given more than once.
+    #[arg(long, value_name = "FILE")]
+    pub export: Vec<crate::cmd::Export>,
     #[command(flatten)]
     pub json: JsonArg,
 }
@@ -154,6 +163,15 @@ pub enum CollisionArg {
     Reference,
     /// The continuous body.
     Exact,
+}
+
+/// How the demo chooses its grids.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GridArg {
+    /// Refine until the cells converge.
+    Auto,
+    /// The reference grids.
+    Reference,
 }
 
 /// A switch.
@@ -206,6 +224,11 @@ pub struct DemoArgs {
     /// Also propagate k = 2 and 3 locks for each scene (tens of seconds).
     #[arg(long)]
     pub more_locks: bool,
+    /// auto: refine each enumeration's grid until its cells converge (model
+    /// section 7b; minutes); reference: the reference grids, n_L 600,
+    /// n_c 401 without locks and n_L 120, n_c 81 with (a second, striped).
+    #[arg(long, value_enum, default_value_t = GridArg::Auto)]
+    pub grid: GridArg,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,

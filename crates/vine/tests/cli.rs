@@ -274,7 +274,7 @@ fn bad_scene_files() {
 fn demo_writes_figures_and_table() {
     let dir = std::env::temp_dir().join(format!("vine-demo-{}", std::process::id()));
     let out = dir.to_string_lossy();
-    let o = vine(&["demo", "--out", &out, "--quiet"]);
+    let o = vine(&["demo", "--out", &out, "--quiet", "--grid", "reference"]);
     assert!(o.status.success(), "{}", stderr(&o));
     for f in [
         "fig5a_positions_nolock.svg",
@@ -396,4 +396,43 @@ fn bad_plan_values() {
         let e = fails(args);
         assert!(e.contains(want), "{args:?}: {e}");
     }
+}
+
+#[test]
+fn exports_hold_the_metrics() {
+    let dir = std::env::temp_dir().join(format!("vine-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cells = dir.join("wall_cells.csv");
+    let poses = dir.join("poses.csv");
+    let o = vine(&[
+        "workspace",
+        "--scene",
+        "wall_gap",
+        "--locks",
+        "1",
+        "--nl",
+        "30",
+        "--nc",
+        "21",
+        "--json",
+        "--export",
+        cells.to_str().unwrap(),
+        "--export",
+        poses.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let c = std::fs::read_to_string(&cells).unwrap();
+    let p = std::fs::read_to_string(&poses).unwrap();
+    let mut lines = c.lines();
+    assert_eq!(lines.next(), Some("x_mm,y_mm,heading_bins,heading_min_deg,heading_max_deg"));
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len() as u64, v["cells"].as_u64().unwrap());
+    assert_eq!(rows.iter().map(|r| r[2]).sum::<f64>() as u64, v["pose_bins"].as_u64().unwrap());
+    for r in &rows {
+        // Every cell is in the region (x < -150 mm), its headings a range.
+        assert!(r[0] < -150.0 && r[3] < r[4] && r[3] >= -180.0 && r[4] <= 180.0, "{r:?}");
+    }
+    assert_eq!(p.lines().count() as u64 - 1, v["pose_bins"].as_u64().unwrap());
+    fails(&["workspace", "--export", "map.csv"]);
 }

@@ -365,7 +365,7 @@ fn operation_speeds_are_robot_fields_and_assumptions_are_marked() {
 fn demo_titles_name_the_robot_used() {
     let r = file("demo-robot.toml", "preset = \"ucsb2021\"\nname = \"labbot\"\n[body]\ndiameter = \"30 mm\"\n");
     let out = scratch().join("demo-out");
-    let o = vine(&["demo", "--robot", &r, "--out", out.to_str().unwrap(), "--quiet"]);
+    let o = vine(&["demo", "--robot", &r, "--out", out.to_str().unwrap(), "--quiet", "--grid", "reference"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let md = std::fs::read_to_string(out.join("metrics.md")).unwrap();
     assert!(md.contains("labbot") && !md.contains("ucsb2021"), "{md}");

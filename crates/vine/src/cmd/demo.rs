@@ -8,21 +8,21 @@ use std::time::Instant;
 use anyhow::Result;
 use vine_model::{RobotParams, Scene};
 use vine_plot::study::{body, heading_points, span_grid};
+use vine_workspace::resolution::{AutoGrid, DEFAULT_MAX_SAMPLES};
 use vine_workspace::{Computed, Method, RunOptions, WorkspaceSpec};
 
-use super::workspace::{CaseReport, Named, ensure_dir, run_case};
-use crate::args::DemoArgs;
+use super::workspace::{CaseReport, Named, ensure_dir, reference_grid, run_case};
+use crate::args::{DemoArgs, GridArg};
 use crate::output::{sig3, write_json};
 use crate::progress::Bar;
 
-/// The grids of the study: a non-locking robot is a 2D family, sampled
-/// finely; one lock is the issue's benchmark grid.
+/// The study's specs: the reference grid of each lock count, which for
+/// k <= 1 is the first grid of the automatic refinement (model section 7b)
+/// and for k >= 2 the propagation's grid.
 fn spec(locks: u32) -> WorkspaceSpec {
-    match locks {
-        0 => WorkspaceSpec { locks: 0, nl: 600, nc: 401, ..Default::default() },
-        1 => WorkspaceSpec { locks: 1, nl: 120, nc: 81, ..Default::default() },
-        k => WorkspaceSpec { locks: k, nl: 120, nc: 81, method: Method::Propagate, ..Default::default() },
-    }
+    let (nl, nc) = reference_grid(locks);
+    let method = if locks <= 1 { Method::Enumerate } else { Method::Propagate };
+    WorkspaceSpec { locks, nl, nc, method, ..Default::default() }
 }
 
 struct Case {
@@ -30,7 +30,7 @@ struct Case {
     report: CaseReport,
 }
 
-fn run_one(robot: &RobotParams, robot_source: &str, scene: &Scene, locks: u32, bar: &Bar) -> Result<Case> {
+fn run_one(robot: &RobotParams, robot_source: &str, scene: &Scene, locks: u32, auto: bool, bar: &Bar) -> Result<Case> {
     let rep = !scene.obstacles.is_empty();
     let opts = RunOptions { parallel: true, representative: rep, progress: Some(bar), ..Default::default() };
     let (computed, report) = run_case(
@@ -38,6 +38,7 @@ fn run_one(robot: &RobotParams, robot_source: &str, scene: &Scene, locks: u32, b
         Named { value: scene, source: "built-in".into() },
         &spec(locks),
         &opts,
+        (auto && locks <= 1).then(AutoGrid::default).as_ref(),
     )?;
     Ok(Case { computed, report })
 }
@@ -62,8 +63,10 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let mut cases: Vec<(String, Vec<Case>)> = Vec::new();
     for name in Scene::BUILT_IN {
         let scene = Scene::built_in(name).expect("built-in scene");
-        let runs =
-            locks.iter().map(|&k| run_one(&robot, &robot_source, &scene, k, &bar)).collect::<Result<Vec<_>>>()?;
+        let runs = locks
+            .iter()
+            .map(|&k| run_one(&robot, &robot_source, &scene, k, a.grid == GridArg::Auto, &bar))
+            .collect::<Result<Vec<_>>>()?;
         cases.push((name.to_string(), runs));
     }
     bar.finish();
@@ -130,21 +133,35 @@ pub fn run(a: DemoArgs) -> Result<()> {
 fn markdown(robot: &RobotParams, reports: &[&CaseReport], cases: &[(String, Vec<Case>)]) -> String {
     let mut s = format!(
         "# Workspace metrics (MODEL.md section 7)\n\nRobot `{}` ({}); cells 5 mm, heading bins 5 deg, reference collision rule \
-         (points every 5 mm at >= {} mm from obstacles). Propagation rows (k >= 2) are an inner approximation.\n\n\
-         | scene | mode | n_L | n_c | method | samples | kept | cells | area (m^2) | pose bins | mean heading span (deg) | dexterous cells | time (s) | peak (MB) |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         (points every 5 mm at >= {} mm from obstacles), self-collision on. Propagation rows (k >= 2) are an inner approximation.\n\n\
+         {}\n\n\
+         | scene | mode | n_L | n_c | grid | method | samples | kept | cells | area (m^2) | pose bins | mean heading span (deg) | dexterous cells | time (s) | peak (MB) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         robot.name,
         reports.first().map_or("built-in".to_string(), |r| r.robot_source.clone()),
-        sig3(robot.half_width() * 1e3)
+        sig3(robot.half_width() * 1e3),
+        if reports.iter().any(|r| r.resolution.is_some()) {
+            format!(
+                "Grids: for k <= 1 vine chose each grid by refinement (model section 7b): from the reference grid it \
+                 doubled n_L and n_c - 1 until the cells changed by under 0.5 % from one grid to the next, or until the \
+                 next grid would pass {:.0e} samples in all (then the row says NOT converged). The `grid` column gives the \
+                 last change; `vine workspace --nl N --nc M` reproduces any row exactly.",
+                DEFAULT_MAX_SAMPLES as f64
+            )
+        } else {
+            "Grids: the reference grids (`vine demo --grid reference`), fixed; they undercount, see model section 7b."
+                .to_string()
+        }
     );
     for r in reports {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.scene,
             r.mode,
             r.nl,
             r.nc,
+            grid_text(r),
             match r.method {
                 Method::Enumerate => "enumerate",
                 Method::Propagate => "propagate",
@@ -177,4 +194,16 @@ fn markdown(robot: &RobotParams, reports: &[&CaseReport], cases: &[(String, Vec<
         );
     }
     s
+}
+
+/// The `grid` column: how the grid was chosen.
+fn grid_text(r: &CaseReport) -> String {
+    match &r.resolution {
+        Some(res) => {
+            let last = res.last();
+            let change = last.cells_change.map_or("-".to_string(), |c| format!("{:.2} %", c * 100.0));
+            if res.converged { format!("converged, cells {change}") } else { format!("NOT converged, cells {change}") }
+        }
+        None => "fixed".to_string(),
+    }
 }

@@ -3,6 +3,8 @@
 
 mod bench;
 mod demo;
+mod export;
+pub use export::Export;
 mod fk;
 mod hold;
 mod plan;

@@ -6,6 +6,7 @@ use std::time::Instant;
 use anyhow::Result;
 use serde::Serialize;
 use vine_model::{RobotParams, Scene};
+use vine_workspace::resolution::{AutoGrid, Resolution, converge};
 use vine_workspace::{CollisionMode, Computed, Method, Metrics, Problem, RunOptions, WorkspaceSpec, compute};
 
 use crate::alloc::PeakMeter;
@@ -83,6 +84,10 @@ pub struct CaseReport {
     /// A kept sample deep in the region.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub representative: Option<RepOut>,
+    /// The automatic resolution's grids (model section 7b), when the grid
+    /// was chosen by refinement; `nl`, `nc` and the metrics are its last.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resolution: Option<Resolution>,
 }
 
 /// A robot or scene with where it came from.
@@ -94,12 +99,14 @@ pub struct Named<'a, T> {
 }
 
 /// Run one case and describe it; warnings about values that defeat a check
-/// go to stderr first.
+/// go to stderr first. With `auto`, `spec`'s grid is the first of a
+/// converging refinement (model section 7b) and the report is of the last.
 pub fn run_case(
     robot: Named<RobotParams>,
     scene: Named<Scene>,
     spec: &WorkspaceSpec,
     opts: &RunOptions,
+    auto: Option<&AutoGrid>,
 ) -> Result<(Computed, CaseReport)> {
     let problem = Problem::new(robot.value, scene.value, spec)?;
     for w in problem.warnings() {
@@ -109,7 +116,20 @@ pub fn run_case(
     let (robot, scene) = (robot.value, scene.value);
     let meter = PeakMeter::start();
     let t = Instant::now();
-    let c = compute(&problem, opts)?;
+    let (c, spec, resolution, all_samples) = match auto {
+        Some(rule) => {
+            drop(problem);
+            let (c, used, res) = converge(robot, scene, spec, opts, rule)?;
+            let all: u64 = res.steps.iter().map(|s| s.samples).sum();
+            (c, used, Some(res), all)
+        }
+        None => {
+            let c = compute(&problem, opts)?;
+            let n = c.outcome.metrics.samples;
+            (c, spec.clone(), None, n)
+        }
+    };
+    let spec = &spec;
     let elapsed = t.elapsed().as_secs_f64();
     let peak = meter.peak_bytes();
     let m = c.outcome.metrics;
@@ -124,7 +144,7 @@ pub fn run_case(
         nc: spec.nc,
         metrics: m,
         elapsed_s: elapsed,
-        samples_per_s: m.samples as f64 / elapsed,
+        samples_per_s: all_samples as f64 / elapsed,
         peak_bytes: peak,
         method: spec.method,
         collision: spec.collision,
@@ -143,8 +163,16 @@ pub fn run_case(
             phi_deg: r.tip.phi.to_degrees(),
             depth_m: r.depth,
         }),
+        resolution,
     };
     Ok((c, report))
+}
+
+/// The reference grid of a lock count (n_L, n_c): the non-locking robot is
+/// a 2D family and sampled finely; with locks the benchmark grid. Also the
+/// first grid of an automatic refinement.
+pub fn reference_grid(locks: u32) -> (u32, u32) {
+    if locks == 0 { (600, 401) } else { (120, 81) }
 }
 
 /// The spec of the command line.
@@ -155,10 +183,11 @@ fn spec_of(a: &WorkspaceArgs) -> WorkspaceSpec {
         MethodArg::Auto if a.locks <= 1 => Method::Enumerate,
         MethodArg::Auto => Method::Propagate,
     };
+    let (nl, nc) = reference_grid(a.locks);
     WorkspaceSpec {
         locks: a.locks,
-        nl: a.nl,
-        nc: a.nc,
+        nl: a.nl.unwrap_or(nl),
+        nc: a.nc.unwrap_or(nc),
         cell: a.h,
         bin_deg: a.delta.to_degrees(),
         spacing: a.spacing,
@@ -201,6 +230,9 @@ pub fn table(r: &CaseReport) -> String {
         if r.self_collision { "on" } else { "off" }
     );
     let mut line = |k: &str, v: String| s.push_str(&format!("  {k:<28} {v}\n"));
+    if let Some(res) = &r.resolution {
+        line("grid", res.summary());
+    }
     line("samples", format!("{}", r.metrics.samples));
     line("kept", format!("{}", r.metrics.kept));
     line(&format!("cells ({} mm)", short(r.h_m * 1e3)), format!("{}", r.metrics.cells));
@@ -237,6 +269,7 @@ pub fn run(a: WorkspaceArgs) -> Result<()> {
     if let Some(p) = a.json.json.as_deref().filter(|p| p.as_os_str() != "-") {
         crate::output::check_output(p)?;
     }
+    super::export::check(&a.export)?;
     let bar = Bar::new(!a.quiet);
     let opts = RunOptions {
         parallel: !a.serial,
@@ -246,16 +279,21 @@ pub fn run(a: WorkspaceArgs) -> Result<()> {
         witnesses: 1,
         memory_limit: Some(a.max_memory),
     };
+    // No grid given: an enumeration converges (model section 7b); a
+    // propagation has its own pose grid and keeps the reference one.
+    let auto = (a.nl.is_none() && a.nc.is_none() && spec.method == Method::Enumerate).then(AutoGrid::default);
     let (c, report) = run_case(
         Named { value: &robot, source: robot_source.describe() },
         Named { value: &scene, source: scene_source.describe() },
         &spec,
         &opts,
+        auto.as_ref(),
     )?;
     bar.finish();
     if let Some(path) = &a.plot {
         plot_case(path, &scene, &c, &report)?;
     }
+    super::export::write(&a.export, &c.outcome.poses, report.h_m, report.delta_deg)?;
     emit(&a.json, &report, || table(&report))
 }
 
