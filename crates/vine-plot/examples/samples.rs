@@ -151,10 +151,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (n, l) = (nolock(&scene), lock(&scene));
         let mut bodies = Vec::new();
         if let Some((_, pts)) = n.best {
-            bodies.push(Body { label: "non-locking body".into(), points: pts });
+            bodies.push(Body { label: "non-locking body".into(), points: pts, ..Default::default() });
         }
         if let Some((_, pts)) = l.best {
-            bodies.push(Body { label: "locking body".into(), points: pts });
+            bodies.push(Body {
+                label: "locking body".into(),
+                points: pts,
+                locking: true,
+                half_width: 0.0225,
+                ..Default::default()
+            });
         }
         let title = format!("{}: scene {name}", if fig == "fig6" { "Fig. 6" } else { "Fig. 7" });
         each(&format!("{fig}_{name}"), &|p| {

@@ -233,12 +233,17 @@ impl Figure for Headings<'_> {
 
         let nolock_label = series_label("non-locking", self.nolock.len(), self.max_points);
         let lock_label = series_label("locking", self.lock.len(), self.max_points);
-        // Locking first: the non-locking layer is thinner and stays on top.
-        for (points, c, label) in [(self.lock, LOCK, &lock_label), (self.nolock, NOLOCK, &nolock_label)] {
+        // Both sets stay visible: the locking cloud first and translucent
+        // (where it is dense it darkens), the thin non-locking sheet on top,
+        // opaque. Colours as in every figure: locking orange, non-locking
+        // blue.
+        for (points, c, alpha, label) in
+            [(self.lock, LOCK, 0.45, &lock_label), (self.nolock, NOLOCK, 1.0, &nolock_label)]
+        {
             chart
                 .draw_series(
                     strided(points, self.max_points)
-                        .map(|p| Circle::new((p.x * 1000.0, p.phi_deg, p.y * 1000.0), 1, c.filled())),
+                        .map(|p| Circle::new((p.x * 1000.0, p.phi_deg, p.y * 1000.0), 1, c.mix(alpha).filled())),
                 )?
                 .label(label.as_str())
                 .legend(move |(x, y)| Circle::new((x + 7, y), 5, c.filled()));
@@ -368,6 +373,22 @@ where
     Ok(())
 }
 
+/// Grow `b` (mm) by the parts of the scene's obstacles within a quarter of
+/// its size around it: obstacles count only near what the figure shows (a
+/// 4 m wall must not shrink a 0.5 m workspace to a corner); they are drawn
+/// clipped to the frame.
+pub(crate) fn include_obstacles_near(b: &mut Bounds, scene: &Scene) {
+    let content = b.padded(0.25, DEFAULT_BOUNDS);
+    for o in &scene.obstacles {
+        let (lo, hi) = o.bounds();
+        let (lo, hi) = (mm(lo), mm(hi));
+        let clipped = ((lo.0.max(content.x0), lo.1.max(content.y0)), (hi.0.min(content.x1), hi.1.min(content.y1)));
+        if clipped.0.0 <= clipped.1.0 && clipped.0.1 <= clipped.1.1 {
+            b.include_rect(clipped);
+        }
+    }
+}
+
 /// The scene's obstacles: segments as thick black lines, rectangles and
 /// polygons filled dark grey with a black outline, with one legend entry
 /// "obstacle" (styled as the first obstacle). Their bounding boxes go to
@@ -375,6 +396,7 @@ where
 pub(crate) fn draw_obstacles<'a, DB: DrawingBackend + 'a>(
     chart: &mut MapChart<'a, DB>,
     scene: &Scene,
+    frame: &Bounds,
     ink: &mut Vec<Bounds>,
     labels: &mut Vec<String>,
 ) -> DrawResult
@@ -385,14 +407,24 @@ where
     let outline = BLACK.stroke_width(2);
     for (i, o) in scene.obstacles.iter().enumerate() {
         let (lo, hi) = o.bounds();
-        ink.push(Bounds { x0: lo.x * 1000.0, x1: hi.x * 1000.0, y0: lo.y * 1000.0, y1: hi.y * 1000.0 });
+        let seen = Bounds {
+            x0: (lo.x * 1000.0).max(frame.x0),
+            x1: (hi.x * 1000.0).min(frame.x1),
+            y0: (lo.y * 1000.0).max(frame.y0),
+            y1: (hi.y * 1000.0).min(frame.y1),
+        };
+        if seen.x0 <= seen.x1 && seen.y0 <= seen.y1 {
+            ink.push(seen);
+        }
         let anno = match o {
             Obstacle::Segment { a, b } => {
-                chart.draw_series(std::iter::once(PathElement::new(vec![mm(*a), mm(*b)], wall)))?
+                let (a, b) = clip_segment(mm(*a), mm(*b), frame).unwrap_or((mm(*a), mm(*a)));
+                chart.draw_series(std::iter::once(PathElement::new(vec![a, b], wall)))?
             }
-            Obstacle::Rectangle { min, max } => {
-                chart.draw_series(std::iter::once(Rectangle::new([mm(*min), mm(*max)], OBSTACLE.filled())))?;
-                chart.draw_series(std::iter::once(Rectangle::new([mm(*min), mm(*max)], outline)))?
+            Obstacle::Rectangle { .. } => {
+                let r = [(seen.x0, seen.y0), (seen.x1, seen.y1)];
+                chart.draw_series(std::iter::once(Rectangle::new(r, OBSTACLE.filled())))?;
+                chart.draw_series(std::iter::once(Rectangle::new(r, outline)))?
             }
             Obstacle::Polygon { vertices } => {
                 let pts: Vec<(f64, f64)> = vertices.iter().map(|v| mm(*v)).collect();
@@ -456,16 +488,16 @@ impl Figure for SceneWorkspace<'_> {
                 b.include_rect(r);
             }
         }
-        for o in &scene.obstacles {
-            let (lo, hi) = o.bounds();
-            b.include_rect((mm(lo), mm(hi)));
-        }
-        for p in self.bodies.iter().flat_map(|body| &body.points) {
-            let (x, y) = mm(*p);
-            b.include(x, y);
+        for body in self.bodies {
+            for p in &body.points {
+                let (x, y) = mm(*p);
+                let w = body.half_width * 1000.0;
+                b.include_rect(((x - w, y - w), (x + w, y + w)));
+            }
         }
         let (bx, by) = mm(scene.base.position());
         b.include(bx, by);
+        include_obstacles_near(&mut b, scene);
         let mut chart = map_chart(&area, b.padded(PAD, DEFAULT_BOUNDS))?;
         let (bounds, px) = chart_frame(&chart);
         let mut ink: Vec<Bounds> = Vec::new();
@@ -491,26 +523,9 @@ impl Figure for SceneWorkspace<'_> {
         }
 
         draw_region(&mut chart, scene, &bounds, &mut labels)?;
-        draw_obstacles(&mut chart, scene, &mut ink, &mut labels)?;
+        draw_obstacles(&mut chart, scene, &bounds, &mut ink, &mut labels)?;
 
-        // Bodies: a white halo under each line keeps it visible on any cell.
-        let tolerance = 0.3 * (bounds.x1 - bounds.x0) / px.0.max(1) as f64;
-        for (i, body) in self.bodies.iter().enumerate() {
-            let c = BODY[i % BODY.len()];
-            let pts = simplify(&body.points.iter().map(|p| mm(*p)).collect::<Vec<_>>(), tolerance);
-            ink.extend(pts.iter().map(|&(x, y)| point_bounds(x, y)));
-            thick_polyline(&mut chart, &pts, WHITE.into(), 7)?;
-            thick_polyline(&mut chart, &pts, c.into(), 3)?;
-            chart
-                .draw_series(pts.last().map(|&tip| Circle::new(tip, 5, c.filled())))?
-                .label(body.label.as_str())
-                .legend(move |(x, y)| {
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![(0, 0), (20, 0)], c.stroke_width(3))
-                        + Circle::new((20, 0), 4, c.filled())
-                });
-            labels.push(body.label.clone());
-        }
+        draw_bodies(&mut chart, self.bodies, &bounds, px, &mut ink, &mut labels)?;
 
         draw_base(&mut chart, scene, &bounds, &mut ink, &mut labels)?;
 
@@ -571,4 +586,107 @@ mod tests {
         assert!((y0 + 100.0).abs() < 1e-6 && (y1 - 800.0).abs() < 1e-6);
         assert!(region_edges(&Region::All, &r).is_empty());
     }
+}
+
+/// Bodies: each as a translucent band of its width (so its clearance shows),
+/// its centreline over a white halo, a dot at the tip, and a black bar
+/// across the body where each lock ends (one legend entry "lock end").
+/// Locking bodies take the locking colour, others the non-locking colour.
+pub(crate) fn draw_bodies<'a, DB: DrawingBackend + 'a>(
+    chart: &mut MapChart<'a, DB>,
+    bodies: &[Body],
+    bounds: &Bounds,
+    px: (u32, u32),
+    ink: &mut Vec<Bounds>,
+    labels: &mut Vec<String>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let tolerance = 0.3 * (bounds.x1 - bounds.x0) / px.0.max(1) as f64;
+    let mut lock_legend = false;
+    for body in bodies {
+        let c = if body.locking { BODY[1] } else { BODY[0] };
+        let pts = simplify(&body.points.iter().map(|p| mm(*p)).collect::<Vec<_>>(), tolerance);
+        ink.extend(pts.iter().map(|&(x, y)| point_bounds(x, y)));
+        let w = body.half_width * 1000.0;
+        if w > 0.0 && pts.len() >= 2 {
+            let band = band_polygon(&pts, w);
+            chart.draw_series(std::iter::once(Polygon::new(band.clone(), c.mix(0.22).filled())))?;
+            let mut outline = band;
+            outline.push(outline[0]);
+            chart.draw_series(std::iter::once(PathElement::new(outline, c.mix(0.6).stroke_width(1))))?;
+        }
+        thick_polyline(chart, &pts, WHITE.into(), 7)?;
+        thick_polyline(chart, &pts, c.into(), 3)?;
+        let label = if w > 0.0 { format!("{} ({:.0} mm wide)", body.label, 2.0 * w) } else { body.label.clone() };
+        chart.draw_series(pts.last().map(|&tip| Circle::new(tip, 5, c.filled())))?.label(label.as_str()).legend(
+            move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + Rectangle::new([(0, -6), (20, 6)], c.mix(0.22).filled())
+                    + PathElement::new(vec![(0, 0), (20, 0)], c.stroke_width(3))
+                    + Circle::new((20, 0), 4, c.filled())
+            },
+        );
+        labels.push(label);
+        // Lock ends: a bar across the body, 2 w + 6 mm long.
+        let raw: Vec<(f64, f64)> = body.points.iter().map(|p| mm(*p)).collect();
+        let bars: Vec<Vec<(f64, f64)>> = body
+            .lock_ends
+            .iter()
+            .filter_map(|e| {
+                let e = mm(*e);
+                let n = normal_at(&raw, e)?;
+                let half = w.max(5.0) + 3.0;
+                Some(vec![(e.0 - n.0 * half, e.1 - n.1 * half), (e.0 + n.0 * half, e.1 + n.1 * half)])
+            })
+            .collect();
+        if !bars.is_empty() {
+            let style = BLACK.stroke_width(4);
+            let anno = chart.draw_series(bars.into_iter().map(|b| PathElement::new(b, style)))?;
+            if !lock_legend {
+                anno.label("lock end")
+                    .legend(move |(x, y)| PathElement::new(vec![(x + 10, y - 7), (x + 10, y + 7)], style));
+                labels.push("lock end".into());
+                lock_legend = true;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The unit normal of polyline `pts` at its point nearest `e`.
+fn normal_at(pts: &[(f64, f64)], e: (f64, f64)) -> Option<(f64, f64)> {
+    let i = (0..pts.len()).min_by(|&a, &b| {
+        let d = |p: (f64, f64)| (p.0 - e.0).powi(2) + (p.1 - e.1).powi(2);
+        d(pts[a]).total_cmp(&d(pts[b]))
+    })?;
+    let (a, b) = (pts[i.saturating_sub(1)], pts[(i + 1).min(pts.len() - 1)]);
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let n = (dx * dx + dy * dy).sqrt();
+    (n > 0.0).then(|| (-dy / n, dx / n))
+}
+
+/// The outline of a band of half-width `w` around polyline `pts`: the left
+/// offset forward, then the right offset back (normals from neighbours).
+fn band_polygon(pts: &[(f64, f64)], w: f64) -> Vec<(f64, f64)> {
+    let n = pts.len();
+    let normal = |i: usize| {
+        let (a, b) = (pts[i.saturating_sub(1)], pts[(i + 1).min(n - 1)]);
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let l = (dx * dx + dy * dy).sqrt().max(1e-12);
+        (-dy / l, dx / l)
+    };
+    let left = (0..n).map(|i| {
+        let m = normal(i);
+        (pts[i].0 + w * m.0, pts[i].1 + w * m.1)
+    });
+    let right: Vec<(f64, f64)> = (0..n)
+        .rev()
+        .map(|i| {
+            let m = normal(i);
+            (pts[i].0 - w * m.0, pts[i].1 - w * m.1)
+        })
+        .collect();
+    left.chain(right).collect()
 }

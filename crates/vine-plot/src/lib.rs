@@ -119,14 +119,23 @@ pub struct HeadingPoint {
     pub phi_deg: f64,
 }
 
-/// One body shape to draw: its centerline from base to tip (world frame, m)
-/// and a legend label.
+/// One body shape to draw: its centerline from base to tip (world frame, m),
+/// its width, where its locks end, and a legend label. Locking bodies are
+/// drawn in the locking colour and non-locking ones in the non-locking
+/// colour, in every figure.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Body {
     /// Legend label.
     pub label: String,
     /// Centerline points from base to tip (world frame, m).
     pub points: Vec<Point2>,
+    /// Half-width w of the body (m): drawn as a band of width 2 w around
+    /// the centreline, so clearance is visible (0 draws the line only).
+    pub half_width: f64,
+    /// Where each lock ends (world frame, m): marked across the body.
+    pub lock_ends: Vec<Point2>,
+    /// Whether it is a locking robot's body (its colour).
+    pub locking: bool,
 }
 
 /// One planned body shape to draw: its segments' centrelines, base first

@@ -9,7 +9,8 @@ use vine_model::{Point2, Pose, Scene};
 use crate::PlanShape;
 use crate::colour::{PLAN_FREE, PLAN_LOCKED, PLAN_STEP, PLAN_TARGET};
 use crate::figures::{
-    PAD, chart_frame, draw_base, draw_obstacles, draw_region, mm, point_bounds, simplify, thick_polyline,
+    PAD, chart_frame, draw_base, draw_obstacles, draw_region, include_obstacles_near, mm, point_bounds, simplify,
+    thick_polyline,
 };
 use crate::frame::{
     Bounds, DEFAULT_BOUNDS, DrawResult, Figure, draw_legend, legend_corner, legend_size, map_chart, titled_with_note,
@@ -100,10 +101,6 @@ impl Figure for Plan<'_> {
 
         // The range: obstacles, base, target and arrow, every shape.
         let mut b = Bounds::EMPTY;
-        for o in &scene.obstacles {
-            let (lo, hi) = o.bounds();
-            b.include_rect((mm(lo), mm(hi)));
-        }
         let (bx, by) = mm(scene.base.position());
         b.include(bx, by);
         let (tx, ty) = mm(self.target.position());
@@ -114,6 +111,7 @@ impl Figure for Plan<'_> {
             let (x, y) = mm(*p);
             b.include(x, y);
         }
+        include_obstacles_near(&mut b, scene);
         let mut chart = map_chart(&area, at_least(b.padded(PAD, DEFAULT_BOUNDS), MIN_SPAN_MM))?;
         let (bounds, px) = chart_frame(&chart);
         // Plot units (mm) per pixel.
@@ -123,7 +121,7 @@ impl Figure for Plan<'_> {
         let mut labels: Vec<String> = Vec::new();
 
         draw_region(&mut chart, scene, &bounds, &mut labels)?;
-        draw_obstacles(&mut chart, scene, &mut ink, &mut labels)?;
+        draw_obstacles(&mut chart, scene, &bounds, &mut ink, &mut labels)?;
 
         // The intermediate shapes, thin and light, below everything else.
         let simplified = |seg: &Vec<Point2>| simplify(&seg.iter().map(|p| mm(*p)).collect::<Vec<_>>(), tolerance);

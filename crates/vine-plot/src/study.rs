@@ -34,16 +34,26 @@ pub fn heading_points(poses: &PoseSet, h: f64, bin_deg: f64) -> Vec<HeadingPoint
         .collect()
 }
 
-/// The centreline of a chain of arcs (robot frame) in the world frame of
-/// `base`, a point every `step` metres and at both ends.
-pub fn body(label: &str, arcs: &[Arc], base: Pose, step: f64) -> Body {
+/// A chain of arcs (robot frame) as a body in the world frame of `base`:
+/// its centreline a point every `step` metres and at both ends, its
+/// half-width `half_width` (m), and a lock at the end of every segment but
+/// the last (a chain of k + 1 segments is a k-lock body).
+pub fn body(label: &str, arcs: &[Arc], base: Pose, step: f64, half_width: f64) -> Body {
     let total: f64 = arcs.iter().map(|a| a.length).sum();
     let n = (total / step).ceil().max(1.0) as usize;
     let points = (0..=n)
         .filter_map(|i| body_pose(arcs, (step * i as f64).min(total)))
         .map(|p| base.compose(p).position())
         .collect();
-    Body { label: label.to_string(), points }
+    let mut lock_ends = Vec::new();
+    let mut s = 0.0;
+    for a in arcs.iter().take(arcs.len().saturating_sub(1)) {
+        s += a.length;
+        if let Some(p) = body_pose(arcs, s.min(total)) {
+            lock_ends.push(base.compose(p).position());
+        }
+    }
+    Body { label: label.to_string(), points, half_width, lock_ends, locking: arcs.len() > 1 }
 }
 
 #[cfg(test)]
@@ -66,7 +76,7 @@ mod tests {
         assert_eq!(pts[0].phi_deg, -177.5);
         assert_eq!(pts[1].phi_deg, 2.5);
         assert!((pts[1].x - 0.0075).abs() < 1e-15);
-        let b = body("b", &[Arc::new(0.0, 0.1)], Pose::BASE, 0.03);
+        let b = body("b", &[Arc::new(0.0, 0.1)], Pose::BASE, 0.03, 0.0);
         assert_eq!(b.points.len(), 5);
         assert!((b.points.last().unwrap().y - 0.1).abs() < 1e-15);
     }

@@ -130,14 +130,24 @@ fn scene_workspace_renders_built_in_scenes() {
             }
         }
         let bodies = vec![
-            Body { label: "non-locking body".into(), points: arc(k, 0.4) },
-            Body { label: "locking body".into(), points: arc(-k / 2.0, 0.5) },
+            Body { label: "non-locking body".into(), points: arc(k, 0.4), half_width: 0.0225, ..Default::default() },
+            Body {
+                label: "locking body".into(),
+                points: arc(-k / 2.0, 0.5),
+                half_width: 0.0225,
+                locking: true,
+                lock_ends: vec![vine_model::Point2::new(0.0, 0.2)],
+            },
         ];
         let title = format!("Scene {name}");
         let svg = both(&dir, name, &title, |p| vine_plot::scene_workspace(p, &title, &scene, &nolock, &lock, &bodies));
-        for label in ["non-locking body", "locking body", "obstacle", "region of interest", "base"] {
+        for label in
+            ["non-locking body", "locking body", "obstacle", "region of interest", "base", "lock end", "45 mm wide"]
+        {
             assert!(svg.contains(label), "{name}: legend entry {label:?}");
         }
+        // The frame follows what was reached, not the 4 m wall.
+        assert!(!svg.contains(">-2000<") && !svg.contains(">1500<"), "{name}: framed to the whole wall");
     }
     // No obstacles, no region, no cells, no bodies: still a figure.
     let free = Scene::built_in("free").unwrap();

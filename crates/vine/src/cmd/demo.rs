@@ -93,11 +93,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
         let scene = Scene::built_in(name).expect("built-in scene");
         let g0 = span_grid(&runs[0].computed.outcome.poses, h, d);
         let g1 = span_grid(&runs[1].computed.outcome.poses, h, d);
+        let w = robot.half_width();
         let mut bodies = Vec::new();
-        for (run, label) in [(&runs[0], "non-locking body"), (&runs[1], "locking body (one lock)")] {
-            if let Some(r) = &run.computed.outcome.representative {
-                bodies.push(body(label, &r.arcs, scene.base, 0.002));
-            }
+        if let Some(r) = &runs[0].computed.outcome.representative {
+            bodies.push(body("non-locking body", &r.arcs, scene.base, 0.002, w));
+        }
+        if let Some(r) = locking_body(&robot, &scene, &runs[0].computed, &runs[1].computed, h, d)? {
+            bodies.push(body("locking body (one lock)", &r.arcs, scene.base, 0.002, w));
         }
         let title = match name.as_str() {
             "wall_gap" => "Fig. 6: through a gap in a wall (tips counted at x < -150 mm)",
@@ -206,4 +208,54 @@ fn grid_text(r: &CaseReport) -> String {
         }
         None => "fixed".to_string(),
     }
+}
+
+/// The representative locking body of a scene figure: what locking adds.
+/// Of the cells the locking robot reaches and the non-locking robot does
+/// not, take the one farthest from every cell the non-locking robot reaches
+/// (ties, and scenes the non-locking robot does not reach: the deepest in
+/// the region of interest; then the first in the pose set's order) and the
+/// middle of its heading bins; the body drawn is the one-lock sample of the
+/// reference grid whose tip is nearest that pose (distance plus 1 mm per
+/// degree). In the wall gap this is a body that passes the opening and
+/// turns along the wall; behind the overhead obstacle, one that reaches
+/// behind it. `None` when locking adds no cell.
+fn locking_body(
+    robot: &RobotParams,
+    scene: &Scene,
+    nolock: &Computed,
+    lock: &Computed,
+    h: f64,
+    bin_deg: f64,
+) -> Result<Option<vine_workspace::Representative>> {
+    let (np, lp) = (&nolock.outcome.poses, &lock.outcome.poses);
+    let mut reached: Vec<(i64, i64)> = np.iter().map(|(x, y, _)| (x, y)).collect();
+    reached.dedup();
+    let far = |ix: i64, iy: i64| reached.iter().map(|&(x, y)| (x - ix).pow(2) + (y - iy).pow(2)).min().unwrap_or(0);
+    let mut best: Option<((i64, f64), (i64, i64))> = None;
+    let mut last = None;
+    for (ix, iy, _) in lp.iter() {
+        if last == Some((ix, iy)) || np.bins_in_cell(ix, iy) > 0 {
+            continue;
+        }
+        last = Some((ix, iy));
+        let centre = vine_model::Point2::new((ix as f64 + 0.5) * h, (iy as f64 + 0.5) * h);
+        let key = (far(ix, iy), scene.region.depth(centre));
+        if best.is_none_or(|(k, _)| key.0 > k.0 || (key.0 == k.0 && key.1 > k.1)) {
+            best = Some((key, (ix, iy)));
+        }
+    }
+    let Some((_, (ix, iy))) = best else { return Ok(None) };
+    let bins: Vec<i64> = lp.iter().filter(|&(x, y, _)| (x, y) == (ix, iy)).map(|(_, _, b)| b).collect();
+    let b = bins[bins.len() / 2];
+    let target = vine_model::Pose::new(
+        (ix as f64 + 0.5) * h,
+        (iy as f64 + 0.5) * h,
+        (-180.0 + (b as f64 + 0.5) * bin_deg).to_radians(),
+    );
+    let (nl, nc) = reference_grid(1);
+    let spec = WorkspaceSpec { locks: 1, nl, nc, ..Default::default() };
+    let problem = vine_workspace::Problem::new(robot, scene, &spec)?;
+    let opts = RunOptions { parallel: true, representative: true, target: Some(target), ..Default::default() };
+    Ok(vine_workspace::run(&problem, &opts)?.representative)
 }

@@ -291,7 +291,7 @@ pub fn run(a: WorkspaceArgs) -> Result<()> {
     )?;
     bar.finish();
     if let Some(path) = &a.plot {
-        plot_case(path, &scene, &c, &report)?;
+        plot_case(path, &robot, &scene, &c, &report)?;
     }
     super::export::write(&a.export, &c.outcome.poses, report.h_m, report.delta_deg)?;
     emit(&a.json, &report, || table(&report))
@@ -306,7 +306,7 @@ pub fn check_plot_path(p: &Path) -> Result<()> {
     }
 }
 
-fn plot_case(path: &Path, scene: &Scene, c: &Computed, r: &CaseReport) -> Result<()> {
+fn plot_case(path: &Path, robot: &RobotParams, scene: &Scene, c: &Computed, r: &CaseReport) -> Result<()> {
     use vine_plot::study::{body, span_grid};
     let grid = span_grid(&c.outcome.poses, r.h_m, r.delta_deg);
     let title = format!("{} in {} (n_L {}, n_c {})", r.mode, r.scene, r.nl, r.nc);
@@ -319,8 +319,12 @@ fn plot_case(path: &Path, scene: &Scene, c: &Computed, r: &CaseReport) -> Result
     } else {
         let empty = vine_plot::CellGrid::default();
         let label = if r.locks == 0 { "non-locking body" } else { "locking body" };
-        let bodies: Vec<vine_plot::Body> =
-            c.outcome.representative.iter().map(|rep| body(label, &rep.arcs, scene.base, 0.002)).collect();
+        let bodies: Vec<vine_plot::Body> = c
+            .outcome
+            .representative
+            .iter()
+            .map(|rep| body(label, &rep.arcs, scene.base, 0.002, robot.half_width()))
+            .collect();
         let (nolock, lock) = if r.locks == 0 { (&grid, &empty) } else { (&empty, &grid) };
         vine_plot::scene_workspace(path, &title, scene, nolock, lock, &bodies)?;
     }
