@@ -233,12 +233,12 @@ impl Figure for Headings<'_> {
 
         let nolock_label = series_label("non-locking", self.nolock.len(), self.max_points);
         let lock_label = series_label("locking", self.lock.len(), self.max_points);
-        // Both sets stay visible: the locking cloud first and translucent
-        // (where it is dense it darkens), the thin non-locking sheet on top,
-        // opaque. Colours as in every figure: locking orange, non-locking
+        // Both sets stay visible: the locking cloud first, the thin
+        // non-locking sheet on top, both translucent so neither hides the
+        // other (where a set is dense it darkens). Colours as in every figure: locking orange, non-locking
         // blue.
         for (points, c, alpha, label) in
-            [(self.lock, LOCK, 0.45, &lock_label), (self.nolock, NOLOCK, 1.0, &nolock_label)]
+            [(self.lock, LOCK, 0.45, &lock_label), (self.nolock, NOLOCK, 0.55, &nolock_label)]
         {
             chart
                 .draw_series(
