@@ -11,7 +11,7 @@
 //!
 //! [`ArcScreen`] uses the intervals of one "master" arc (a start pose and a
 //! curvature, the longest length of interest) to answer, for every shorter
-//! arc of the same curvature, the question of MODEL.md section 7's sampled
+//! arc of the same curvature, the question of docs/MODEL.md section 7's sampled
 //! reference test: are all of its sample points clear? It evaluates the
 //! reference predicate only at the few sample points that fall near a
 //! forbidden interval, so the answer is exactly the reference test's, at a
@@ -31,7 +31,7 @@ const RADIUS_MARGIN: f64 = 1e-9;
 const S_PAD: f64 = 1e-9;
 
 /// The point at arc length `s` of the arc with curvature `kappa` from
-/// `start`, as MODEL.md computes it: the end point of (kappa s, s).
+/// `start`, as docs/MODEL.md computes it: the end point of (kappa s, s).
 #[inline]
 fn point_on(start: &Pose, s_phi: f64, c_phi: f64, kappa: f64, s: f64) -> Point2 {
     start.transform_point_sc(s_phi, c_phi, Arc::new(kappa * s, s).end_point())
@@ -340,7 +340,7 @@ impl ArcScreen {
         self.sure.first().is_none_or(|iv| iv.0 > ell)
     }
 
-    /// The reference verdict (MODEL.md section 7) of `arc`, which must have
+    /// The reference verdict (docs/MODEL.md section 7) of `arc`, which must have
     /// this screen's curvature and a length within its longest: every sample
     /// point s = ell q / Q is clear of every obstacle by `w`. Exactly the
     /// answer of [`Scene::chain_clear`] for this segment.

@@ -1,4 +1,4 @@
-//! Growth and actuation (MODEL.md section 6).
+//! Growth and actuation (docs/MODEL.md section 6).
 //!
 //! - The main body grows only while its pressure is above the threshold:
 //!   v = G (P - P_g) (Blumenschein et al., 2017).

@@ -1,5 +1,5 @@
 //! Piecewise-constant-curvature kinematics from tendon displacements
-//! (MODEL.md section 3, the paper's Sec. IV-A with its sign slips fixed).
+//! (docs/MODEL.md section 3, the paper's Sec. IV-A with its sign slips fixed).
 //!
 //! A [`Segment`] is what the hardware sets: an everted material length and
 //! two tendon displacements. Its [`Arc`] is what geometry needs: a bend angle
@@ -53,7 +53,7 @@ impl Segment {
         Segment { length, tendons: TendonDisplacement::ZERO }
     }
 
-    /// The segment of MODEL.md section 7's contraction fraction `c` in
+    /// The segment of docs/MODEL.md section 7's contraction fraction `c` in
     /// [-c_max, c_max]: tendon A shortened by |c| L when c < 0, tendon B when
     /// c > 0.
     pub fn from_contraction(length: f64, c: f64) -> Self {
@@ -128,7 +128,7 @@ impl Arc {
         Arc { bend, length }
     }
 
-    /// MODEL.md section 7's reference arc of material length `l` and
+    /// docs/MODEL.md section 7's reference arc of material length `l` and
     /// contraction fraction `c`: theta = c L / (2r), ell = L (1 - |c| / 2).
     /// The reference engines use exactly these operations.
     #[inline]
@@ -195,7 +195,7 @@ pub fn chord_factors(t: f64) -> (f64, f64) {
 }
 
 /// Tip pose of a chain of arcs from the base: p_tip = sum Rcw(Phi_{i-1}) p_i,
-/// phi = Phi_N (MODEL.md section 3). Accumulates left to right, the order
+/// phi = Phi_N (docs/MODEL.md section 3). Accumulates left to right, the order
 /// every vine engine uses.
 ///
 /// ```
@@ -259,7 +259,7 @@ pub fn body_pose(arcs: &[Arc], s: f64) -> Option<Pose> {
     None
 }
 
-/// Number of sampling intervals MODEL.md section 7 uses for an arc of neutral
+/// Number of sampling intervals docs/MODEL.md section 7 uses for an arc of neutral
 /// length `ell`: Q = max(1, ceil(ell / spacing - 1e-9)). The sampled points
 /// are s = ell q / Q for q = 0..=Q.
 #[inline]
@@ -280,7 +280,7 @@ pub fn arc_sample_points(start: Pose, arc: Arc, spacing: f64) -> impl Iterator<I
 }
 
 /// Reference sample points of a whole chain, segment by segment (each
-/// segment's end appears again as the next one's start, as MODEL.md samples
+/// segment's end appears again as the next one's start, as docs/MODEL.md samples
 /// them).
 pub fn body_sample_points(arcs: &[Arc], spacing: f64) -> impl Iterator<Item = Point2> + '_ {
     let mut start = Pose::BASE;

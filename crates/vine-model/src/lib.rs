@@ -3,7 +3,7 @@
 //! The pure models of a shape-locking vine robot (Wang et al., UCSB): an
 //! everting fabric tube steered by two tendons, with two locking bodies that
 //! freeze the curvature of the part they cover. This crate is the contract of
-//! `MODEL.md` in code:
+//! `docs/MODEL.md` in code:
 //!
 //! - [`kinematics`]: piecewise-constant-curvature segments from tendon
 //!   displacements, chains, body points, tip pose and approach angle;

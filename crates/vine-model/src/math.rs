@@ -49,7 +49,7 @@ impl Point2 {
 /// A planar pose: a position and a heading `phi`.
 ///
 /// `phi` is the angle of the local +y axis (the direction of growth) from the
-/// parent frame's +y axis, positive toward +x (MODEL.md section 1). In the base
+/// parent frame's +y axis, positive toward +x (docs/MODEL.md section 1). In the base
 /// frame it is the robot's approach angle.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -121,7 +121,7 @@ impl Pose {
 }
 
 /// Clockwise rotation `Rcw(a) v = [[cos a, sin a], [-sin a, cos a]] v` with
-/// `s = sin a`, `c = cos a` (MODEL.md section 3).
+/// `s = sin a`, `c = cos a` (docs/MODEL.md section 3).
 #[inline(always)]
 pub fn rotate_cw(s: f64, c: f64, v: Point2) -> Point2 {
     Point2 { x: c * v.x + s * v.y, y: c * v.y - s * v.x }
@@ -145,7 +145,7 @@ pub fn floor_to_i64(v: f64) -> i64 {
     t - ((v < t as f64) as i64)
 }
 
-/// The MODEL.md section 7 binning rule: `floor(v + 1e-10)`, so that a value
+/// The docs/MODEL.md section 7 binning rule: `floor(v + 1e-10)`, so that a value
 /// lying on a bin edge in exact arithmetic lands where exact arithmetic puts
 /// it despite rounding.
 #[inline(always)]

@@ -64,7 +64,7 @@ pub struct RobotParams {
 }
 
 impl RobotParams {
-    /// The prototype of the paper (MODEL.md section 2).
+    /// The prototype of the paper (docs/MODEL.md section 2).
     ///
     /// ```
     /// let p = vine_model::RobotParams::ucsb2021();
@@ -79,7 +79,7 @@ impl RobotParams {
             tendon_offset: 0.016,
             min_side_arc_ratio: 0.5,
             half_width: None,
-            // ASSUMPTION (MODEL.md 2): the paper does not give L_max.
+            // ASSUMPTION (docs/MODEL.md 2): the paper does not give L_max.
             max_length: 0.6,
             // Unset: the paper treats the lock length as arbitrary (Sec. V-A),
             // as does the reference workspace sampling. The prototype's guide
@@ -89,22 +89,22 @@ impl RobotParams {
             locking_body_diameter: 0.011,
             friction_mu: 0.594,
             friction_c: 3760.0,
-            // ASSUMPTION (MODEL.md 5): calibrated to the Discussion example.
+            // ASSUMPTION (docs/MODEL.md 5): calibrated to the Discussion example.
             friction_curvature_beta: 0.0199,
             // ASSUMPTION: the highest locking pressure tested (Sec. V-C).
             max_locking_pressure: 34_500.0,
-            // ASSUMPTION (MODEL.md 5): the paper gives no eversion pressure
+            // ASSUMPTION (docs/MODEL.md 5): the paper gives no eversion pressure
             // for the locking bodies; 14 kPa is the lowest body pressure of
             // its wrinkle tests (Sec. V-B), where the fabric tube stood
             // everted and stiff.
             min_locking_pressure: 14_000.0,
             wrinkle_offset: 3.0,
             growth_threshold: 34_500.0,
-            // ASSUMPTION (MODEL.md 6): 2 mm/s per kPa.
+            // ASSUMPTION (docs/MODEL.md 6): 2 mm/s per kPa.
             growth_rate: 2e-6,
             // ASSUMPTION: not given in the paper.
             tendon_reel_radius: 0.010,
-            // ASSUMPTION (MODEL.md 5).
+            // ASSUMPTION (docs/MODEL.md 5).
             tendon_friction_mu: 0.15,
             // ASSUMPTION: the Discussion's example pressure.
             hold_pressure: 28_000.0,
@@ -134,7 +134,7 @@ impl RobotParams {
         self.half_width.unwrap_or(self.body_diameter / 2.0 + self.locking_body_diameter)
     }
 
-    /// Largest contraction fraction c_max = 1 - rho (MODEL.md section 7).
+    /// Largest contraction fraction c_max = 1 - rho (docs/MODEL.md section 7).
     #[inline]
     pub fn max_contraction(&self) -> f64 {
         1.0 - self.min_side_arc_ratio
@@ -162,7 +162,7 @@ impl RobotParams {
             }
         }
         // The body must be able to take its tightest bend without folding
-        // into itself: w < R_min (self-collision, model section 7a).
+        // into itself: w < R_min (self-collision, docs/MODEL.md section 7a).
         crate::selfcollision::SelfRule::new(self)?;
         Ok(())
     }

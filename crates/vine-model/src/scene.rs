@@ -1,5 +1,5 @@
 //! Scenes: obstacles, the base pose and the region of interest
-//! (MODEL.md sections 7 and 8), and the point tests the reference collision
+//! (docs/MODEL.md sections 7 and 8), and the point tests the reference collision
 //! check uses.
 //!
 //! Obstacles are closed sets: line segments, axis-aligned rectangles and
@@ -149,7 +149,7 @@ impl Obstacle {
     }
 }
 
-/// Which tip positions count (MODEL.md section 7). Tests are strict: a tip
+/// Which tip positions count (docs/MODEL.md section 7). Tests are strict: a tip
 /// on the boundary does not count.
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -244,7 +244,7 @@ impl Scene {
     /// Names of the built-in scenes.
     pub const BUILT_IN: &'static [&'static str] = &["free", "wall_gap", "overhead"];
 
-    /// A built-in scene by name (MODEL.md section 8).
+    /// A built-in scene by name (docs/MODEL.md section 8).
     pub fn built_in(name: &str) -> Option<Scene> {
         let seg = |ax, ay, bx, by| Obstacle::Segment { a: Point2::new(ax, ay), b: Point2::new(bx, by) };
         let inf = f64::INFINITY;
@@ -364,7 +364,7 @@ impl Scene {
     }
 
     /// The reference collision test of a chain of arcs (robot frame): every
-    /// sample point of every segment (MODEL.md section 7) clear by w.
+    /// sample point of every segment (docs/MODEL.md section 7) clear by w.
     pub fn chain_clear(&self, arcs: &[crate::Arc], w: f64, spacing: f64) -> bool {
         if self.obstacles.is_empty() {
             return true;

@@ -1,4 +1,4 @@
-//! Robot state and lock events (MODEL.md section 4).
+//! Robot state and lock events (docs/MODEL.md section 4).
 //!
 //! The robot is a locked prefix of segments plus one free distal segment.
 //! Grow, steer, lock, unlock and retract are transitions that refuse what the
@@ -291,7 +291,7 @@ impl RobotState {
     /// Evert `dl` (m, > 0) more into the free segment while steering it, so
     /// that it ends with tendon displacements `tendons`. The displacements
     /// move in proportion to the growth, so a segment grown from nothing
-    /// keeps one curvature throughout: MODEL.md section 4's "each segment
+    /// keeps one curvature throughout: docs/MODEL.md section 4's "each segment
     /// grows at its final curvature". The limits are linear in (length,
     /// displacement), so a valid start and end make every state between
     /// them valid.

@@ -1,5 +1,5 @@
 //! Statics: wrinkle tension, locking friction, tendon capstan friction and
-//! the hold check (MODEL.md section 5; the paper's Sec. IV-B, IV-C and VI).
+//! the hold check (docs/MODEL.md section 5; the paper's Sec. IV-B, IV-C and VI).
 //!
 //! Modelling choices written down here (the paper leaves them open):
 //! - A bend is held when the tension along the tendon line, from the tendon
@@ -33,7 +33,7 @@ pub fn wrinkle_tension(r: f64, main_pressure: f64, offset: f64) -> f64 {
 }
 
 /// Contact-loss factor g(kappa) = max(0, 1 - beta |kappa|) (the default
-/// ASSUMPTION of MODEL.md section 5).
+/// ASSUMPTION of docs/MODEL.md section 5).
 #[inline]
 pub fn curvature_factor(beta: f64, kappa: f64) -> f64 {
     (1.0 - beta * kappa.abs()).max(0.0)

@@ -1,4 +1,4 @@
-//! The known answers of MODEL.md, sections 3 and 5.
+//! The known answers of docs/MODEL.md, sections 3 and 5.
 
 use core::f64::consts::{FRAC_PI_2, PI};
 use vine_model::statics::{span_hold, wrinkle_tension};

@@ -32,7 +32,7 @@
 //! [`Plan`] serialises to JSON with, at top level: `schema`, `reachable`,
 //! `robot`, `scene`, `target` {`x_m`, `y_m`, `phi_deg`}, `tolerance`,
 //! `locks`, `segments` (base to tip: `material_length_m`, `tendon_a_m`,
-//! `tendon_b_m` are MODEL.md's L, dA, dB; bend, neutral length and curvature
+//! `tendon_b_m` are docs/MODEL.md's L, dA, dB; bend, neutral length and curvature
 //! are given for readers), `tip` (predicted), `tip_error`, `clearance_m`
 //! (null without obstacles), `hold` (per locked segment: required tension at
 //! the grow pressure, available friction, margin), `pressures` (hold, grow,

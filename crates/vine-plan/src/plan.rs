@@ -28,7 +28,7 @@ impl From<Pose> for PoseOut {
     }
 }
 
-/// A segment as the hardware sets it (MODEL.md section 3: L, dA, dB), with
+/// A segment as the hardware sets it (docs/MODEL.md section 3: L, dA, dB), with
 /// its geometry for readers.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SegmentOut {

@@ -275,7 +275,7 @@ struct Ctx<'a> {
 /// the workspace's reference 5 mm, since a plan is one real body.
 const PLAN_SELF_SPACING: f64 = 0.001;
 
-/// Whether a plan's body passes through itself (model section 7a, on
+/// Whether a plan's body passes through itself (docs/MODEL.md section 7a, on
 /// points every [`PLAN_SELF_SPACING`]); bodies whose headings span less
 /// than the rule's bound are clear without a look at their points.
 fn self_collides(rule: &SelfRule, arcs: &[Arc]) -> bool {

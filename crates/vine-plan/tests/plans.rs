@@ -266,7 +266,7 @@ fn long_robots_plan_onto_the_shelf() {
     }
 }
 
-/// No plan's body passes through itself (model section 7a), and targets
+/// No plan's body passes through itself (docs/MODEL.md section 7a), and targets
 /// near or behind the base that a self-free shape reaches are still planned
 /// (the grid: x -150..150 mm, y -150..40 mm, eight approach angles).
 #[test]

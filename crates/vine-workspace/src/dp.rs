@@ -11,7 +11,7 @@
 //! 1. layer 0 is the base; layer i holds the poses reachable with i
 //!    segments (an empty segment carries every state of layer i - 1 along);
 //! 2. every state of layer i - 1 is extended by every (length step,
-//!    fraction) of MODEL.md section 7's grid that fits the remaining length,
+//!    fraction) of docs/MODEL.md section 7's grid that fits the remaining length,
 //!    each extension checked with the same collision rule as the enumeration
 //!    (a prefix that collides is never extended, so the check is the whole
 //!    body's);
@@ -114,7 +114,7 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
     });
     // The last segments, counted as `final_segment` counts what it keeps:
     // every (j, m) left, and the empty segment n_c times (its duplicates, as
-    // MODEL.md counts them), so `kept <= samples` always.
+    // docs/MODEL.md counts them), so `kept <= samples` always.
     evaluated += last.iter().map(|s| ((spec.nl - s.used) as u64 + (s.used > 0) as u64) * spec.nc as u64).sum::<u64>();
     let layer_sizes = layers.iter().map(Vec::len).collect();
     let outcome = ctx.finish(acc, evaluated)?;

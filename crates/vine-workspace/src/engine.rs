@@ -1,4 +1,4 @@
-//! The fast engine for MODEL.md section 7's enumeration: exact counts, far
+//! The fast engine for docs/MODEL.md section 7's enumeration: exact counts, far
 //! fewer operations than the reference loop.
 //!
 //! How it keeps the counts exact while skipping work:
@@ -20,7 +20,7 @@
 //!   the depth-first enumeration prunes colliding prefixes.
 //! - A segment of length zero is the same for every fraction: it is
 //!   enumerated once and counted n_c times (`samples` and `kept` count
-//!   duplicates, as MODEL.md asks).
+//!   duplicates, as docs/MODEL.md asks).
 //! - In scenes with a region of interest, an arc whose bounding disk misses
 //!   the region is skipped before any tip is computed.
 
@@ -102,7 +102,7 @@ pub struct Representative {
 /// What a run produces.
 #[derive(Clone, Debug)]
 pub struct Outcome {
-    /// MODEL.md section 7's metrics.
+    /// docs/MODEL.md section 7's metrics.
     pub metrics: Metrics,
     /// The reached (cell, bin) pairs.
     pub poses: PoseSet,

@@ -1,4 +1,4 @@
-//! MODEL.md section 7's sampling grid and metric binning, as the shared
+//! docs/MODEL.md section 7's sampling grid and metric binning, as the shared
 //! arithmetic every engine uses (so that they agree exactly).
 
 use vine_model::math::{bin_floor, to_deg, wrap_degrees};
@@ -48,7 +48,7 @@ impl SampleGrid {
     }
 }
 
-/// Cell and heading-bin arithmetic of MODEL.md section 7.
+/// Cell and heading-bin arithmetic of docs/MODEL.md section 7.
 ///
 /// cell = floor(x / h + 1e-10), computed as `x * (1/h)`; bin =
 /// floor(wrap(phi) / delta + 1e-10) with wrap into [-180, 180) degrees, the

@@ -2,7 +2,7 @@
 //!
 //! Reachable tip positions and approach angles of a shape-locking vine
 //! robot, with and without lock events, in free space and around obstacles:
-//! MODEL.md section 7's reference sampling and metrics, computed exactly and
+//! docs/MODEL.md section 7's reference sampling and metrics, computed exactly and
 //! fast.
 //!
 //! ```
@@ -39,7 +39,7 @@ pub struct Computed {
     pub outcome: Outcome,
     /// States per propagation layer (empty for enumeration).
     pub layer_sizes: Vec<usize>,
-    /// The sample count of MODEL.md's full grid for this spec.
+    /// The sample count of docs/MODEL.md's full grid for this spec.
     pub grid_samples: u128,
 }
 

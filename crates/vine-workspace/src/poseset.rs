@@ -1,5 +1,5 @@
 //! The set of reached (cell, heading bin) pairs, as a bitset over a bounded
-//! window of cells, and the metrics MODEL.md section 7 defines over it.
+//! window of cells, and the metrics docs/MODEL.md section 7 defines over it.
 
 use serde::Serialize;
 
@@ -197,7 +197,7 @@ fn count_bits(words: &[u64], start: usize, len: usize) -> u32 {
     n
 }
 
-/// MODEL.md section 7's metrics of one run.
+/// docs/MODEL.md section 7's metrics of one run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Metrics {
     /// Samples enumerated (duplicates included).

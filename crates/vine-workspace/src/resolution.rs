@@ -1,4 +1,4 @@
-//! Automatic resolution (MODEL.md section 7b): refine the sampling grid
+//! Automatic resolution (docs/MODEL.md section 7b): refine the sampling grid
 //! until the metrics stop changing.
 //!
 //! The reference grid makes tools comparable, but at long lengths the tips

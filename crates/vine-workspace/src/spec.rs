@@ -8,7 +8,7 @@ use vine_model::units::number_text;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum CollisionMode {
-    /// MODEL.md section 7: points every `spacing` along every segment at
+    /// docs/MODEL.md section 7: points every `spacing` along every segment at
     /// distance >= w from every obstacle. The default; comparable with other
     /// tools.
     #[default]
@@ -23,7 +23,7 @@ pub enum CollisionMode {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// Every sample of MODEL.md section 7's grid (exact counts); the cost
+    /// Every sample of docs/MODEL.md section 7's grid (exact counts); the cost
     /// grows as (nl nc)^(k+1).
     #[default]
     Enumerate,
@@ -32,7 +32,7 @@ pub enum Method {
     Propagate,
 }
 
-/// A workspace computation: MODEL.md section 7's grid and metrics.
+/// A workspace computation: docs/MODEL.md section 7's grid and metrics.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct WorkspaceSpec {
     /// Lock events k (k + 1 segments).
@@ -56,7 +56,7 @@ pub struct WorkspaceSpec {
     pub dp_cell: Option<f64>,
     /// Propagation: heading bin of the intermediate pose grid (degrees).
     pub dp_bin_deg: f64,
-    /// Drop samples whose body passes through itself (model section 7a);
+    /// Drop samples whose body passes through itself (docs/MODEL.md section 7a);
     /// `false` gives the counts without the rule (vine before 2026-12-16).
     pub self_collision: bool,
 }
@@ -150,7 +150,7 @@ impl WorkspaceSpec {
 
     /// Number of samples the grid enumerates: with lengths summing to 1..=n_L
     /// over k + 1 segments (j >= 1 for k = 0) times n_c^(k+1), duplicates
-    /// included (MODEL.md section 7).
+    /// included (docs/MODEL.md section 7).
     pub fn samples(&self) -> u128 {
         let k = self.locks as u128;
         let nl = self.nl as u128;

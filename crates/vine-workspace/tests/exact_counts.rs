@@ -1,4 +1,4 @@
-//! The fast engine against the slow loop written straight from MODEL.md:
+//! The fast engine against the slow loop written straight from docs/MODEL.md:
 //! identical metrics on small grids, serial and parallel alike.
 
 use vine_model::scene::{Obstacle, Region};

@@ -1,4 +1,4 @@
-//! The automatic resolution (MODEL.md section 7b): it converges, reports
+//! The automatic resolution (docs/MODEL.md section 7b): it converges, reports
 //! its grids, and its grids are nested, so counts only grow.
 
 use vine_model::scene::{Obstacle, Region};

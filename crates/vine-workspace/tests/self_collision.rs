@@ -1,4 +1,4 @@
-//! Self-collision (model section 7a): the engines against the plain rule,
+//! Self-collision (docs/MODEL.md section 7a): the engines against the plain rule,
 //! the known answer, and the counts without the rule (vine before 2026-12-16) with it off.
 
 use vine_model::selfcollision::{SelfRule, chain_self_collides};

@@ -29,7 +29,7 @@ pub enum Command {
     /// Show or check a robot (a preset name or a robot file).
     #[command(subcommand)]
     Robot(RobotCommand),
-    /// Reachable positions and approach angles (MODEL.md section 7 metrics).
+    /// Reachable positions and approach angles (docs/MODEL.md section 7 metrics).
     Workspace(WorkspaceArgs),
     /// Show or check a scene (a built-in name or a scene file).
     #[command(subcommand)]
@@ -98,7 +98,7 @@ pub struct WorkspaceArgs {
     #[arg(long, default_value_t = 1)]
     pub locks: u32,
     /// Length steps n_L (lengths j L_max / n_L). Without --nl and --nc an
-    /// enumeration refines its grid until the cells converge (model section
+    /// enumeration refines its grid until the cells converge (docs/MODEL.md section
     /// 7b) and reports the grid; with either, the reference grid: n_L 600,
     /// n_c 401 for no lock, n_L 120, n_c 81 otherwise.
     #[arg(long)]
@@ -115,11 +115,11 @@ pub struct WorkspaceArgs {
     /// Collision sample spacing along each segment (reference rule).
     #[arg(long, default_value = "5mm", value_parser = quantity::positive_length, allow_hyphen_values = true)]
     pub spacing: f64,
-    /// Collision rule: reference (MODEL.md points every --spacing) or exact
+    /// Collision rule: reference (docs/MODEL.md points every --spacing) or exact
     /// (the continuous body).
     #[arg(long, value_enum, default_value_t = CollisionArg::Reference)]
     pub collision: CollisionArg,
-    /// Self-collision (model section 7a): drop bodies that pass through
+    /// Self-collision (docs/MODEL.md section 7a): drop bodies that pass through
     /// themselves; off gives the counts without the rule (vine before 2026-12-16).
     #[arg(long = "self-collision", value_enum, default_value_t = OnOff::On)]
     pub self_collision: OnOff,
@@ -159,7 +159,7 @@ pub struct WorkspaceArgs {
 /// Collision rules.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CollisionArg {
-    /// Points every --spacing along each segment (MODEL.md section 7).
+    /// Points every --spacing along each segment (docs/MODEL.md section 7).
     Reference,
     /// The continuous body.
     Exact,

@@ -1,5 +1,5 @@
 //! `vine bench`: the engines against their targets and against a plain loop
-//! written straight from MODEL.md, timed in the same run.
+//! written straight from docs/MODEL.md, timed in the same run.
 
 use std::time::Instant;
 
@@ -148,7 +148,7 @@ struct PlanRow {
 }
 
 /// Planner timings; the baseline is what one would do without the exact
-/// inverse kinematics: search MODEL.md's one-lock grid (n_L 120, n_c 81)
+/// inverse kinematics: search docs/MODEL.md's one-lock grid (n_L 120, n_c 81)
 /// for the sample nearest the target.
 fn plan(a: BenchArgs) -> Result<()> {
     use vine_model::Pose;

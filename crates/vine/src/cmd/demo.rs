@@ -17,7 +17,7 @@ use crate::output::{sig3, write_json};
 use crate::progress::Bar;
 
 /// The study's specs: the reference grid of each lock count, which for
-/// k <= 1 is the first grid of the automatic refinement (model section 7b)
+/// k <= 1 is the first grid of the automatic refinement (docs/MODEL.md section 7b)
 /// and for k >= 2 the propagation's grid.
 fn spec(locks: u32) -> WorkspaceSpec {
     let (nl, nc) = reference_grid(locks);
@@ -134,7 +134,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
 
 fn markdown(robot: &RobotParams, reports: &[&CaseReport], cases: &[(String, Vec<Case>)]) -> String {
     let mut s = format!(
-        "# Workspace metrics (MODEL.md section 7)\n\nRobot `{}` ({}); cells 5 mm, heading bins 5 deg, reference collision rule \
+        "# Workspace metrics (docs/MODEL.md section 7)\n\nRobot `{}` ({}); cells 5 mm, heading bins 5 deg, reference collision rule \
          (points every 5 mm at >= {} mm from obstacles), self-collision on. Propagation rows (k >= 2) are an inner approximation.\n\n\
          {}\n\n\
          | scene | mode | n_L | n_c | grid | method | samples | kept | cells | area (m^2) | pose bins | mean heading span (deg) | dexterous cells | time (s) | peak (MB) |\n\
@@ -144,14 +144,14 @@ fn markdown(robot: &RobotParams, reports: &[&CaseReport], cases: &[(String, Vec<
         sig3(robot.half_width() * 1e3),
         if reports.iter().any(|r| r.resolution.is_some()) {
             format!(
-                "Grids: for k <= 1 vine chose each grid by refinement (model section 7b): from the reference grid it \
+                "Grids: for k <= 1 vine chose each grid by refinement (docs/MODEL.md section 7b): from the reference grid it \
                  doubled n_L and n_c - 1 until the cells changed by under 0.5 % from one grid to the next, or until the \
                  next grid would pass {:.0e} samples in all (then the row says NOT converged). The `grid` column gives the \
                  last change; `vine workspace --nl N --nc M` reproduces any row exactly.",
                 DEFAULT_MAX_SAMPLES as f64
             )
         } else {
-            "Grids: the reference grids (`vine demo --grid reference`), fixed; they undercount, see model section 7b."
+            "Grids: the reference grids (`vine demo --grid reference`), fixed; they undercount, see docs/MODEL.md section 7b."
                 .to_string()
         }
     );

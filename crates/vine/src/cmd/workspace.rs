@@ -48,7 +48,7 @@ pub struct CaseReport {
     pub nl: u32,
     /// n_c.
     pub nc: u32,
-    /// MODEL.md section 7's metrics, at top level in the JSON. For
+    /// docs/MODEL.md section 7's metrics, at top level in the JSON. For
     /// propagation `samples` counts the segment candidates it evaluated.
     #[serde(flatten)]
     pub metrics: Metrics,
@@ -71,7 +71,7 @@ pub struct CaseReport {
     pub delta_deg: f64,
     /// Collision sample spacing (m).
     pub spacing_m: f64,
-    /// Samples of MODEL.md's full grid for this spec.
+    /// Samples of docs/MODEL.md's full grid for this spec.
     pub grid_samples: f64,
     /// Threads used.
     pub threads: usize,
@@ -84,7 +84,7 @@ pub struct CaseReport {
     /// A kept sample deep in the region.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub representative: Option<RepOut>,
-    /// The automatic resolution's grids (model section 7b), when the grid
+    /// The automatic resolution's grids (docs/MODEL.md section 7b), when the grid
     /// was chosen by refinement; `nl`, `nc` and the metrics are its last.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub resolution: Option<Resolution>,
@@ -100,7 +100,7 @@ pub struct Named<'a, T> {
 
 /// Run one case and describe it; warnings about values that defeat a check
 /// go to stderr first. With `auto`, `spec`'s grid is the first of a
-/// converging refinement (model section 7b) and the report is of the last.
+/// converging refinement (docs/MODEL.md section 7b) and the report is of the last.
 pub fn run_case(
     robot: Named<RobotParams>,
     scene: Named<Scene>,
@@ -279,7 +279,7 @@ pub fn run(a: WorkspaceArgs) -> Result<()> {
         witnesses: 1,
         memory_limit: Some(a.max_memory),
     };
-    // No grid given: an enumeration converges (model section 7b); a
+    // No grid given: an enumeration converges (docs/MODEL.md section 7b); a
     // propagation has its own pose grid and keeps the reference one.
     let auto = (a.nl.is_none() && a.nc.is_none() && spec.method == Method::Enumerate).then(AutoGrid::default);
     let (c, report) = run_case(
