@@ -535,59 +535,6 @@ impl Figure for SceneWorkspace<'_> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn pts(n: usize) -> Vec<HeadingPoint> {
-        (0..n).map(|i| HeadingPoint { x: i as f64, y: 0.0, phi_deg: 0.0 }).collect()
-    }
-
-    #[test]
-    fn strided_subset_is_even_and_deterministic() {
-        let p = pts(10);
-        let xs: Vec<f64> = strided(&p, 4).map(|p| p.x).collect();
-        assert_eq!(xs, vec![0.0, 2.0, 5.0, 7.0]);
-        assert_eq!(strided(&p, 100).count(), 10);
-        assert_eq!(strided(&p, 0).count(), 0);
-        assert_eq!(strided(&[], 5).count(), 0);
-        let big = pts(1_234_567);
-        let a: Vec<f64> = strided(&big, 20_000).map(|p| p.x).collect();
-        let b: Vec<f64> = strided(&big, 20_000).map(|p| p.x).collect();
-        assert_eq!(a.len(), 20_000);
-        assert_eq!(a, b);
-        assert!(a.windows(2).all(|w| w[1] > w[0]));
-    }
-
-    #[test]
-    fn labels_say_when_subsampled() {
-        assert_eq!(series_label("locking", 1_234_567, 20_000), "locking (20000 of 1234567 poses)");
-        assert_eq!(series_label("non-locking", 12, 20_000), "non-locking (12 poses)");
-    }
-
-    #[test]
-    fn simplify_keeps_corners_and_ends() {
-        let line: Vec<(f64, f64)> = (0..=100).map(|i| (i as f64, 0.0)).collect();
-        assert_eq!(simplify(&line, 0.1), vec![(0.0, 0.0), (100.0, 0.0)]);
-        let mut corner = line.clone();
-        corner.extend((1..=50).map(|i| (100.0, i as f64)));
-        assert_eq!(simplify(&corner, 0.1), vec![(0.0, 0.0), (100.0, 0.0), (100.0, 50.0)]);
-        assert_eq!(simplify(&[(1.0, 2.0)], 0.1), vec![(1.0, 2.0)]);
-    }
-
-    #[test]
-    fn wall_gap_region_is_one_vertical_line() {
-        let scene = Scene::built_in("wall_gap").unwrap();
-        let r = Bounds { x0: -300.0, x1: 300.0, y0: -100.0, y1: 800.0 };
-        let e = region_edges(&scene.region, &r);
-        assert_eq!(e.len(), 1);
-        let ((x0, y0), (x1, y1)) = e[0];
-        assert!((x0 + 150.0).abs() < 1e-9 && (x1 + 150.0).abs() < 1e-9);
-        assert!((y0 + 100.0).abs() < 1e-6 && (y1 - 800.0).abs() < 1e-6);
-        assert!(region_edges(&Region::All, &r).is_empty());
-    }
-}
-
 /// Bodies: each as a translucent band of its width (so its clearance shows),
 /// its centreline over a white halo, a dot at the tip, and a black bar
 /// across the body where each lock ends (one legend entry "lock end").
@@ -689,4 +636,57 @@ fn band_polygon(pts: &[(f64, f64)], w: f64) -> Vec<(f64, f64)> {
         })
         .collect();
     left.chain(right).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pts(n: usize) -> Vec<HeadingPoint> {
+        (0..n).map(|i| HeadingPoint { x: i as f64, y: 0.0, phi_deg: 0.0 }).collect()
+    }
+
+    #[test]
+    fn strided_subset_is_even_and_deterministic() {
+        let p = pts(10);
+        let xs: Vec<f64> = strided(&p, 4).map(|p| p.x).collect();
+        assert_eq!(xs, vec![0.0, 2.0, 5.0, 7.0]);
+        assert_eq!(strided(&p, 100).count(), 10);
+        assert_eq!(strided(&p, 0).count(), 0);
+        assert_eq!(strided(&[], 5).count(), 0);
+        let big = pts(1_234_567);
+        let a: Vec<f64> = strided(&big, 20_000).map(|p| p.x).collect();
+        let b: Vec<f64> = strided(&big, 20_000).map(|p| p.x).collect();
+        assert_eq!(a.len(), 20_000);
+        assert_eq!(a, b);
+        assert!(a.windows(2).all(|w| w[1] > w[0]));
+    }
+
+    #[test]
+    fn labels_say_when_subsampled() {
+        assert_eq!(series_label("locking", 1_234_567, 20_000), "locking (20000 of 1234567 poses)");
+        assert_eq!(series_label("non-locking", 12, 20_000), "non-locking (12 poses)");
+    }
+
+    #[test]
+    fn simplify_keeps_corners_and_ends() {
+        let line: Vec<(f64, f64)> = (0..=100).map(|i| (i as f64, 0.0)).collect();
+        assert_eq!(simplify(&line, 0.1), vec![(0.0, 0.0), (100.0, 0.0)]);
+        let mut corner = line.clone();
+        corner.extend((1..=50).map(|i| (100.0, i as f64)));
+        assert_eq!(simplify(&corner, 0.1), vec![(0.0, 0.0), (100.0, 0.0), (100.0, 50.0)]);
+        assert_eq!(simplify(&[(1.0, 2.0)], 0.1), vec![(1.0, 2.0)]);
+    }
+
+    #[test]
+    fn wall_gap_region_is_one_vertical_line() {
+        let scene = Scene::built_in("wall_gap").unwrap();
+        let r = Bounds { x0: -300.0, x1: 300.0, y0: -100.0, y1: 800.0 };
+        let e = region_edges(&scene.region, &r);
+        assert_eq!(e.len(), 1);
+        let ((x0, y0), (x1, y1)) = e[0];
+        assert!((x0 + 150.0).abs() < 1e-9 && (x1 + 150.0).abs() < 1e-9);
+        assert!((y0 + 100.0).abs() < 1e-6 && (y1 - 800.0).abs() < 1e-6);
+        assert!(region_edges(&Region::All, &r).is_empty());
+    }
 }
