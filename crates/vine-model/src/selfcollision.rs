@@ -37,7 +37,7 @@ use alloc::vec::Vec;
 
 use crate::FieldError;
 use crate::kinematics::{Arc, advance, sample_intervals};
-use crate::math::{Point2, Pose, sin_cos};
+use crate::math::{Point2, Pose, floor_to_i64, sin_cos};
 use crate::params::RobotParams;
 use crate::units::number_text;
 
@@ -226,6 +226,13 @@ fn with_start_collides(rule: &SelfRule, arc: Arc, q: u32, q_max: u32) -> bool {
 /// forbidden stretches of arc length along that arc: every arc of one
 /// curvature from one pose is then tested against the earlier body by a
 /// look at a few intervals.
+///
+/// Work is split in two: [`SelfScreen::prepare`] does everything that does
+/// not depend on the new arc's curvature once per pose (the body points in
+/// the pose's frame, their distance and arc-length activation, and a filter
+/// by the longest arc and largest turn to come), and [`SelfScreen::screen`]
+/// then finds the intervals for one curvature from the few points left.
+/// [`SelfScreen::reset`] is the two in one.
 #[derive(Clone, Debug, Default)]
 pub struct SelfScreen {
     /// Forbidden open intervals (lo, hi) of arc length t along the new arc,
@@ -233,121 +240,383 @@ pub struct SelfScreen {
     intervals: Vec<(f64, f64)>,
     /// The smallest `lo`: arcs shorter than this are clear.
     clear_below: f64,
+    /// Arcs at least this long have a sample point in a forbidden interval.
+    blocked_from: f64,
+    /// The prepared body points that some arc of the block may reach, in
+    /// body order.
+    near: Vec<Near>,
+    /// The body's heading range and the pose's heading.
+    headings: (f64, f64),
+    phi: f64,
+    /// The sample spacing of the new arcs.
+    spacing: f64,
+    /// The longest arc `prepare` was told of (a debugging check).
+    max_len: f64,
+    /// Scratch of `screen`: the points that pass the cheap tests (position
+    /// in the arc's frame, mirrored to kappa > 0, and t0), then their circle
+    /// quantities.
+    cand: Vec<(f64, f64, f64)>,
+    circ: Vec<Circ>,
+}
+
+/// A candidate point against the new arc's circle (see
+/// `SelfScreen::push_circle`): q relative to the centre (x negated), the
+/// squared-distance margin, sin^2 of the half window, its root and an
+/// approximate angle.
+#[derive(Clone, Copy, Debug, Default)]
+struct Circ {
+    ex: f64,
+    ey: f64,
+    inside: f64,
+    sin2: f64,
+    sq: f64,
+    aq: f64,
+    /// The approximate half angle of the window, asin(sq) to within 1e-7.
+    hq: f64,
+    /// Where its first approximate window starts (infinite without one).
+    first: f64,
+}
+
+/// A body point as [`SelfScreen::screen`] needs it: everything about it
+/// that does not depend on the new arc's curvature.
+#[derive(Clone, Copy, Debug)]
+struct Near {
+    /// Position in the new arc's frame (start at the origin heading +y).
+    local: Point2,
+    /// Squared distance from the pose, and the distance.
+    d2: f64,
+    dist: f64,
+    /// Arc-length activation: the new arc's points closer than this along
+    /// it are less than pi R_min from this point along the body.
+    t0: f64,
+    /// The smallest `t0` of this and every later point.
+    t0_rest: f64,
+    /// The curvatures whose circle from the pose passes within lim of the
+    /// point lie in (k_lo, k_hi), slightly widened (every curvature when
+    /// the point is within lim of the pose).
+    k_lo: f64,
+    k_hi: f64,
+    /// Whether the body from here to its end already turns through
+    /// alpha_min (then no turn of the new arc is needed).
+    wide: bool,
+    /// The turn the new arc needs to reach alpha_min: kappa t >= need_pos
+    /// for kappa > 0, -kappa t >= need_neg for kappa < 0.
+    need_pos: f64,
+    need_neg: f64,
+}
+
+/// Pairs closer than pi R_min along the body never collide (Schur; the
+/// chord there is at least 2 w, and the rule needs 2 w - 1 nm), so that, not
+/// s_ex, is where a point becomes active.
+#[inline]
+fn apart(rule: &SelfRule) -> f64 {
+    (core::f64::consts::PI * rule.r_min - EDGE).max(rule.s_ex - EDGE)
 }
 
 impl SelfScreen {
     /// Screen the arc of curvature `kappa` and neutral length up to `len`
-    /// starting at `pose` (the end of `body`) against `body`.
-    pub fn reset(&mut self, rule: &SelfRule, body: &Body, pose: Pose, kappa: f64, len: f64) {
-        self.intervals.clear();
-        self.clear_below = f64::INFINITY;
-        let turn = kappa * len;
-        let (h_lo, h_hi) = body.headings;
-        let lo = h_lo.min(pose.phi).min(pose.phi + turn);
-        let hi = h_hi.max(pose.phi).max(pose.phi + turn);
-        if !rule.may_collide(hi - lo) {
-            return;
-        }
+    /// starting at `pose` (the end of `body`) against `body`, for arcs
+    /// sampled every `spacing` ([`SelfScreen::prepare`] then
+    /// [`SelfScreen::screen`]).
+    pub fn reset(&mut self, rule: &SelfRule, body: &Body, pose: Pose, kappa: f64, len: f64, spacing: f64) {
+        self.prepare(rule, body, pose, len, f64::INFINITY, spacing);
+        self.screen(rule, kappa, len);
+    }
+
+    /// Prepare to screen arcs from `pose` (the end of `body`) against
+    /// `body`: every later [`SelfScreen::screen`] must have a neutral length
+    /// at most `max_len` and a turn |kappa len| at most `max_turn`, and its
+    /// arcs are sampled every `spacing`.
+    pub fn prepare(&mut self, rule: &SelfRule, body: &Body, pose: Pose, max_len: f64, max_turn: f64, spacing: f64) {
+        self.near.clear();
+        self.headings = body.headings;
+        self.phi = pose.phi;
+        self.spacing = spacing;
+        self.max_len = max_len;
         let lim = rule.two_w - EDGE;
-        let reach = len + lim;
+        let reach = max_len + lim;
+        let apart = apart(rule);
+        // A hair of slack: `screen` compares need / kappa with len, this
+        // compares need with kappa len.
+        let turn = max_turn * (1.0 + 1e-9) + 1e-12;
         let (s, c) = sin_cos(pose.phi);
-        // Pairs closer than pi R_min along the body never collide (Schur;
-        // the chord there is at least 2 w, and the rule needs 2 w - 1 nm),
-        // so that, not s_ex, is where a point becomes active.
-        let apart = (core::f64::consts::PI * rule.r_min - EDGE).max(rule.s_ex - EDGE);
-        let [bx0, bx1, by0, by1] = arc_bounds(kappa, len);
-        let (bx0, bx1, by0, by1) = (bx0 - lim, bx1 + lim, by0 - lim, by1 + lim);
         for (bp, &(slo, shi)) in body.points.iter().zip(&body.suffix) {
-            let mut t0 = (bp.s + apart - body.s_end).max(0.0);
-            // The body must also turn through alpha_min between the two
-            // points; the new arc's headings run monotonically from pose.phi.
-            if shi - slo < rule.alpha_min {
-                let need = if kappa > 0.0 {
-                    (slo + rule.alpha_min - pose.phi) / kappa
-                } else if kappa < 0.0 {
-                    (pose.phi - (shi - rule.alpha_min)) / -kappa
-                } else {
-                    f64::INFINITY
-                };
-                t0 = t0.max(need);
-            }
-            if t0 > len {
+            let t0 = (bp.s + apart - body.s_end).max(0.0);
+            if t0 > max_len {
+                // Arc lengths do not decrease along the body: nor does t0
+                // (up to a rounding at a segment's end, so go on).
                 continue;
             }
+            let wide = shi - slo >= rule.alpha_min;
+            let need_pos = slo + rule.alpha_min - pose.phi;
+            let need_neg = pose.phi - (shi - rule.alpha_min);
+            if !wide && need_pos.min(need_neg) > turn {
+                continue; // no arc of the block turns enough
+            }
             let d = Point2::new(bp.p.x - pose.x, bp.p.y - pose.y);
-            if d.x * d.x + d.y * d.y >= reach * reach {
+            let d2 = d.x * d.x + d.y * d.y;
+            // An arc is no shorter than its chord: a point this far is never
+            // within lim of an arc of at most max_len.
+            if d2 >= reach * reach {
                 continue;
             }
             // In the arc's own frame: it starts at the origin heading +y and
             // curves toward +x for kappa > 0 (the frame of `Arc::point_at`).
             let local = Point2::new(c * d.x - s * d.y, s * d.x + c * d.y);
+            let (k_lo, k_hi) = ring(local, d2, lim);
+            self.near.push(Near {
+                local,
+                d2,
+                dist: libm::sqrt(d2),
+                t0,
+                t0_rest: t0,
+                k_lo,
+                k_hi,
+                wide,
+                need_pos,
+                need_neg,
+            });
+        }
+        let mut rest = f64::INFINITY;
+        for n in self.near.iter_mut().rev() {
+            rest = rest.min(n.t0);
+            n.t0_rest = rest;
+        }
+    }
+
+    /// Screen the arc of curvature `kappa` and neutral length up to `len`
+    /// (within the bounds given to [`SelfScreen::prepare`]).
+    pub fn screen(&mut self, rule: &SelfRule, kappa: f64, len: f64) {
+        debug_assert!(len <= self.max_len);
+        self.intervals.clear();
+        self.clear_below = f64::INFINITY;
+        self.blocked_from = f64::INFINITY;
+        let turn = kappa * len;
+        let (h_lo, h_hi) = self.headings;
+        let phi = self.phi;
+        let lo = h_lo.min(phi).min(phi + turn);
+        let hi = h_hi.max(phi).max(phi + turn);
+        if self.near.is_empty() || !rule.may_collide(hi - lo) {
+            return;
+        }
+        let lim = rule.two_w - EDGE;
+        let reach = len + lim;
+        let mut bounds = None;
+        let far = Chord::new(kappa);
+        // The ring test holds for circles of radius above lim only.
+        let ring_ok = kappa.abs() * lim < 1.0 - 1e-9;
+        // need / kappa > len for every need above this (rounding included).
+        let turn_hi = kappa.abs() * len * (1.0 + 1e-12);
+        let inv_k = 1.0 / kappa.abs();
+        let mut near = core::mem::take(&mut self.near);
+        for n in &near {
+            // The body must also turn through alpha_min between the two
+            // points; the new arc's headings run monotonically from phi.
+            // Along the body the heading range from a point to the end only
+            // shrinks, so `need` only grows: once it or every later t0 is past
+            // len, no later point is active either.
+            let need_hi = !n.wide
+                && (kappa == 0.0 || (kappa > 0.0 && n.need_pos > turn_hi) || (kappa < 0.0 && n.need_neg > turn_hi));
+            if n.t0_rest > len || need_hi {
+                break;
+            }
+            if ring_ok && !(kappa > n.k_lo && kappa < n.k_hi) {
+                continue; // the whole circle stays farther than lim
+            }
+            // (By a product, not a quotient: t0 only needs to be a lower
+            // bound, and pairs this close to it are 1e-9 rad short of
+            // alpha_min, far from colliding.)
+            let need = if n.wide {
+                f64::NEG_INFINITY
+            } else if kappa > 0.0 {
+                n.need_pos * inv_k
+            } else if kappa < 0.0 {
+                n.need_neg * inv_k
+            } else {
+                f64::INFINITY
+            };
+            let t0 = n.t0.max(need);
+            if t0 > len || n.d2 >= reach * reach {
+                continue;
+            }
+            let local = n.local;
+            let [bx0, bx1, by0, by1] = *bounds.get_or_insert_with(|| {
+                let [bx0, bx1, by0, by1] = arc_bounds(kappa, len);
+                [bx0 - lim, bx1 + lim, by0 - lim, by1 + lim]
+            });
             if local.x < bx0 || local.x > bx1 || local.y < by0 || local.y > by1 {
                 continue; // farther than lim from the arc's bounding box
             }
-            self.push_point(local, kappa, lim, t0, len);
+            if far.keeps_away(n.dist + lim, t0, len) {
+                continue;
+            }
+            if kappa == 0.0 {
+                self.push_line(local, lim, t0, len);
+            } else {
+                self.cand.push((if kappa > 0.0 { local.x } else { -local.x }, local.y, t0));
+            }
         }
-        self.clear_below = self.intervals.iter().map(|iv| iv.0).fold(f64::INFINITY, f64::min);
+        self.near = core::mem::take(&mut near);
+        let mut blocked = f64::INFINITY;
+        if !self.cand.is_empty() {
+            blocked = self.push_circle(kappa, lim, len);
+        }
+        let mut below = f64::INFINITY;
+        // An open interval wider than the sample step inside [0, ell] holds a
+        // sample point of every arc of neutral length ell: every arc reaching
+        // past its end collides.
+        let wide = self.wide();
+        for &(a, b) in &self.intervals {
+            below = below.min(a);
+            if b - a > wide {
+                blocked = blocked.min(b + 1e-12);
+            }
+        }
+        self.clear_below = below;
+        self.blocked_from = blocked;
     }
 
-    /// The open t-intervals in [t0, len] where the arc is within `lim` of `q`.
-    fn push_point(&mut self, q: Point2, kappa: f64, lim: f64, t0: f64, len: f64) {
-        // Clip the low end only: a point at t = len is a sample point, and
-        // clipping the open interval there would drop it.
-        let mut push = |a: f64, b: f64| {
-            let a = a.max(t0);
-            if a < b && a <= len {
-                self.intervals.push((a, b));
-            }
-        };
-        if kappa == 0.0 {
-            // Straight: the line x = 0.
-            let h2 = q.x * q.x;
-            if h2 < lim * lim {
-                let half = libm::sqrt(lim * lim - h2);
-                push(q.y - half, q.y + half);
-            }
-            return;
+    /// Push the open interval (a, b) clipped to start at t0, if it meets
+    /// [t0, len]. Clip the low end only: a point at t = len is a sample
+    /// point, and clipping the open interval there would drop it.
+    #[inline]
+    fn push(&mut self, a: f64, b: f64, t0: f64, len: f64) {
+        let a = a.max(t0);
+        if a < b && a <= len {
+            self.intervals.push((a, b));
         }
-        // Circle of radius R about (R, 0) (kappa > 0; mirrored for kappa < 0).
-        // The point at t is at angle a = |kappa| t from the start, seen from
-        // the centre, and |p(a) - q|^2 = (R - D)^2 + 4 R D sin^2((a - aq)/2)
-        // with D = |q - centre| and aq the angle of q. Written so that nothing
-        // cancels when R is huge (nearly straight arcs).
+    }
+
+    /// The open t-intervals in [t0, len] where the straight arc (the line
+    /// x = 0) is within `lim` of `q`.
+    fn push_line(&mut self, q: Point2, lim: f64, t0: f64, len: f64) {
+        let h2 = q.x * q.x;
+        if h2 < lim * lim {
+            let half = libm::sqrt(lim * lim - h2);
+            self.push(q.y - half, q.y + half, t0, len);
+        }
+    }
+
+    /// The open t-intervals in [t0, len] where the arc of curvature `kappa`
+    /// (not 0) is within `lim` of each candidate point, emptying the
+    /// candidates; returns an upper bound of where the arcs are blocked (see
+    /// [`SelfScreen::blocked_from`]), from the approximate windows.
+    ///
+    /// Circle of radius R about (R, 0) (kappa > 0; mirrored for kappa < 0).
+    /// The point at t is at angle a = |kappa| t from the start, seen from the
+    /// centre, and |p(a) - q|^2 = (R - D)^2 + 4 R D sin^2((a - aq)/2) with
+    /// D = |q - centre| and aq the angle of q. Written so that nothing
+    /// cancels when R is huge (nearly straight arcs).
+    ///
+    /// Three passes: the arithmetic of every candidate, in a loop without
+    /// branches so the square roots and divisions of different points
+    /// overlap; the windows of each, from an approximate angle and half
+    /// width with a bound on their error (no `asin`, no `atan2`); and the
+    /// exact windows of only the candidates whose approximate windows start
+    /// before the arcs are blocked anyway. A window that starts at or after
+    /// that point can only hold sample points of arcs that reach past it,
+    /// which are blocked by a window that is kept, so dropping it changes no
+    /// verdict, nor the smallest start.
+    fn push_circle(&mut self, kappa: f64, lim: f64, len: f64) -> f64 {
+        use core::f64::consts::PI;
         let r = 1.0 / kappa.abs();
-        let qx = if kappa > 0.0 { q.x } else { -q.x };
-        let qy = q.y;
-        let (ex, ey) = (r - qx, qy); // q relative to the centre, x negated
-        let dist = libm::sqrt(ex * ex + ey * ey);
-        let r_minus_d = (qx * (2.0 * r - qx) - qy * qy) / (r + dist);
-        let inside = lim * lim - r_minus_d * r_minus_d;
-        if inside <= 0.0 {
-            return;
-        }
-        let sin2 = inside / (4.0 * r * dist);
-        if sin2 >= 1.0 {
-            push(t0, len);
-            return;
-        }
-        let half = 2.0 * libm::asin(libm::sqrt(sin2)) * r;
-        let aq = libm::atan2(ey, ex); // 0 at the start point, increasing with t
-        let centre = if aq < 0.0 { aq + 2.0 * core::f64::consts::PI } else { aq } * r;
-        let period = 2.0 * core::f64::consts::PI * r;
-        // Every turn whose window can meet [t0, len].
-        let mut m = libm::floor((t0 - centre - half) / period);
-        loop {
-            let mid = centre + m * period;
-            if mid - half > len {
-                break;
+        let mut circ = core::mem::take(&mut self.circ);
+        circ.clear();
+        circ.extend(self.cand.iter().map(|&(qx, qy, _)| {
+            let (ex, ey) = (r - qx, qy); // q relative to the centre, x negated
+            let dist = libm::sqrt(ex * ex + ey * ey);
+            let r_minus_d = (qx * (2.0 * r - qx) - qy * qy) / (r + dist);
+            let inside = lim * lim - r_minus_d * r_minus_d;
+            let sin2 = inside / (4.0 * r * dist);
+            let sq = libm::sqrt(sin2.clamp(0.0, 1.0));
+            let cq = libm::sqrt((1.0 - sq) * (1.0 + sq));
+            Circ { ex, ey, inside, sin2, sq, aq: atan2_approx(ey, ex), hq: atan2_approx(sq, cq), first: 0.0 }
+        }));
+        let period = 2.0 * PI * r;
+        let inv_p = 1.0 / period;
+        let wide = self.wide();
+        // The approximate angles are within 1e-7 rad (3e-7 for centre plus
+        // twice the half angle); the rest is rounding.
+        let err = r * 1e-6 + 1e-11 * (1.0 + len + period);
+        let mut blocked = f64::INFINITY;
+        let cand = core::mem::take(&mut self.cand);
+        for (&(_, _, t0), c) in cand.iter().zip(circ.iter_mut()) {
+            c.first = f64::INFINITY;
+            if c.inside <= 0.0 {
+                continue;
             }
-            push(mid - half, mid + half);
-            m += 1.0;
+            if c.sin2 >= 1.0 {
+                self.push(t0, len, t0, len);
+                continue;
+            }
+            let half = 2.0 * c.hq * r;
+            let centre = if c.aq < 0.0 { c.aq + 2.0 * PI } else { c.aq } * r;
+            if !(half.is_finite() && centre.is_finite() && err.is_finite()) {
+                c.first = f64::NEG_INFINITY; // no bound: exact
+                continue;
+            }
+            // Every turn whose window can meet [t0, len], from one before.
+            let mut m = floor_to_i64((t0 - centre - half - err) * inv_p) as f64 - 1.0;
+            loop {
+                let mid = centre + m * period;
+                if mid - half - err > len {
+                    break;
+                }
+                if mid + half + err > t0 {
+                    c.first = c.first.min((mid - half - err).max(t0));
+                    // The exact window holds (lo, hi): a sample point of every
+                    // arc reaching past hi lies in it.
+                    let (lo, hi) = ((mid - half + err).max(t0), mid + half - err);
+                    if lo <= len && hi - lo > wide {
+                        blocked = blocked.min(hi + 1e-12);
+                    }
+                }
+                m += 1.0;
+            }
         }
+        for (&(_, _, t0), c) in cand.iter().zip(&circ) {
+            if c.first >= blocked {
+                continue;
+            }
+            let half = 2.0 * libm::asin(c.sq) * r;
+            let aq = libm::atan2(c.ey, c.ex); // 0 at the start point, increasing with t
+            let centre = if aq < 0.0 { aq + 2.0 * PI } else { aq } * r;
+            // Every turn whose window can meet [t0, len].
+            let mut m = floor_to_i64((t0 - centre - half) / period) as f64;
+            loop {
+                let mid = centre + m * period;
+                if mid - half > len {
+                    break;
+                }
+                self.push(mid - half, mid + half, t0, len);
+                m += 1.0;
+            }
+        }
+        self.cand = cand;
+        self.cand.clear();
+        self.circ = circ;
+        blocked
+    }
+
+    /// Intervals wider than this hold a sample point of every arc they lie
+    /// in: the sample step is at most `spacing`, up to rounding.
+    #[inline]
+    fn wide(&self) -> f64 {
+        self.spacing * (1.0 + 1e-6) + 1e-12
     }
 
     /// Arcs of this screen shorter than this neutral length are clear.
     #[inline]
     pub fn clear_below(&self) -> f64 {
         self.clear_below
+    }
+
+    /// Arcs of this screen at least this long (neutral length) are not
+    /// clear: a forbidden interval wider than the sample step lies inside
+    /// them.
+    #[inline]
+    pub fn blocked_from(&self) -> f64 {
+        self.blocked_from
     }
 
     /// Whether the arc of neutral length `ell` (sampled at
@@ -364,7 +633,7 @@ impl SelfScreen {
             // Is there an integer q in [0, Q] with a < ell q / Q < b?
             // Candidates next to a; confirm with the same arithmetic as the
             // sample points.
-            let first = libm::floor(a / step).max(0.0);
+            let first = (floor_to_i64(a / step) as f64).max(0.0);
             let mut q = first;
             while q <= q_max {
                 let t = ell * q / q_max;
@@ -379,6 +648,94 @@ impl SelfScreen {
             true
         })
     }
+}
+
+/// The curvatures kappa whose circle from the pose (through the origin,
+/// tangent to +y) passes within `lim` of `q` (at squared distance `d2`
+/// from the pose), as an open interval widened by a relative 1e-9.
+///
+/// For a circle of radius R > lim about (R, 0), |D - R| < lim with
+/// D^2 = d2 - 2 R q.x + R^2 is (R - lim)^2 < D^2 < (R + lim)^2, that is
+/// kappa (d2 - lim^2) within 2 (q.x -+ lim); kappa < 0 mirrors to the same
+/// bounds and kappa = 0 (the line x = 0) is their limit, |q.x| < lim.
+fn ring(q: Point2, d2: f64, lim: f64) -> (f64, f64) {
+    let den = d2 - lim * lim;
+    if den <= 1e-9 * lim * lim {
+        return (f64::NEG_INFINITY, f64::INFINITY);
+    }
+    let lo = 2.0 * (q.x - lim) / den;
+    let hi = 2.0 * (q.x + lim) / den;
+    let pad = 1e-9 * (lo.abs() + hi.abs()) + 1e-12;
+    (lo - pad, hi + pad)
+}
+
+/// The chord of the new arc from its start: `2 R sin(t / 2 R)` on a circle
+/// of radius R, `t` on a straight line.
+#[derive(Clone, Copy)]
+struct Chord {
+    /// |kappa| / 2 (0 when straight).
+    half_kappa: f64,
+    /// 2 R, and one turn 2 pi R (infinite when straight).
+    two_r: f64,
+    turn: f64,
+}
+
+impl Chord {
+    fn new(kappa: f64) -> Chord {
+        let k = kappa.abs();
+        if k == 0.0 {
+            Chord { half_kappa: 0.0, two_r: f64::INFINITY, turn: f64::INFINITY }
+        } else {
+            Chord { half_kappa: k / 2.0, two_r: 2.0 / k, turn: 2.0 * core::f64::consts::PI / k }
+        }
+    }
+
+    /// Whether the chord is at least `gap` (plus 1 nm) for every t in
+    /// `[t0, len]`: then a point at distance `gap - lim` from the start is
+    /// farther than `lim` (by the 1 nm, far more than any rounding of the
+    /// windows) from the arc there, by the triangle inequality.
+    #[inline]
+    fn keeps_away(&self, gap: f64, t0: f64, len: f64) -> bool {
+        let gap = gap + 1e-9;
+        if self.half_kappa == 0.0 {
+            return t0 >= gap;
+        }
+        let x = gap * self.half_kappa;
+        if x >= 1.0 {
+            return false;
+        }
+        // 2 R sin(t / 2 R) >= gap for t / 2 R in [asin x, pi - asin x], and
+        // asin x <= x + (pi/2 - 1) x^3: asin x - x = sum of c_k x^(2k+1),
+        // c_k > 0, so (asin x - x) / x^3 grows on [0, 1] to pi/2 - 1 at 1.
+        let a = self.two_r * (x + (core::f64::consts::FRAC_PI_2 - 1.0) * x * x * x) * (1.0 + 1e-12) + 1e-12;
+        t0 >= a && len <= self.turn - a
+    }
+}
+
+/// `atan2(y, x)` to within 1e-7 rad (Abramowitz and Stegun 4.4.49 on
+/// [0, 1], error at most 2e-8, folded to the other octants); NaN when both
+/// are zero.
+#[inline(always)]
+fn atan2_approx(y: f64, x: f64) -> f64 {
+    use core::f64::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let a = ax.min(ay) / ax.max(ay);
+    let z = a * a;
+    let mut p = a
+        * (1.0
+            + z * (-0.333_331_452_8
+                + z * (0.199_935_508_5
+                    + z * (-0.142_088_994_4
+                        + z * (0.106_562_639_3
+                            + z * (-0.075_289_640_0
+                                + z * (0.042_909_613_8 + z * (-0.016_165_736_7 + z * 0.002_866_225_7))))))));
+    if ay > ax {
+        p = FRAC_PI_2 - p;
+    }
+    if x < 0.0 {
+        p = PI - p;
+    }
+    if y < 0.0 { -p } else { p }
 }
 
 /// The bounding box `[x_min, x_max, y_min, y_max]` of the arc of curvature
@@ -548,7 +905,7 @@ mod tests {
             body.push(Pose::BASE, a1, 0.005);
             let pose = advance(Pose::BASE, &a1);
             let mut screen = SelfScreen::default();
-            screen.reset(&r, &body, pose, k2, l2);
+            screen.reset(&r, &body, pose, k2, l2, 0.005);
             let fast = !screen.clear(l2, 0.005);
             // Plain: cross pairs only (each arc on its own is tested apart;
             // the second arc's first point is the first arc's last).
@@ -562,5 +919,147 @@ mod tests {
         }
         assert!(collided > 100, "too few collisions to test: {collided}");
         assert_eq!(disagreements, 0);
+    }
+
+    /// Random numbers in [0, 1) for the tests (xorshift).
+    fn rng(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// The plain rule on the pairs of a body point and a point of `arc`
+    /// from `pose` (the body's end).
+    fn cross_plain(r: &SelfRule, body: &Body, pose: Pose, arc: Arc) -> bool {
+        let mut pts = Vec::new();
+        push_arc_points(&mut pts, pose, body.s_end, arc, 0.005);
+        body.points.iter().any(|a| pts.iter().any(|b| r.pair_collides(a.s, b.s, a.p.distance_squared(b.p))))
+    }
+
+    /// One preparation per pose, then many curvatures and lengths: every
+    /// verdict, the clear-below length and the blocked-from length agree
+    /// with the plain rule, for random bodies of one to three arcs.
+    #[test]
+    fn prepared_screens_agree_with_the_plain_rule() {
+        let r = rule();
+        let kmax = RobotParams::ucsb2021().max_curvature();
+        let mut rnd = rng(0x2545_f491_4f6c_dd1d);
+        let (mut checked, mut collided, mut blocked_hits) = (0u32, 0u32, 0u32);
+        for _ in 0..1500 {
+            let n_arcs = 1 + (rnd() * 3.0) as usize;
+            let mut body = Body::new();
+            let mut pose = Pose::BASE;
+            let mut arcs = Vec::new();
+            let mut used = 0.0;
+            for _ in 0..n_arcs {
+                // Often the same curvature as before (the body continues on
+                // one circle), else a random one.
+                let k = if !arcs.is_empty() && rnd() < 0.3 {
+                    arcs.last().map(Arc::curvature).unwrap()
+                } else {
+                    kmax * (2.0 * rnd() - 1.0)
+                };
+                let l = (0.6 - used) * rnd() * 0.7;
+                used += l;
+                let a = Arc { bend: k * l, length: l };
+                arcs.push(a);
+                body.push(pose, a, 0.005);
+                pose = advance(pose, &a);
+            }
+            if chain_self_collides(&r, &arcs, 0.005) {
+                continue;
+            }
+            let max_len = 0.6 - used;
+            let mut screen = SelfScreen::default();
+            screen.prepare(&r, &body, pose, max_len, kmax * max_len, 0.005);
+            for _ in 0..12 {
+                let k = if rnd() < 0.2 { 0.0 } else { kmax * (2.0 * rnd() - 1.0) };
+                let len = max_len * (0.3 + 0.7 * rnd());
+                screen.screen(&r, k, len);
+                for i in 1..=24 {
+                    let ell = len * i as f64 / 24.0;
+                    let plain = cross_plain(&r, &body, pose, Arc { bend: k * ell, length: ell });
+                    assert_eq!(!screen.clear(ell, 0.005), plain, "k {k} ell {ell} arcs {arcs:?}");
+                    if ell <= screen.clear_below() {
+                        assert!(!plain);
+                    }
+                    if ell >= screen.blocked_from() {
+                        assert!(plain, "blocked from {} but clear at {ell}", screen.blocked_from());
+                        blocked_hits += 1;
+                    }
+                    checked += 1;
+                    collided += plain as u32;
+                }
+            }
+        }
+        assert!(checked > 100_000 && collided > 5_000 && blocked_hits > 2_000, "{checked} {collided} {blocked_hits}");
+    }
+
+    /// The approximate angle is within its stated 1e-7 rad, in every octant.
+    #[test]
+    fn atan2_approx_is_within_its_bound() {
+        let mut worst = 0.0f64;
+        for i in 0..=200_000 {
+            let a = -core::f64::consts::PI + 2.0 * core::f64::consts::PI * i as f64 / 200_000.0;
+            for rad in [1e-9, 0.05, 3.0, 1e6] {
+                let (y, x) = (rad * libm::sin(a), rad * libm::cos(a));
+                let e = (atan2_approx(y, x) - libm::atan2(y, x)).abs();
+                // The branch cut: -pi and pi are the same angle.
+                let e = e.min((e - 2.0 * core::f64::consts::PI).abs());
+                worst = worst.max(e);
+            }
+        }
+        assert!(worst < 3e-8, "{worst}");
+        // The half-window angle asin(s) as the screen computes it.
+        for i in 0..=100_000 {
+            let s = i as f64 / 100_000.0;
+            let c = libm::sqrt((1.0 - s) * (1.0 + s));
+            assert!((atan2_approx(s, c) - libm::asin(s)).abs() < 3e-8, "{s}");
+        }
+    }
+
+    /// Points the ring test or the chord test drops are farther than lim
+    /// from the arc (dense sampling), and the ring test keeps every point
+    /// that is within lim of the whole circle.
+    #[test]
+    fn ring_and_chord_tests_only_drop_far_points() {
+        let r = rule();
+        let lim = r.two_w - EDGE;
+        let kmax = RobotParams::ucsb2021().max_curvature();
+        let mut rnd = rng(0x9e37_79b9_7f4a_7c15);
+        let (mut ring_drops, mut chord_drops) = (0u32, 0u32);
+        for _ in 0..20_000 {
+            let q = Point2::new(0.4 * rnd() - 0.2, 0.4 * rnd() - 0.2);
+            let d2 = q.x * q.x + q.y * q.y;
+            let k = if rnd() < 0.1 { 0.0 } else { kmax * (2.0 * rnd() - 1.0) };
+            let len = 0.6 * rnd();
+            let t0 = len * rnd();
+            let arc_min = |from: f64, to: f64, turns: bool| {
+                let n = 2000;
+                (0..=n)
+                    .map(|i| {
+                        let t = from + (to - from) * i as f64 / n as f64;
+                        let p = if turns { Arc { bend: k * t, length: t } } else { Arc { bend: 0.0, length: 0.0 } };
+                        p.end_point().distance(q)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let (lo, hi) = ring(q, d2, lim);
+            if !(k > lo && k < hi) {
+                // The whole circle (or line) stays farther than lim.
+                let full = if k == 0.0 { 1.0 } else { 2.0 * core::f64::consts::PI / k.abs() };
+                let far = if k == 0.0 { q.x.abs() } else { arc_min(0.0, full, true) };
+                assert!(far >= lim - 1e-6, "ring dropped q {q:?} k {k}: {far}");
+                ring_drops += 1;
+            }
+            if Chord::new(k).keeps_away(libm::sqrt(d2) + lim, t0, len) {
+                assert!(arc_min(t0, len, true) >= lim, "chord dropped q {q:?} k {k} t0 {t0} len {len}");
+                chord_drops += 1;
+            }
+        }
+        assert!(ring_drops > 1000 && chord_drops > 1000, "{ring_drops} {chord_drops}");
     }
 }

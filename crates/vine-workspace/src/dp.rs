@@ -218,6 +218,8 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
             let (s, c) = sin_cos(st.pose.phi);
             let at = KernelPose { start: st.pose, s, c, base: None, region: None };
             load_body(ctx, wk, layers, layers.len() - 1, si, jmax);
+            let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
+            ctx.self_prepare(&mut sscreen, &wk.body, &ctx.t, st.pose, jmax);
             for m in 0..spec.nc {
                 let row = ctx.t.row(m);
                 let r = row + 1..row + 1 + padded(jmax);
@@ -232,7 +234,7 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
                 );
                 n += jmax as u64;
                 let len = ctx.t.ell[row + jmax];
-                let sscreen = ctx.self_screen(wk, &ctx.t, m, st.pose, len);
+                ctx.self_screen(&mut sscreen, &ctx.t, m, len);
                 if ctx.obstacles {
                     let mut screen = std::mem::take(&mut wk.screen);
                     screen.reset(&p.scene, st.pose, ctx.t.kappa[m as usize], len, p.w, spec.spacing, &mut wk.scratch);
@@ -245,6 +247,9 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
                             continue;
                         }
                         if !ctx.self_clear(&ctx.t, &sscreen, m, j as u32, arc.length) {
+                            if arc.length >= sscreen.blocked_from() {
+                                break;
+                            }
                             continue;
                         }
                         let k = idx[j - 1] as usize;
@@ -254,14 +259,17 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
                 } else {
                     for j in 1..=jmax {
                         if !ctx.self_clear(&ctx.t, &sscreen, m, j as u32, ctx.t.ell[row + j]) {
+                            if ctx.t.ell[row + j] >= sscreen.blocked_from() {
+                                break;
+                            }
                             continue;
                         }
                         let k = idx[j - 1] as usize;
                         map[k] = map[k].min(pack(st.used + j as u32, si as u32, j as u32, m));
                     }
                 }
-                wk.sscreen = sscreen;
             }
+            wk.sscreens[0] = sscreen;
         }
         // The worker's `kept` counts evaluated candidates here.
         wk.kept += n;

@@ -303,10 +303,10 @@ pub(crate) struct Worker {
     pub(crate) path: Vec<(u32, u32)>,
     pub(crate) best: Vec<Witness>,
     pub(crate) idx: Vec<i64>,
-    /// The body so far (self-collision), and the screen of the next arc
-    /// against it.
+    /// The body so far (self-collision), and per depth the screen of the
+    /// next arcs against it (index k for the last segment).
     pub(crate) body: Body,
-    pub(crate) sscreen: SelfScreen,
+    pub(crate) sscreens: Vec<SelfScreen>,
     /// Propagation: the steps of the state being extended.
     pub(crate) steps: Vec<(u32, u32)>,
     /// Propagation: this worker's map of the next layer.
@@ -394,7 +394,7 @@ impl<'a> Ctx<'a> {
             best: Vec::new(),
             idx: vec![0; padded(spec.nl as usize).max(crate::kernel::LANES)],
             body: Body::new(),
-            sscreen: SelfScreen::default(),
+            sscreens: vec![SelfScreen::default(); spec.locks as usize + 1],
             steps: Vec::new(),
             dp: Vec::new(),
             row: None,
@@ -536,7 +536,11 @@ impl Ctx<'_> {
             {
                 let mut row = wk.row.take().unwrap_or_else(|| Tables::empty(self.p));
                 row.fill_row(self.p, m, self.region_box.is_some());
-                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None);
+                // The body is empty: the screen finds nothing, own arcs only.
+                let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
+                self.self_prepare(&mut sscreen, &wk.body, &row, Pose::BASE, spec.nl as usize);
+                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None, &mut sscreen);
+                wk.sscreens[0] = sscreen;
                 wk.row = Some(row);
             }
             return;
@@ -587,6 +591,8 @@ impl Ctx<'_> {
         self.visit(wk, depth + 1, child, used, weight * spec.nc as u64);
         wk.path.pop();
         let jmax = spec.nl - used;
+        let mut sscreen = std::mem::take(&mut wk.sscreens[depth as usize]);
+        self.self_prepare(&mut sscreen, &wk.body, &self.t, pose, jmax as usize);
         for m in 0..spec.nc {
             let row = self.t.row(m);
             if self.obstacles {
@@ -601,7 +607,7 @@ impl Ctx<'_> {
                     spec.spacing,
                     &mut wk.scratch,
                 );
-                let sscreen = self.self_screen(wk, &self.t, m, pose, len);
+                self.self_screen(&mut sscreen, &self.t, m, len);
                 for j in 1..=jmax {
                     let arc = self.p.grid.arc(j, m);
                     if !self.verdict(&screen, &arc) {
@@ -611,6 +617,9 @@ impl Ctx<'_> {
                         continue;
                     }
                     if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
+                        if arc.length >= sscreen.blocked_from() {
+                            break;
+                        }
                         continue;
                     }
                     let child = self.child(pose, s, c, row + j as usize);
@@ -621,14 +630,16 @@ impl Ctx<'_> {
                     self.pop_body(wk);
                     wk.path.pop();
                 }
-                wk.sscreen = sscreen;
                 wk.screen = screen;
             } else {
                 let len = self.t.ell[row + jmax as usize];
-                let sscreen = self.self_screen(wk, &self.t, m, pose, len);
+                self.self_screen(&mut sscreen, &self.t, m, len);
                 for j in 1..=jmax {
                     let arc = self.p.grid.arc(j, m);
                     if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
+                        if arc.length >= sscreen.blocked_from() {
+                            break;
+                        }
                         continue;
                     }
                     let child = self.child(pose, s, c, row + j as usize);
@@ -638,21 +649,34 @@ impl Ctx<'_> {
                     self.pop_body(wk);
                     wk.path.pop();
                 }
-                wk.sscreen = sscreen;
             }
+        }
+        wk.sscreens[depth as usize] = sscreen;
+    }
+
+    /// Self-collision: prepare `sscreen` for the arcs of every row of `t`
+    /// of at most `jmax` steps from `pose` against `body` (the body so far).
+    #[inline]
+    pub(crate) fn self_prepare(&self, sscreen: &mut SelfScreen, body: &Body, t: &Tables, pose: Pose, jmax: usize) {
+        if let Some(rule) = &self.p.self_rule {
+            // The longest arc and the largest turn over the rows.
+            let (mut len, mut turn) = (0.0f64, 0.0f64);
+            for m in 0..t.kappa.len() as u32 {
+                let i = t.row(m) + jmax;
+                len = len.max(t.ell[i]);
+                turn = turn.max(t.th[i].abs());
+            }
+            sscreen.prepare(rule, body, pose, len, turn, self.p.spec.spacing);
         }
     }
 
-    /// Self-collision: the screen of every arc of fraction `m` (up to
-    /// neutral length `len`) from `pose` against the body so far, taken out
-    /// of the worker (give it back with `wk.sscreen = ...`).
+    /// Self-collision: screen the arcs of row `trow` of `t` up to neutral
+    /// length `len` (a prepared screen's).
     #[inline]
-    pub(crate) fn self_screen(&self, wk: &mut Worker, t: &Tables, trow: u32, pose: Pose, len: f64) -> SelfScreen {
-        let mut sscreen = std::mem::take(&mut wk.sscreen);
+    pub(crate) fn self_screen(&self, sscreen: &mut SelfScreen, t: &Tables, trow: u32, len: f64) {
         if let Some(rule) = &self.p.self_rule {
-            sscreen.reset(rule, &wk.body, pose, t.kappa[trow as usize], len);
+            sscreen.screen(rule, t.kappa[trow as usize], len);
         }
-        sscreen
     }
 
     /// Whether arc (j, m) of neutral length `ell` is clear of itself and
@@ -692,9 +716,13 @@ impl Ctx<'_> {
             return;
         }
         let sc = sin_cos(pose.phi);
+        let last = spec.locks as usize;
+        let mut sscreen = std::mem::take(&mut wk.sscreens[last]);
+        self.self_prepare(&mut sscreen, &wk.body, &self.t, pose, (spec.nl - used) as usize);
         for m in 0..spec.nc {
-            self.final_fraction(wk, &self.t, m, pose, used, weight, m, Some(sc));
+            self.final_fraction(wk, &self.t, m, pose, used, weight, m, Some(sc), &mut sscreen);
         }
+        wk.sscreens[last] = sscreen;
     }
 
     /// Count a kept tip (robot frame) `weight` times.
@@ -737,7 +765,7 @@ impl Ctx<'_> {
     }
 
     /// Final segments of fraction `m`, lengths 1..=nl-used, from `pose`;
-    /// their arcs are row `trow` of `t`.
+    /// their arcs are row `trow` of `t`; `sscreen` is prepared for `pose`.
     #[allow(clippy::too_many_arguments)]
     fn final_fraction(
         &self,
@@ -749,6 +777,7 @@ impl Ctx<'_> {
         weight: u64,
         m: u32,
         sc: Option<(f64, f64)>,
+        sscreen: &mut SelfScreen,
     ) {
         let spec = self.p.spec;
         let jmax = (spec.nl - used) as usize;
@@ -759,7 +788,7 @@ impl Ctx<'_> {
         let row = t.row(trow);
         // Self-collision: lengths 1..=j_clear are clear of themselves and of
         // the body so far; only the longer ones are tested one by one.
-        let sscreen = self.self_screen(wk, t, trow, pose, t.ell[row + jmax]);
+        self.self_screen(sscreen, t, trow, t.ell[row + jmax]);
         let j_clear = if self.p.self_rule.is_some() {
             let own = t.own_first[trow as usize].saturating_sub(1) as usize;
             let below = sscreen.clear_below();
@@ -791,13 +820,11 @@ impl Ctx<'_> {
                 &mut wk.idx,
             );
             if j_clear < jmax {
-                self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), &sscreen);
+                self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), sscreen);
             }
-            wk.sscreen = sscreen;
             return;
         }
-        self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, j_clear, jmax), &sscreen);
-        wk.sscreen = sscreen;
+        self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, j_clear, jmax), sscreen);
     }
 
     /// Final segments of fraction `m` from `pose`, lengths `j_from + 1
@@ -838,14 +865,20 @@ impl Ctx<'_> {
             base: (!self.base_identity).then_some((self.p.scene.base, self.base_sc.0, self.base_sc.1)),
             region: self.region_box,
         };
-        let r = row + 1..row + 1 + padded(jmax);
+        // Tips of lengths j_from + 1 ..= jmax only (rows are padded past n_L
+        // by a whole vector, so the slice fits).
+        let n = padded(jmax - j_from);
+        let r = row + 1 + j_from..row + 1 + j_from + n;
         let mut idx = std::mem::take(&mut wk.idx);
-        tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..padded(jmax)]);
+        tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..n]);
         let trash = self.bins.trash() as i64;
         let mut screened = false;
         let mut screen = std::mem::take(&mut wk.screen);
         for j in j_from + 1..=jmax {
-            let bit = idx[j - 1];
+            if j > j_clear && t.ell[row + j] >= sscreen.blocked_from() {
+                break; // this and every longer arc collide with the body
+            }
+            let bit = idx[j - 1 - j_from];
             if bit == trash {
                 continue;
             }
