@@ -31,6 +31,22 @@ fn enumerate(c: &mut Criterion) {
     g.finish();
 }
 
+/// The self-collision rule's cost: the one-lock free workspace of the
+/// issue with the rule on and off.
+fn self_collision(c: &mut Criterion) {
+    let robot = RobotParams::ucsb2021();
+    let s = Scene::built_in("free").unwrap();
+    let mut g = c.benchmark_group("self_collision");
+    g.sample_size(10);
+    for on in [true, false] {
+        let spec = WorkspaceSpec { locks: 1, nl: 120, nc: 81, self_collision: on, ..Default::default() };
+        let p = Problem::new(&robot, &s, &spec).unwrap();
+        let name = format!("free_k1_nl120_nc81_{}", if on { "on" } else { "off" });
+        g.bench_function(name, |b| b.iter(|| run(&p, &RunOptions { parallel: true, ..Default::default() }).unwrap()));
+    }
+    g.finish();
+}
+
 fn pieces(c: &mut Criterion) {
     let scene = Scene::built_in("wall_gap").unwrap();
     let mut screen = ArcScreen::default();
@@ -80,5 +96,5 @@ fn propagate(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, enumerate, pieces, propagate);
+criterion_group!(benches, enumerate, self_collision, pieces, propagate);
 criterion_main!(benches);

@@ -42,6 +42,56 @@ struct BenchReport {
     machine_threads: usize,
     rows: Vec<BenchRow>,
     propagation_vs_enumeration_k1: Vec<Accuracy>,
+    self_collision_cost: SelfCost,
+}
+
+/// The cost of the self-collision rule: one case with it on and off, the
+/// runs interleaved in the same process.
+#[derive(Serialize)]
+struct SelfCost {
+    case: String,
+    runs: usize,
+    on_median_s: f64,
+    off_median_s: f64,
+    ratio: f64,
+    target_ratio: Option<f64>,
+    meets_target: Option<bool>,
+    on_kept: u64,
+    off_kept: u64,
+}
+
+/// Time `spec` (free space) with self-collision on and off, alternating,
+/// `runs` times each after a warm-up of both.
+fn self_cost(robot: &RobotParams, spec: &WorkspaceSpec, runs: usize, target: Option<f64>) -> Result<SelfCost> {
+    let scene = Scene::built_in("free").expect("built-in");
+    let on = WorkspaceSpec { self_collision: true, ..spec.clone() };
+    let off = WorkspaceSpec { self_collision: false, ..spec.clone() };
+    let p_on = Problem::new(robot, &scene, &on)?;
+    let p_off = Problem::new(robot, &scene, &off)?;
+    let opts = RunOptions { parallel: true, ..Default::default() };
+    let on_kept = compute(&p_on, &opts)?.outcome.metrics.kept;
+    let off_kept = compute(&p_off, &opts)?.outcome.metrics.kept;
+    let (mut t_on, mut t_off) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
+    for _ in 0..runs {
+        for (p, times) in [(&p_on, &mut t_on), (&p_off, &mut t_off)] {
+            let t = Instant::now();
+            std::hint::black_box(compute(p, &opts)?);
+            times.push(t.elapsed().as_secs_f64());
+        }
+    }
+    let (on_s, off_s) = (median(&mut t_on), median(&mut t_off));
+    let ratio = on_s / off_s;
+    Ok(SelfCost {
+        case: format!("free, k = {}, nl {}, nc {}, self-collision on / off", spec.locks, spec.nl, spec.nc),
+        runs,
+        on_median_s: on_s,
+        off_median_s: off_s,
+        ratio,
+        target_ratio: target,
+        meets_target: target.map(|t| ratio <= t),
+        on_kept,
+        off_kept,
+    })
 }
 
 #[derive(Serialize)]
@@ -286,8 +336,14 @@ fn workspace(a: BenchArgs) -> Result<()> {
             rows.push(bench_case(&robot, scene, spec, 1, target(30.0))?);
         }
     }
-    let report =
-        BenchReport { machine_threads: rayon::current_num_threads(), rows, propagation_vs_enumeration_k1: acc };
+    // The issue's target: self-collision costs at most twice the time.
+    let self_collision_cost = self_cost(&robot, &k1, runs.max(3), target(2.0))?;
+    let report = BenchReport {
+        machine_threads: rayon::current_num_threads(),
+        rows,
+        propagation_vs_enumeration_k1: acc,
+        self_collision_cost,
+    };
     emit(&a.json, &report, || {
         let mut t = Table::new(&[
             "case",
@@ -330,13 +386,26 @@ fn workspace(a: BenchArgs) -> Result<()> {
                 format!("{:.4}", x.cells_ratio),
             ]);
         }
+        let sc = &report.self_collision_cost;
+        let mut c = Table::new(&["case", "on s", "off s", "ratio", "target", "met"]).left(&[0]);
+        c.row(vec![
+            sc.case.clone(),
+            sig3(sc.on_median_s),
+            sig3(sc.off_median_s),
+            format!("{:.2}", sc.ratio),
+            sc.target_ratio.map_or("-".into(), |t| format!("{t}x")),
+            sc.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+        ]);
         format!(
             "workspace engines on {} threads ({} timed runs per enumeration case after a warm-up; propagation runs once)\n{}\n\
-             propagation against enumeration at k = 1 (5 mm x 5 deg intermediate grid):\n{}",
+             propagation against enumeration at k = 1 (5 mm x 5 deg intermediate grid):\n{}\n\
+             self-collision cost (medians of {} alternating runs each):\n{}",
             report.machine_threads,
             runs,
             t.render(),
-            a.render()
+            a.render(),
+            sc.runs,
+            c.render()
         )
     })
 }
