@@ -257,6 +257,9 @@ pub struct SelfScreen {
     /// quantities.
     cand: Vec<(f64, f64, f64)>,
     circ: Vec<Circ>,
+    /// Scratch of `push_circle`: stretches known to lie inside forbidden
+    /// intervals.
+    inner: Vec<(f64, f64)>,
 }
 
 /// A candidate point against the new arc's circle (see
@@ -469,7 +472,7 @@ impl SelfScreen {
         for &(a, b) in &self.intervals {
             below = below.min(a);
             if b - a > wide {
-                blocked = blocked.min(b + 1e-12);
+                blocked = blocked.min(a + wide);
             }
         }
         self.clear_below = below;
@@ -513,10 +516,11 @@ impl SelfScreen {
     /// overlap; the windows of each, from an approximate angle and half
     /// width with a bound on their error (no `asin`, no `atan2`); and the
     /// exact windows of only the candidates whose approximate windows start
-    /// before the arcs are blocked anyway. A window that starts at or after
-    /// that point can only hold sample points of arcs that reach past it,
-    /// which are blocked by a window that is kept, so dropping it changes no
-    /// verdict, nor the smallest start.
+    /// before the arcs are blocked anyway ([`covered_from`] on the stretches
+    /// the approximate windows surely cover). A window that starts at or
+    /// after that point can only hold sample points of arcs that reach past
+    /// it, which are blocked, so dropping it changes no verdict
+    /// ([`SelfScreen::clear`] says so first), nor the smallest start.
     fn push_circle(&mut self, kappa: f64, lim: f64, len: f64) -> f64 {
         use core::f64::consts::PI;
         let r = 1.0 / kappa.abs();
@@ -538,7 +542,8 @@ impl SelfScreen {
         // The approximate angles are within 1e-7 rad (3e-7 for centre plus
         // twice the half angle); the rest is rounding.
         let err = r * 1e-6 + 1e-11 * (1.0 + len + period);
-        let mut blocked = f64::INFINITY;
+        let mut inner = core::mem::take(&mut self.inner);
+        inner.clear();
         let cand = core::mem::take(&mut self.cand);
         for (&(_, _, t0), c) in cand.iter().zip(circ.iter_mut()) {
             c.first = f64::INFINITY;
@@ -547,6 +552,7 @@ impl SelfScreen {
             }
             if c.sin2 >= 1.0 {
                 self.push(t0, len, t0, len);
+                inner.push((t0, len));
                 continue;
             }
             let half = 2.0 * c.hq * r;
@@ -564,16 +570,18 @@ impl SelfScreen {
                 }
                 if mid + half + err > t0 {
                     c.first = c.first.min((mid - half - err).max(t0));
-                    // The exact window holds (lo, hi): a sample point of every
-                    // arc reaching past hi lies in it.
+                    // The exact window holds (lo, hi), and is kept if lo is
+                    // before the point where the arcs are blocked.
                     let (lo, hi) = ((mid - half + err).max(t0), mid + half - err);
-                    if lo <= len && hi - lo > wide {
-                        blocked = blocked.min(hi + 1e-12);
+                    if lo <= len && lo < hi {
+                        inner.push((lo, hi));
                     }
                 }
                 m += 1.0;
             }
         }
+        let blocked = covered_from(&mut inner, wide);
+        self.inner = inner;
         for (&(_, _, t0), c) in cand.iter().zip(&circ) {
             if c.first >= blocked {
                 continue;
@@ -598,11 +606,14 @@ impl SelfScreen {
         blocked
     }
 
-    /// Intervals wider than this hold a sample point of every arc they lie
-    /// in: the sample step is at most `spacing`, up to rounding.
+    /// A forbidden open interval (a, b) with b - a above this holds a
+    /// sample point of every arc of neutral length at least a + this: the
+    /// stretch (a, a + spacing (1 + 1e-6)) is then inside the arc and wider
+    /// than its sample step (at most `spacing`, up to a rounding far below
+    /// the 1e-6 and the 2 pm).
     #[inline]
     fn wide(&self) -> f64 {
-        self.spacing * (1.0 + 1e-6) + 1e-12
+        self.spacing * (1.0 + 1e-6) + 2e-12
     }
 
     /// Arcs of this screen shorter than this neutral length are clear.
@@ -627,6 +638,10 @@ impl SelfScreen {
             // Every sample point has t <= ell <= every interval's open lo.
             return true;
         }
+        if ell >= self.blocked_from {
+            // (Forbidden intervals that start past this are not kept.)
+            return false;
+        }
         let q_max = sample_intervals(ell, spacing) as f64;
         let step = ell / q_max;
         self.intervals.iter().all(|&(a, b)| {
@@ -648,6 +663,28 @@ impl SelfScreen {
             true
         })
     }
+}
+
+/// Where arcs are blocked by `spans` (each inside a forbidden interval that
+/// is kept): the union of overlapping open spans is an open stretch of
+/// forbidden arc length, and a stretch (A, E) with E - A > `wide` blocks
+/// every arc of neutral length at least A + `wide` (see
+/// [`SelfScreen::wide`]). Infinite when none does.
+fn covered_from(spans: &mut [(f64, f64)], wide: f64) -> f64 {
+    spans.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let mut iter = spans.iter();
+    let Some(&(mut a, mut e)) = iter.next() else { return f64::INFINITY };
+    for &(lo, hi) in iter {
+        if e - a > wide {
+            break;
+        }
+        if lo < e {
+            e = e.max(hi);
+        } else {
+            (a, e) = (lo, hi);
+        }
+    }
+    if e - a > wide { a + wide } else { f64::INFINITY }
 }
 
 /// The curvatures kappa whose circle from the pose (through the origin,
