@@ -234,40 +234,13 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
                 );
                 n += jmax as u64;
                 let len = ctx.t.ell[row + jmax];
-                ctx.self_screen(&mut sscreen, &ctx.t, m, len);
-                if ctx.obstacles {
-                    let mut screen = std::mem::take(&mut wk.screen);
-                    screen.reset(&p.scene, st.pose, ctx.t.kappa[m as usize], len, p.w, spec.spacing, &mut wk.scratch);
-                    for j in 1..=jmax {
-                        let arc = p.grid.arc(j as u32, m);
-                        if !ctx.verdict(&screen, &arc) {
-                            if arc.length >= screen.blocked_from() {
-                                break;
-                            }
-                            continue;
-                        }
-                        if !ctx.self_clear(&ctx.t, &sscreen, m, j as u32, arc.length) {
-                            if arc.length >= sscreen.blocked_from() {
-                                break;
-                            }
-                            continue;
-                        }
-                        let k = idx[j - 1] as usize;
-                        map[k] = map[k].min(pack(st.used + j as u32, si as u32, j as u32, m));
-                    }
-                    wk.screen = screen;
-                } else {
-                    for j in 1..=jmax {
-                        if !ctx.self_clear(&ctx.t, &sscreen, m, j as u32, ctx.t.ell[row + j]) {
-                            if ctx.t.ell[row + j] >= sscreen.blocked_from() {
-                                break;
-                            }
-                            continue;
-                        }
-                        let k = idx[j - 1] as usize;
-                        map[k] = map[k].min(pack(st.used + j as u32, si as u32, j as u32, m));
-                    }
+                let mut screen = std::mem::take(&mut wk.screen);
+                ctx.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &ctx.t, m, st.pose, len);
+                for j in ctx.clear_arcs(&ctx.t, m, m, 0, jmax as u32, &screen, &sscreen, 0) {
+                    let k = idx[j as usize - 1] as usize;
+                    map[k] = map[k].min(pack(st.used + j, si as u32, j, m));
                 }
+                wk.screen = screen;
             }
             wk.sscreens[0] = sscreen;
         }

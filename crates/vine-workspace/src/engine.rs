@@ -495,7 +495,56 @@ impl<'a> Ctx<'a> {
 /// A kept sample: its score, its (length step, fraction) path, its tip.
 pub(crate) type Witness = (f64, Vec<(u32, u32)>, Pose);
 
-impl Ctx<'_> {
+/// The lengths j of the arcs of one fraction from one pose that are clear
+/// of obstacles and of the body so far, in increasing order: the one
+/// screen / verdict / blocked-from loop of the enumeration and the
+/// propagation ([`Ctx::clear_arcs`]). It ends early where a screen proves
+/// every longer arc blocked.
+pub(crate) struct ClearArcs<'c, 'a> {
+    ctx: &'c Ctx<'a>,
+    t: &'c Tables,
+    trow: u32,
+    m: u32,
+    /// The last length tried, and the longest.
+    j: u32,
+    jmax: u32,
+    screen: &'c ArcScreen,
+    sscreen: &'c SelfScreen,
+    self_from: u32,
+}
+
+impl Iterator for ClearArcs<'_, '_> {
+    type Item = u32;
+
+    #[inline]
+    fn next(&mut self) -> Option<u32> {
+        let ctx = self.ctx;
+        while self.j < self.jmax {
+            self.j += 1;
+            let j = self.j;
+            let ell = self.t.ell[self.t.row(self.trow) + j as usize];
+            if ctx.obstacles {
+                let arc = ctx.p.grid.arc(j, self.m);
+                if !ctx.verdict(self.screen, &arc) {
+                    if arc.length >= self.screen.blocked_from() {
+                        self.j = self.jmax;
+                    }
+                    continue;
+                }
+            }
+            if j > self.self_from && !ctx.self_clear(self.t, self.sscreen, self.trow, j, ell) {
+                if ell >= self.sscreen.blocked_from() {
+                    self.j = self.jmax;
+                }
+                continue;
+            }
+            return Some(j);
+        }
+        None
+    }
+}
+
+impl<'a> Ctx<'a> {
     /// The world pose of a robot-frame pose: `base.compose(p)` with the
     /// base's trig computed once (bit-identical).
     #[inline(always)]
@@ -595,63 +644,63 @@ impl Ctx<'_> {
         self.self_prepare(&mut sscreen, &wk.body, &self.t, pose, jmax as usize);
         for m in 0..spec.nc {
             let row = self.t.row(m);
-            if self.obstacles {
-                let len = self.t.ell[row + jmax as usize];
-                let mut screen = std::mem::take(&mut wk.screen);
-                screen.reset(
-                    &self.p.scene,
-                    pose,
-                    self.t.kappa[m as usize],
-                    len,
-                    self.p.w,
-                    spec.spacing,
-                    &mut wk.scratch,
-                );
-                self.self_screen(&mut sscreen, &self.t, m, len);
-                for j in 1..=jmax {
-                    let arc = self.p.grid.arc(j, m);
-                    if !self.verdict(&screen, &arc) {
-                        if arc.length >= screen.blocked_from() {
-                            break;
-                        }
-                        continue;
-                    }
-                    if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
-                        if arc.length >= sscreen.blocked_from() {
-                            break;
-                        }
-                        continue;
-                    }
-                    let child = self.child(pose, s, c, row + j as usize);
-                    wk.path.push((j, m));
-                    self.push_body(wk, pose, arc);
-                    // The recursion reuses wk.screen; this level keeps its own.
-                    self.visit(wk, depth + 1, child, used + j, weight);
-                    self.pop_body(wk);
-                    wk.path.pop();
-                }
-                wk.screen = screen;
-            } else {
-                let len = self.t.ell[row + jmax as usize];
-                self.self_screen(&mut sscreen, &self.t, m, len);
-                for j in 1..=jmax {
-                    let arc = self.p.grid.arc(j, m);
-                    if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
-                        if arc.length >= sscreen.blocked_from() {
-                            break;
-                        }
-                        continue;
-                    }
-                    let child = self.child(pose, s, c, row + j as usize);
-                    wk.path.push((j, m));
-                    self.push_body(wk, pose, arc);
-                    self.visit(wk, depth + 1, child, used + j, weight);
-                    self.pop_body(wk);
-                    wk.path.pop();
-                }
+            let len = self.t.ell[row + jmax as usize];
+            // The recursion reuses wk.screen; this level keeps its own.
+            let mut screen = std::mem::take(&mut wk.screen);
+            self.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &self.t, m, pose, len);
+            for j in self.clear_arcs(&self.t, m, m, 0, jmax, &screen, &sscreen, 0) {
+                let child = self.child(pose, s, c, row + j as usize);
+                wk.path.push((j, m));
+                self.push_body(wk, pose, self.p.grid.arc(j, m));
+                self.visit(wk, depth + 1, child, used + j, weight);
+                self.pop_body(wk);
+                wk.path.pop();
             }
+            wk.screen = screen;
         }
         wk.sscreens[depth as usize] = sscreen;
+    }
+
+    /// Screen the arcs of row `trow` of `t` up to neutral length `len` from
+    /// `pose`: against obstacles into `screen` (when the scene has any) and
+    /// against the body so far into `sscreen` (prepared for `pose`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn screen_fraction(
+        &self,
+        screen: &mut ArcScreen,
+        scratch: &mut Vec<f64>,
+        sscreen: &mut SelfScreen,
+        t: &Tables,
+        trow: u32,
+        pose: Pose,
+        len: f64,
+    ) {
+        if self.obstacles {
+            let kappa = t.kappa[trow as usize];
+            screen.reset(&self.p.scene, pose, kappa, len, self.p.w, self.p.spec.spacing, scratch);
+        }
+        self.self_screen(sscreen, t, trow, len);
+    }
+
+    /// The clear arcs of fraction `m` (row `trow` of `t`) among lengths
+    /// `from + 1 ..= jmax`, from the pose `screen` and `sscreen` were made
+    /// for ([`Ctx::screen_fraction`]); self-collision is tested past
+    /// `self_from` only (shorter arcs are known to be clear of it).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn clear_arcs<'c>(
+        &'c self,
+        t: &'c Tables,
+        trow: u32,
+        m: u32,
+        from: u32,
+        jmax: u32,
+        screen: &'c ArcScreen,
+        sscreen: &'c SelfScreen,
+        self_from: u32,
+    ) -> ClearArcs<'c, 'a> {
+        ClearArcs { ctx: self, t, trow, m, j: from, jmax, screen, sscreen, self_from }
     }
 
     /// Self-collision: prepare `sscreen` for the arcs of every row of `t`
