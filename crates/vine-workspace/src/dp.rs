@@ -236,7 +236,8 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
                 let len = ctx.t.ell[row + jmax];
                 let mut screen = std::mem::take(&mut wk.screen);
                 ctx.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &ctx.t, m, st.pose, len);
-                for j in ctx.clear_arcs(&ctx.t, m, m, 0, jmax as u32, &screen, &sscreen, 0) {
+                let obstacles = ctx.obstacles(&screen);
+                for j in ctx.clear_arcs(&ctx.t, m, m, (0, jmax as u32), obstacles, &sscreen, 0, |_| true) {
                     let k = idx[j as usize - 1] as usize;
                     map[k] = map[k].min(pack(st.used + j, si as u32, j, m));
                 }

@@ -495,12 +495,26 @@ impl<'a> Ctx<'a> {
 /// A kept sample: its score, its (length step, fraction) path, its tip.
 pub(crate) type Witness = (f64, Vec<(u32, u32)>, Pose);
 
+/// The obstacle screen a [`ClearArcs`] tests with: made already, or made
+/// on the first verdict it needs (so a fraction whose every tip is filtered
+/// out first never pays for it).
+pub(crate) enum Obstacles<'c> {
+    /// The scene has no obstacles.
+    None,
+    /// A screen made for the pose and fraction.
+    Ready(&'c ArcScreen),
+    /// Reset `screen` for the arc of curvature `kappa` and length `len`
+    /// from `pose` when first needed.
+    Lazy { screen: &'c mut ArcScreen, scratch: &'c mut Vec<f64>, pose: Pose, kappa: f64, len: f64, ready: bool },
+}
+
 /// The lengths j of the arcs of one fraction from one pose that are clear
 /// of obstacles and of the body so far, in increasing order: the one
 /// screen / verdict / blocked-from loop of the enumeration and the
-/// propagation ([`Ctx::clear_arcs`]). It ends early where a screen proves
-/// every longer arc blocked.
-pub(crate) struct ClearArcs<'c, 'a> {
+/// propagation ([`Ctx::clear_arcs`]). A length the `keep` filter refuses is
+/// skipped before any screen is looked at. It ends early where a screen
+/// proves every longer arc blocked.
+pub(crate) struct ClearArcs<'c, 'a, F> {
     ctx: &'c Ctx<'a>,
     t: &'c Tables,
     trow: u32,
@@ -508,38 +522,57 @@ pub(crate) struct ClearArcs<'c, 'a> {
     /// The last length tried, and the longest.
     j: u32,
     jmax: u32,
-    screen: &'c ArcScreen,
+    obstacles: Obstacles<'c>,
     sscreen: &'c SelfScreen,
     self_from: u32,
+    keep: F,
 }
 
-impl Iterator for ClearArcs<'_, '_> {
+impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, F> {
     type Item = u32;
 
     #[inline]
     fn next(&mut self) -> Option<u32> {
         let ctx = self.ctx;
+        let row = self.t.row(self.trow);
         while self.j < self.jmax {
             self.j += 1;
             let j = self.j;
-            let ell = self.t.ell[self.t.row(self.trow) + j as usize];
-            if ctx.obstacles {
+            let ell = self.t.ell[row + j as usize];
+            let test_self = j > self.self_from && ctx.p.self_rule.is_some();
+            if test_self && ell >= self.sscreen.blocked_from() {
+                break; // this and every longer arc collide with the body
+            }
+            if !(self.keep)(j) {
+                continue;
+            }
+            let screen: Option<&ArcScreen> = match &mut self.obstacles {
+                Obstacles::None => None,
+                Obstacles::Ready(screen) => Some(*screen),
+                Obstacles::Lazy { screen, scratch, pose, kappa, len, ready } => {
+                    if !*ready {
+                        let p = ctx.p;
+                        screen.reset(&p.scene, *pose, *kappa, *len, p.w, p.spec.spacing, scratch);
+                        *ready = true;
+                    }
+                    Some(&**screen)
+                }
+            };
+            if let Some(screen) = screen {
                 let arc = ctx.p.grid.arc(j, self.m);
-                if !ctx.verdict(self.screen, &arc) {
-                    if arc.length >= self.screen.blocked_from() {
-                        self.j = self.jmax;
+                if !ctx.verdict(screen, &arc) {
+                    if arc.length >= screen.blocked_from() {
+                        break;
                     }
                     continue;
                 }
             }
-            if j > self.self_from && !ctx.self_clear(self.t, self.sscreen, self.trow, j, ell) {
-                if ell >= self.sscreen.blocked_from() {
-                    self.j = self.jmax;
-                }
+            if test_self && !ctx.self_clear(self.t, self.sscreen, self.trow, j, ell) {
                 continue;
             }
             return Some(j);
         }
+        self.j = self.jmax;
         None
     }
 }
@@ -648,7 +681,8 @@ impl<'a> Ctx<'a> {
             // The recursion reuses wk.screen; this level keeps its own.
             let mut screen = std::mem::take(&mut wk.screen);
             self.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &self.t, m, pose, len);
-            for j in self.clear_arcs(&self.t, m, m, 0, jmax, &screen, &sscreen, 0) {
+            let obstacles = self.obstacles(&screen);
+            for j in self.clear_arcs(&self.t, m, m, (0, jmax), obstacles, &sscreen, 0, |_| true) {
                 let child = self.child(pose, s, c, row + j as usize);
                 wk.path.push((j, m));
                 self.push_body(wk, pose, self.p.grid.arc(j, m));
@@ -684,23 +718,30 @@ impl<'a> Ctx<'a> {
     }
 
     /// The clear arcs of fraction `m` (row `trow` of `t`) among lengths
-    /// `from + 1 ..= jmax`, from the pose `screen` and `sscreen` were made
-    /// for ([`Ctx::screen_fraction`]); self-collision is tested past
-    /// `self_from` only (shorter arcs are known to be clear of it).
+    /// `from + 1 ..= jmax` that `keep` accepts, from the pose `sscreen` (and
+    /// the obstacle screen) were made for ([`Ctx::screen_fraction`]);
+    /// self-collision is tested past `self_from` only (shorter arcs are
+    /// known to be clear of it).
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub(crate) fn clear_arcs<'c>(
+    pub(crate) fn clear_arcs<'c, F: FnMut(u32) -> bool>(
         &'c self,
         t: &'c Tables,
         trow: u32,
         m: u32,
-        from: u32,
-        jmax: u32,
-        screen: &'c ArcScreen,
+        (from, jmax): (u32, u32),
+        obstacles: Obstacles<'c>,
         sscreen: &'c SelfScreen,
         self_from: u32,
-    ) -> ClearArcs<'c, 'a> {
-        ClearArcs { ctx: self, t, trow, m, j: from, jmax, screen, sscreen, self_from }
+        keep: F,
+    ) -> ClearArcs<'c, 'a, F> {
+        ClearArcs { ctx: self, t, trow, m, j: from, jmax, obstacles, sscreen, self_from, keep }
+    }
+
+    /// The obstacle screen `screen` as a [`ClearArcs`] takes it.
+    #[inline]
+    pub(crate) fn obstacles<'c>(&self, screen: &'c ArcScreen) -> Obstacles<'c> {
+        if self.obstacles { Obstacles::Ready(screen) } else { Obstacles::None }
     }
 
     /// Self-collision: prepare `sscreen` for the arcs of every row of `t`
@@ -892,7 +933,6 @@ impl<'a> Ctx<'a> {
         (j_from, j_clear, jmax): (usize, usize, usize),
         sscreen: &SelfScreen,
     ) {
-        let spec = self.p.spec;
         let row = t.row(trow);
         let len = t.ell[row + jmax];
         if self.region_box.is_some() {
@@ -921,63 +961,41 @@ impl<'a> Ctx<'a> {
         let mut idx = std::mem::take(&mut wk.idx);
         tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..n]);
         let trash = self.bins.trash() as i64;
-        let mut screened = false;
         let mut screen = std::mem::take(&mut wk.screen);
-        for j in j_from + 1..=jmax {
-            if j > j_clear && t.ell[row + j] >= sscreen.blocked_from() {
-                break; // this and every longer arc collide with the body
-            }
-            let bit = idx[j - 1 - j_from];
-            if bit == trash {
-                continue;
-            }
-            let tip = if self.region_polygon || self.rep {
-                let q = pose.transform_point_sc(s, c, Point2::new(t.px[row + j], t.py[row + j]));
-                Some(Pose::new(q.x, q.y, pose.phi + t.th[row + j]))
-            } else {
-                None
-            };
-            if self.region_polygon && !self.p.scene.region.contains(self.world(tip.expect("tip")).position()) {
-                continue;
-            }
-            if self.obstacles {
-                if !screened {
-                    screen.reset(
-                        &self.p.scene,
-                        pose,
-                        t.kappa[trow as usize],
-                        len,
-                        self.p.w,
-                        spec.spacing,
-                        &mut wk.scratch,
-                    );
-                    screened = true;
-                }
-                let arc = self.p.grid.arc(j as u32, m);
-                if !self.verdict(&screen, &arc) {
-                    if arc.length >= screen.blocked_from() {
-                        break;
-                    }
-                    continue;
-                }
-            }
-            if j > j_clear && !self.self_clear(t, sscreen, trow, j as u32, t.ell[row + j]) {
-                continue;
-            }
+        let mut scratch = std::mem::take(&mut wk.scratch);
+        let obstacles = if self.obstacles {
+            let kappa = t.kappa[trow as usize];
+            Obstacles::Lazy { screen: &mut screen, scratch: &mut scratch, pose, kappa, len, ready: false }
+        } else {
+            Obstacles::None
+        };
+        let tip = |j: usize| {
+            let q = pose.transform_point_sc(s, c, Point2::new(t.px[row + j], t.py[row + j]));
+            Pose::new(q.x, q.y, pose.phi + t.th[row + j])
+        };
+        // Tips outside the window and the region are dropped first.
+        let keep = |j: u32| {
+            idx[j as usize - 1 - j_from] != trash
+                && (!self.region_polygon || self.p.scene.region.contains(self.world(tip(j as usize)).position()))
+        };
+        let (from, clear) = (j_from as u32, j_clear as u32);
+        for j in self.clear_arcs(t, trow, m, (from, jmax as u32), obstacles, sscreen, clear, keep) {
+            let bit = idx[j as usize - 1 - j_from];
             wk.kept += weight;
-            // SAFETY: `bit` is a kernel index other than the trash bit, so a
-            // bit of the window of `self.bins` (see `KernelBins`); the
-            // worker's set was made over that same window (`Ctx::new` takes
-            // the bins from the problem, `Ctx::worker` the set and asserts
-            // `KernelBins::indexes` on the pair).
+            // SAFETY: `bit` is a kernel index other than the trash bit (the
+            // `keep` filter), so a bit of the window of `self.bins` (see
+            // `KernelBins`); the worker's set was made over that same window
+            // (`Ctx::new` takes the bins from the problem, `Ctx::worker` the
+            // set and asserts `KernelBins::indexes` on the pair).
             unsafe { wk.set.set_unchecked(bit as usize) };
             if self.rep {
-                wk.path.push((j as u32, m));
-                self.consider(wk, self.world(tip.expect("tip")));
+                wk.path.push((j, m));
+                self.consider(wk, self.world(tip(j as usize)));
                 wk.path.pop();
             }
         }
         wk.idx = idx;
         wk.screen = screen;
+        wk.scratch = scratch;
     }
 }
