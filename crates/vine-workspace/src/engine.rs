@@ -17,7 +17,7 @@
 //!   sample point falls near an obstacle (see `vine_model::collision`).
 //!   Arcs from the base are screened once for all work items. Self-collision
 //!   is a second screen of the same arcs (`SelfScreen`, prepared once per
-//!   pose); one iterator, [`ClearArcs`], reads both screens for every loop
+//!   pose); one iterator, `ClearArcs`, reads both screens for every loop
 //!   over lengths, in the enumeration and in the propagation.
 //! - A body that collides makes every longer chain through it collide, so
 //!   the depth-first enumeration prunes colliding prefixes.
