@@ -15,7 +15,10 @@
 //!   where obstacles are along it, after which each length's sampled
 //!   verdict costs a comparison, or a few reference point tests when a
 //!   sample point falls near an obstacle (see `vine_model::collision`).
-//!   Arcs from the base are screened once for all work items.
+//!   Arcs from the base are screened once for all work items. Self-collision
+//!   is a second screen of the same arcs (`SelfScreen`, prepared once per
+//!   pose); one iterator, `ClearArcs`, reads both screens for every loop
+//!   over lengths, in the enumeration and in the propagation.
 //! - A body that collides makes every longer chain through it collide, so
 //!   the depth-first enumeration prunes colliding prefixes.
 //! - A segment of length zero is the same for every fraction: it is
@@ -304,10 +307,10 @@ pub(crate) struct Worker {
     pub(crate) path: Vec<(u32, u32)>,
     pub(crate) best: Vec<Witness>,
     pub(crate) idx: Vec<i64>,
-    /// The body so far (self-collision), and the screen of the next arc
-    /// against it.
+    /// The body so far (self-collision), and per depth the screen of the
+    /// next arcs against it (index k for the last segment).
     pub(crate) body: Body,
-    pub(crate) sscreen: SelfScreen,
+    pub(crate) sscreens: Vec<SelfScreen>,
     /// Propagation: the steps of the state being extended.
     pub(crate) steps: Vec<(u32, u32)>,
     /// Propagation: this worker's map of the next layer.
@@ -395,7 +398,7 @@ impl<'a> Ctx<'a> {
             best: Vec::new(),
             idx: vec![0; padded(spec.nl as usize).max(crate::kernel::LANES)],
             body: Body::new(),
-            sscreen: SelfScreen::default(),
+            sscreens: vec![SelfScreen::default(); spec.locks as usize + 1],
             steps: Vec::new(),
             dp: Vec::new(),
             row: None,
@@ -496,7 +499,89 @@ impl<'a> Ctx<'a> {
 /// A kept sample: its score, its (length step, fraction) path, its tip.
 pub(crate) type Witness = (f64, Vec<(u32, u32)>, Pose);
 
-impl Ctx<'_> {
+/// The obstacle screen a [`ClearArcs`] tests with: made already, or made
+/// on the first verdict it needs (so a fraction whose every tip is filtered
+/// out first never pays for it).
+pub(crate) enum Obstacles<'c> {
+    /// The scene has no obstacles.
+    None,
+    /// A screen made for the pose and fraction.
+    Ready(&'c ArcScreen),
+    /// Reset `screen` for the arc of curvature `kappa` and length `len`
+    /// from `pose` when first needed.
+    Lazy { screen: &'c mut ArcScreen, scratch: &'c mut Vec<f64>, pose: Pose, kappa: f64, len: f64, ready: bool },
+}
+
+/// The lengths j of the arcs of one fraction from one pose that are clear
+/// of obstacles and of the body so far, in increasing order: the one
+/// screen / verdict / blocked-from loop of the enumeration and the
+/// propagation ([`Ctx::clear_arcs`]). A length the `keep` filter refuses is
+/// skipped before any screen is looked at. It ends early where a screen
+/// proves every longer arc blocked.
+pub(crate) struct ClearArcs<'c, 'a, F> {
+    ctx: &'c Ctx<'a>,
+    t: &'c Tables,
+    trow: u32,
+    m: u32,
+    /// The last length tried, and the longest.
+    j: u32,
+    jmax: u32,
+    obstacles: Obstacles<'c>,
+    sscreen: &'c SelfScreen,
+    self_from: u32,
+    keep: F,
+}
+
+impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, F> {
+    type Item = u32;
+
+    #[inline]
+    fn next(&mut self) -> Option<u32> {
+        let ctx = self.ctx;
+        let row = self.t.row(self.trow);
+        while self.j < self.jmax {
+            self.j += 1;
+            let j = self.j;
+            let ell = self.t.ell[row + j as usize];
+            let test_self = j > self.self_from && ctx.p.self_rule.is_some();
+            if test_self && ell >= self.sscreen.blocked_from() {
+                break; // this and every longer arc collide with the body
+            }
+            if !(self.keep)(j) {
+                continue;
+            }
+            let screen: Option<&ArcScreen> = match &mut self.obstacles {
+                Obstacles::None => None,
+                Obstacles::Ready(screen) => Some(*screen),
+                Obstacles::Lazy { screen, scratch, pose, kappa, len, ready } => {
+                    if !*ready {
+                        let p = ctx.p;
+                        screen.reset(&p.scene, *pose, *kappa, *len, p.w, p.spec.spacing, scratch);
+                        *ready = true;
+                    }
+                    Some(&**screen)
+                }
+            };
+            if let Some(screen) = screen {
+                let arc = ctx.p.grid.arc(j, self.m);
+                if !ctx.verdict(screen, &arc) {
+                    if arc.length >= screen.blocked_from() {
+                        break;
+                    }
+                    continue;
+                }
+            }
+            if test_self && !ctx.self_clear(self.t, self.sscreen, self.trow, j, ell) {
+                continue;
+            }
+            return Some(j);
+        }
+        self.j = self.jmax;
+        None
+    }
+}
+
+impl<'a> Ctx<'a> {
     /// The world pose of a robot-frame pose: `base.compose(p)` with the
     /// base's trig computed once (bit-identical).
     #[inline(always)]
@@ -537,7 +622,11 @@ impl Ctx<'_> {
             {
                 let mut row = wk.row.take().unwrap_or_else(|| Tables::empty(self.p));
                 row.fill_row(self.p, m, self.region_box.is_some());
-                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None);
+                // The body is empty: the screen finds nothing, own arcs only.
+                let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
+                self.self_prepare(&mut sscreen, &wk.body, &row, Pose::BASE, spec.nl as usize);
+                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None, &mut sscreen);
+                wk.sscreens[0] = sscreen;
                 wk.row = Some(row);
             }
             return;
@@ -588,72 +677,100 @@ impl Ctx<'_> {
         self.visit(wk, depth + 1, child, used, weight * spec.nc as u64);
         wk.path.pop();
         let jmax = spec.nl - used;
+        let mut sscreen = std::mem::take(&mut wk.sscreens[depth as usize]);
+        self.self_prepare(&mut sscreen, &wk.body, &self.t, pose, jmax as usize);
         for m in 0..spec.nc {
             let row = self.t.row(m);
-            if self.obstacles {
-                let len = self.t.ell[row + jmax as usize];
-                let mut screen = std::mem::take(&mut wk.screen);
-                screen.reset(
-                    &self.p.scene,
-                    pose,
-                    self.t.kappa[m as usize],
-                    len,
-                    self.p.w,
-                    spec.spacing,
-                    &mut wk.scratch,
-                );
-                let sscreen = self.self_screen(wk, &self.t, m, pose, len);
-                for j in 1..=jmax {
-                    let arc = self.p.grid.arc(j, m);
-                    if !self.verdict(&screen, &arc) {
-                        if arc.length >= screen.blocked_from() {
-                            break;
-                        }
-                        continue;
-                    }
-                    if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
-                        continue;
-                    }
-                    let child = self.child(pose, s, c, row + j as usize);
-                    wk.path.push((j, m));
-                    self.push_body(wk, pose, arc);
-                    // The recursion reuses wk.screen; this level keeps its own.
-                    self.visit(wk, depth + 1, child, used + j, weight);
-                    self.pop_body(wk);
-                    wk.path.pop();
-                }
-                wk.sscreen = sscreen;
-                wk.screen = screen;
-            } else {
-                let len = self.t.ell[row + jmax as usize];
-                let sscreen = self.self_screen(wk, &self.t, m, pose, len);
-                for j in 1..=jmax {
-                    let arc = self.p.grid.arc(j, m);
-                    if !self.self_clear(&self.t, &sscreen, m, j, arc.length) {
-                        continue;
-                    }
-                    let child = self.child(pose, s, c, row + j as usize);
-                    wk.path.push((j, m));
-                    self.push_body(wk, pose, arc);
-                    self.visit(wk, depth + 1, child, used + j, weight);
-                    self.pop_body(wk);
-                    wk.path.pop();
-                }
-                wk.sscreen = sscreen;
+            let len = self.t.ell[row + jmax as usize];
+            // The recursion reuses wk.screen; this level keeps its own.
+            let mut screen = std::mem::take(&mut wk.screen);
+            self.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &self.t, m, pose, len);
+            let obstacles = self.obstacles(&screen);
+            for j in self.clear_arcs(&self.t, m, m, (0, jmax), obstacles, &sscreen, 0, |_| true) {
+                let child = self.child(pose, s, c, row + j as usize);
+                wk.path.push((j, m));
+                self.push_body(wk, pose, self.p.grid.arc(j, m));
+                self.visit(wk, depth + 1, child, used + j, weight);
+                self.pop_body(wk);
+                wk.path.pop();
             }
+            wk.screen = screen;
+        }
+        wk.sscreens[depth as usize] = sscreen;
+    }
+
+    /// Screen the arcs of row `trow` of `t` up to neutral length `len` from
+    /// `pose`: against obstacles into `screen` (when the scene has any) and
+    /// against the body so far into `sscreen` (prepared for `pose`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn screen_fraction(
+        &self,
+        screen: &mut ArcScreen,
+        scratch: &mut Vec<f64>,
+        sscreen: &mut SelfScreen,
+        t: &Tables,
+        trow: u32,
+        pose: Pose,
+        len: f64,
+    ) {
+        if self.obstacles {
+            let kappa = t.kappa[trow as usize];
+            screen.reset(&self.p.scene, pose, kappa, len, self.p.w, self.p.spec.spacing, scratch);
+        }
+        self.self_screen(sscreen, t, trow, len);
+    }
+
+    /// The clear arcs of fraction `m` (row `trow` of `t`) among lengths
+    /// `from + 1 ..= jmax` that `keep` accepts, from the pose `sscreen` (and
+    /// the obstacle screen) were made for ([`Ctx::screen_fraction`]);
+    /// self-collision is tested past `self_from` only (shorter arcs are
+    /// known to be clear of it).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn clear_arcs<'c, F: FnMut(u32) -> bool>(
+        &'c self,
+        t: &'c Tables,
+        trow: u32,
+        m: u32,
+        (from, jmax): (u32, u32),
+        obstacles: Obstacles<'c>,
+        sscreen: &'c SelfScreen,
+        self_from: u32,
+        keep: F,
+    ) -> ClearArcs<'c, 'a, F> {
+        ClearArcs { ctx: self, t, trow, m, j: from, jmax, obstacles, sscreen, self_from, keep }
+    }
+
+    /// The obstacle screen `screen` as a [`ClearArcs`] takes it.
+    #[inline]
+    pub(crate) fn obstacles<'c>(&self, screen: &'c ArcScreen) -> Obstacles<'c> {
+        if self.obstacles { Obstacles::Ready(screen) } else { Obstacles::None }
+    }
+
+    /// Self-collision: prepare `sscreen` for the arcs of every row of `t`
+    /// of at most `jmax` steps from `pose` against `body` (the body so far).
+    #[inline]
+    pub(crate) fn self_prepare(&self, sscreen: &mut SelfScreen, body: &Body, t: &Tables, pose: Pose, jmax: usize) {
+        if let Some(rule) = &self.p.self_rule {
+            // The longest arc and the largest turn over the rows.
+            let (mut len, mut turn) = (0.0f64, 0.0f64);
+            for m in 0..t.kappa.len() as u32 {
+                let i = t.row(m) + jmax;
+                len = len.max(t.ell[i]);
+                turn = turn.max(t.th[i].abs());
+            }
+            sscreen.prepare(rule, body, pose, len, turn, self.p.spec.spacing);
         }
     }
 
-    /// Self-collision: the screen of every arc of fraction `m` (up to
-    /// neutral length `len`) from `pose` against the body so far, taken out
-    /// of the worker (give it back with `wk.sscreen = ...`).
+    /// Self-collision: screen the arcs of row `trow` of `t` up to neutral
+    /// length `len` (a prepared screen's).
     #[inline]
-    pub(crate) fn self_screen(&self, wk: &mut Worker, t: &Tables, trow: u32, pose: Pose, len: f64) -> SelfScreen {
-        let mut sscreen = std::mem::take(&mut wk.sscreen);
+    pub(crate) fn self_screen(&self, sscreen: &mut SelfScreen, t: &Tables, trow: u32, len: f64) {
         if let Some(rule) = &self.p.self_rule {
-            sscreen.reset(rule, &wk.body, pose, t.kappa[trow as usize], len);
+            sscreen.screen(rule, t.kappa[trow as usize], len);
         }
-        sscreen
     }
 
     /// Whether arc (j, m) of neutral length `ell` is clear of itself and
@@ -693,9 +810,13 @@ impl Ctx<'_> {
             return;
         }
         let sc = sin_cos(pose.phi);
+        let last = spec.locks as usize;
+        let mut sscreen = std::mem::take(&mut wk.sscreens[last]);
+        self.self_prepare(&mut sscreen, &wk.body, &self.t, pose, (spec.nl - used) as usize);
         for m in 0..spec.nc {
-            self.final_fraction(wk, &self.t, m, pose, used, weight, m, Some(sc));
+            self.final_fraction(wk, &self.t, m, pose, used, weight, m, Some(sc), &mut sscreen);
         }
+        wk.sscreens[last] = sscreen;
     }
 
     /// Count a kept tip (robot frame) `weight` times.
@@ -738,7 +859,7 @@ impl Ctx<'_> {
     }
 
     /// Final segments of fraction `m`, lengths 1..=nl-used, from `pose`;
-    /// their arcs are row `trow` of `t`.
+    /// their arcs are row `trow` of `t`; `sscreen` is prepared for `pose`.
     #[allow(clippy::too_many_arguments)]
     fn final_fraction(
         &self,
@@ -750,6 +871,7 @@ impl Ctx<'_> {
         weight: u64,
         m: u32,
         sc: Option<(f64, f64)>,
+        sscreen: &mut SelfScreen,
     ) {
         let spec = self.p.spec;
         let jmax = (spec.nl - used) as usize;
@@ -760,7 +882,7 @@ impl Ctx<'_> {
         let row = t.row(trow);
         // Self-collision: lengths 1..=j_clear are clear of themselves and of
         // the body so far; only the longer ones are tested one by one.
-        let sscreen = self.self_screen(wk, t, trow, pose, t.ell[row + jmax]);
+        self.self_screen(sscreen, t, trow, t.ell[row + jmax]);
         let j_clear = if self.p.self_rule.is_some() {
             let own = t.own_first[trow as usize].saturating_sub(1) as usize;
             let below = sscreen.clear_below();
@@ -792,13 +914,11 @@ impl Ctx<'_> {
                 &mut wk.idx,
             );
             if j_clear < jmax {
-                self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), &sscreen);
+                self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), sscreen);
             }
-            wk.sscreen = sscreen;
             return;
         }
-        self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, j_clear, jmax), &sscreen);
-        wk.sscreen = sscreen;
+        self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, j_clear, jmax), sscreen);
     }
 
     /// Final segments of fraction `m` from `pose`, lengths `j_from + 1
@@ -817,7 +937,6 @@ impl Ctx<'_> {
         (j_from, j_clear, jmax): (usize, usize, usize),
         sscreen: &SelfScreen,
     ) {
-        let spec = self.p.spec;
         let row = t.row(trow);
         let len = t.ell[row + jmax];
         if self.region_box.is_some() {
@@ -839,64 +958,48 @@ impl Ctx<'_> {
             base: (!self.base_identity).then_some((self.p.scene.base, self.base_sc.0, self.base_sc.1)),
             region: self.region_box,
         };
-        let r = row + 1..row + 1 + padded(jmax);
+        // Tips of lengths j_from + 1 ..= jmax only (rows are padded past n_L
+        // by a whole vector, so the slice fits).
+        let n = padded(jmax - j_from);
+        let r = row + 1 + j_from..row + 1 + j_from + n;
         let mut idx = std::mem::take(&mut wk.idx);
-        tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..padded(jmax)]);
+        tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..n]);
         let trash = self.bins.trash() as i64;
-        let mut screened = false;
         let mut screen = std::mem::take(&mut wk.screen);
-        for j in j_from + 1..=jmax {
-            let bit = idx[j - 1];
-            if bit == trash {
-                continue;
-            }
-            let tip = if self.region_polygon || self.rep {
-                let q = pose.transform_point_sc(s, c, Point2::new(t.px[row + j], t.py[row + j]));
-                Some(Pose::new(q.x, q.y, pose.phi + t.th[row + j]))
-            } else {
-                None
-            };
-            if self.region_polygon && !self.p.scene.region.contains(self.world(tip.expect("tip")).position()) {
-                continue;
-            }
-            if self.obstacles {
-                if !screened {
-                    screen.reset(
-                        &self.p.scene,
-                        pose,
-                        t.kappa[trow as usize],
-                        len,
-                        self.p.w,
-                        spec.spacing,
-                        &mut wk.scratch,
-                    );
-                    screened = true;
-                }
-                let arc = self.p.grid.arc(j as u32, m);
-                if !self.verdict(&screen, &arc) {
-                    if arc.length >= screen.blocked_from() {
-                        break;
-                    }
-                    continue;
-                }
-            }
-            if j > j_clear && !self.self_clear(t, sscreen, trow, j as u32, t.ell[row + j]) {
-                continue;
-            }
+        let mut scratch = std::mem::take(&mut wk.scratch);
+        let obstacles = if self.obstacles {
+            let kappa = t.kappa[trow as usize];
+            Obstacles::Lazy { screen: &mut screen, scratch: &mut scratch, pose, kappa, len, ready: false }
+        } else {
+            Obstacles::None
+        };
+        let tip = |j: usize| {
+            let q = pose.transform_point_sc(s, c, Point2::new(t.px[row + j], t.py[row + j]));
+            Pose::new(q.x, q.y, pose.phi + t.th[row + j])
+        };
+        // Tips outside the window and the region are dropped first.
+        let keep = |j: u32| {
+            idx[j as usize - 1 - j_from] != trash
+                && (!self.region_polygon || self.p.scene.region.contains(self.world(tip(j as usize)).position()))
+        };
+        let (from, clear) = (j_from as u32, j_clear as u32);
+        for j in self.clear_arcs(t, trow, m, (from, jmax as u32), obstacles, sscreen, clear, keep) {
+            let bit = idx[j as usize - 1 - j_from];
             wk.kept += weight;
-            // SAFETY: `bit` is a kernel index other than the trash bit, so a
-            // bit of the window of `self.bins` (see `KernelBins`); the
-            // worker's set was made over that same window (`Ctx::new` takes
-            // the bins from the problem, `Ctx::worker` the set and asserts
-            // `KernelBins::indexes` on the pair).
+            // SAFETY: `bit` is a kernel index other than the trash bit (the
+            // `keep` filter), so a bit of the window of `self.bins` (see
+            // `KernelBins`); the worker's set was made over that same window
+            // (`Ctx::new` takes the bins from the problem, `Ctx::worker` the
+            // set and asserts `KernelBins::indexes` on the pair).
             unsafe { wk.set.set_unchecked(bit as usize) };
             if self.rep {
-                wk.path.push((j as u32, m));
-                self.consider(wk, self.world(tip.expect("tip")));
+                wk.path.push((j, m));
+                self.consider(wk, self.world(tip(j as usize)));
                 wk.path.pop();
             }
         }
         wk.idx = idx;
         wk.screen = screen;
+        wk.scratch = scratch;
     }
 }
