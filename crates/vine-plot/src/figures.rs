@@ -602,40 +602,31 @@ where
     Ok(())
 }
 
-/// The unit normal of polyline `pts` at its point nearest `e`.
-fn normal_at(pts: &[(f64, f64)], e: (f64, f64)) -> Option<(f64, f64)> {
-    let i = (0..pts.len()).min_by(|&a, &b| {
-        let d = |p: (f64, f64)| (p.0 - e.0).powi(2) + (p.1 - e.1).powi(2);
-        d(pts[a]).total_cmp(&d(pts[b]))
-    })?;
+/// The unit normal (left of the direction of travel) of polyline `pts` at
+/// point `i`, from its neighbours.
+fn normal(pts: &[(f64, f64)], i: usize) -> Option<(f64, f64)> {
     let (a, b) = (pts[i.saturating_sub(1)], pts[(i + 1).min(pts.len() - 1)]);
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let n = (dx * dx + dy * dy).sqrt();
     (n > 0.0).then(|| (-dy / n, dx / n))
 }
 
+/// The unit normal of polyline `pts` at its point nearest `e`.
+fn normal_at(pts: &[(f64, f64)], e: (f64, f64)) -> Option<(f64, f64)> {
+    let d = |p: (f64, f64)| (p.0 - e.0).powi(2) + (p.1 - e.1).powi(2);
+    let i = (0..pts.len()).min_by(|&a, &b| d(pts[a]).total_cmp(&d(pts[b])))?;
+    normal(pts, i)
+}
+
 /// The outline of a band of half-width `w` around polyline `pts`: the left
-/// offset forward, then the right offset back (normals from neighbours).
+/// offset forward, then the right offset back (a point whose neighbours
+/// coincide is offset by nothing).
 fn band_polygon(pts: &[(f64, f64)], w: f64) -> Vec<(f64, f64)> {
-    let n = pts.len();
-    let normal = |i: usize| {
-        let (a, b) = (pts[i.saturating_sub(1)], pts[(i + 1).min(n - 1)]);
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let l = (dx * dx + dy * dy).sqrt().max(1e-12);
-        (-dy / l, dx / l)
+    let offset = |i: usize, side: f64| {
+        let (nx, ny) = normal(pts, i).unwrap_or((0.0, 0.0));
+        (pts[i].0 + side * w * nx, pts[i].1 + side * w * ny)
     };
-    let left = (0..n).map(|i| {
-        let m = normal(i);
-        (pts[i].0 + w * m.0, pts[i].1 + w * m.1)
-    });
-    let right: Vec<(f64, f64)> = (0..n)
-        .rev()
-        .map(|i| {
-            let m = normal(i);
-            (pts[i].0 - w * m.0, pts[i].1 - w * m.1)
-        })
-        .collect();
-    left.chain(right).collect()
+    (0..pts.len()).map(|i| offset(i, 1.0)).chain((0..pts.len()).rev().map(|i| offset(i, -1.0))).collect()
 }
 
 #[cfg(test)]

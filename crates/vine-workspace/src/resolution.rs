@@ -79,7 +79,7 @@ impl Resolution {
     /// One line: the grid used and how it was reached.
     pub fn summary(&self) -> String {
         let last = self.last();
-        let change = |c: Option<f64>| c.map_or("-".to_string(), |c| format!("{:.2} %", c * 100.0));
+        let change = percent_text;
         let from = if self.steps.len() >= 2 {
             let prev = &self.steps[self.steps.len() - 2];
             format!(" from n_L {}, n_c {}", prev.nl, prev.nc)
@@ -107,6 +107,11 @@ impl Resolution {
             change(last.pose_bins_change)
         )
     }
+}
+
+/// A relative change as "0.35 %" ("-" for none).
+pub fn percent_text(change: Option<f64>) -> String {
+    change.map_or("-".to_string(), |c| format!("{:.2} %", c * 100.0))
 }
 
 fn relative(new: u64, old: u64) -> f64 {
@@ -144,24 +149,17 @@ pub fn converge(
             ));
             break;
         }
-        let problem = match Problem::new(robot, scene, &current) {
-            Ok(p) => p,
-            // A grid past the spec's limits ends the refinement; the first
-            // grid's error is the user's.
-            Err(e) if !steps.is_empty() => {
-                stopped = Some(format!("the next grid is refused: {e}"));
-                break;
-            }
-            Err(e) => return Err(EngineError::Field(e)),
-        };
-        let computed = match compute(&problem, opts) {
-            Ok(c) => c,
-            Err(EngineError::Field(e)) if !steps.is_empty() => {
-                stopped = Some(format!("the next grid is refused: {e}"));
-                break;
-            }
-            Err(e) => return Err(e),
-        };
+        // A grid past the spec's or the memory's limits ends the refinement;
+        // the first grid's error is the user's.
+        let computed =
+            match Problem::new(robot, scene, &current).map_err(EngineError::Field).and_then(|p| compute(&p, opts)) {
+                Ok(c) => c,
+                Err(EngineError::Field(e)) if !steps.is_empty() => {
+                    stopped = Some(format!("the next grid is refused: {e}"));
+                    break;
+                }
+                Err(e) => return Err(e),
+            };
         spent += samples;
         let m = computed.outcome.metrics;
         let prev = steps.last().copied();

@@ -78,8 +78,9 @@ fn every_reference_names_a_section_of_the_model_document() {
             refs += 1;
             assert!(headings.contains(&s), "{}: cites section {s}, which docs/MODEL.md does not have", f.display());
         }
-        // The team's own notes are not part of the project.
-        assert!(!text.contains("../shared"), "{}: points outside the repository", f.display());
+        // Nothing may point above the repository (a clone has only itself).
+        let outside = ["..", "shared"].join("/");
+        assert!(!text.contains(&outside), "{}: points outside the repository", f.display());
     }
     assert!(refs >= 40, "only {refs} section references found");
 }

@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::Result;
 use vine_model::{RobotParams, Scene};
 use vine_plot::study::{body, heading_points, span_grid};
-use vine_workspace::resolution::{AutoGrid, DEFAULT_MAX_SAMPLES};
+use vine_workspace::resolution::{AutoGrid, DEFAULT_MAX_SAMPLES, percent_text};
 use vine_workspace::{Computed, Method, RunOptions, WorkspaceSpec};
 
 use super::workspace::{CaseReport, Named, ensure_dir, reference_grid, run_case};
@@ -202,8 +202,7 @@ fn markdown(robot: &RobotParams, reports: &[&CaseReport], cases: &[(String, Vec<
 fn grid_text(r: &CaseReport) -> String {
     match &r.resolution {
         Some(res) => {
-            let last = res.last();
-            let change = last.cells_change.map_or("-".to_string(), |c| format!("{:.2} %", c * 100.0));
+            let change = percent_text(res.last().cells_change);
             if res.converged { format!("converged, cells {change}") } else { format!("NOT converged, cells {change}") }
         }
         None => "fixed".to_string(),

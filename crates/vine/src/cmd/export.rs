@@ -8,14 +8,15 @@
 //! - poses: `x_mm,y_mm,heading_min_deg,heading_max_deg`, one row per
 //!   reached (cell, heading bin): the cell centre and the bin's edges.
 //!
-//! Rows are in the pose set's cell order, bins increasing within a cell; numbers
-//! are printed to the nearest nanometre / micro-degree, which is exact for
-//! every cell centre and bin edge of a grid in whole micrometres.
+//! Rows are in the pose set's cell order, bins increasing within a cell;
+//! numbers are rounded to 1e-9 of their unit (`number_text`), which is exact
+//! for every cell centre and bin edge of a grid in whole micrometres.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Result, bail};
+use vine_model::units::number_text;
 use vine_workspace::PoseSet;
 
 /// What an export file holds.
@@ -72,45 +73,41 @@ impl std::str::FromStr for Export {
     }
 }
 
-fn num(out: &mut String, v: f64, digits: usize) {
-    // No "-0": a centre or edge at zero prints as 0.
-    let v = if v == 0.0 { 0.0 } else { v };
-    let _ = write!(out, "{v:.digits$}");
-    while out.ends_with('0') && out.contains('.') {
-        out.pop();
-    }
-    if out.ends_with('.') {
-        out.pop();
-    }
+/// Cell centre (mm) of cell index `i` of size `h` (m).
+fn centre_mm(i: i64, h: f64) -> String {
+    number_text((i as f64 + 0.5) * h * 1e3)
+}
+
+/// Lower edge (deg) of heading bin `b` of width `bin_deg`.
+fn edge_deg(b: i64, bin_deg: f64) -> String {
+    number_text(-180.0 + b as f64 * bin_deg)
 }
 
 /// The cells CSV of `set` (cell size `h` m, heading bin `bin_deg`).
 pub fn cells_csv(set: &PoseSet, h: f64, bin_deg: f64) -> String {
     let mut out = String::from("x_mm,y_mm,heading_bins,heading_min_deg,heading_max_deg\n");
-    let mut row = |cell: (i64, i64), n: u32, lo: i64, hi: i64| {
-        let mut line = String::new();
-        num(&mut line, (cell.0 as f64 + 0.5) * h * 1e3, 6);
-        line.push(',');
-        num(&mut line, (cell.1 as f64 + 0.5) * h * 1e3, 6);
-        let _ = write!(line, ",{n},");
-        num(&mut line, -180.0 + lo as f64 * bin_deg, 6);
-        line.push(',');
-        num(&mut line, -180.0 + (hi + 1) as f64 * bin_deg, 6);
-        out.push_str(&line);
-        out.push('\n');
+    let mut row = |(ix, iy): (i64, i64), n: u32, lo: i64, hi: i64| {
+        let _ = writeln!(
+            out,
+            "{},{},{n},{},{}",
+            centre_mm(ix, h),
+            centre_mm(iy, h),
+            edge_deg(lo, bin_deg),
+            edge_deg(hi + 1, bin_deg)
+        );
     };
+    // Bins of a cell come consecutively, in increasing order.
     let mut current: Option<((i64, i64), u32, i64, i64)> = None;
     for (ix, iy, b) in set.iter() {
         match &mut current {
             Some((cell, n, _, hi)) if *cell == (ix, iy) => {
                 *n += 1;
-                *hi = b; // bins of a cell come in increasing order
+                *hi = b;
             }
             _ => {
-                if let Some((cell, n, lo, hi)) = current.take() {
+                if let Some((cell, n, lo, hi)) = current.replace(((ix, iy), 1, b, b)) {
                     row(cell, n, lo, hi);
                 }
-                current = Some(((ix, iy), 1, b, b));
             }
         }
     }
@@ -124,14 +121,14 @@ pub fn cells_csv(set: &PoseSet, h: f64, bin_deg: f64) -> String {
 pub fn poses_csv(set: &PoseSet, h: f64, bin_deg: f64) -> String {
     let mut out = String::from("x_mm,y_mm,heading_min_deg,heading_max_deg\n");
     for (ix, iy, b) in set.iter() {
-        num(&mut out, (ix as f64 + 0.5) * h * 1e3, 6);
-        out.push(',');
-        num(&mut out, (iy as f64 + 0.5) * h * 1e3, 6);
-        out.push(',');
-        num(&mut out, -180.0 + b as f64 * bin_deg, 6);
-        out.push(',');
-        num(&mut out, -180.0 + (b + 1) as f64 * bin_deg, 6);
-        out.push('\n');
+        let _ = writeln!(
+            out,
+            "{},{},{},{}",
+            centre_mm(ix, h),
+            centre_mm(iy, h),
+            edge_deg(b, bin_deg),
+            edge_deg(b + 1, bin_deg)
+        );
     }
     out
 }
@@ -156,13 +153,9 @@ pub fn write(exports: &[Export], set: &PoseSet, h: f64, bin_deg: f64) -> Result<
             ExportKind::Poses => poses_csv(set, h, bin_deg),
         };
         crate::output::write_file(&e.path, text.as_bytes())?;
-        eprintln!("wrote {}", display(&e.path));
+        eprintln!("wrote {}", e.path.display());
     }
     Ok(())
-}
-
-fn display(p: &Path) -> String {
-    p.display().to_string()
 }
 
 #[cfg(test)]
