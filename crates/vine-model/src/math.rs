@@ -206,6 +206,23 @@ mod tests {
     }
 
     #[test]
+    fn sine_is_exactly_odd_and_cosine_exactly_even() {
+        // The workspace engine's mirror path relies on it (mirror images
+        // get bit-identical distances).
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        for i in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+            let a = if i % 2 == 0 { 8.0 * (u - 0.5) } else { 1e-6 * u };
+            let (s, c) = sin_cos(a);
+            let (sn, cn) = sin_cos(-a);
+            assert_eq!((sn.to_bits(), cn.to_bits()), ((-s).to_bits(), c.to_bits()), "{a}");
+        }
+    }
+
+    #[test]
     fn wrap_is_half_open() {
         assert_eq!(wrap_degrees(180.0), -180.0);
         assert_eq!(wrap_degrees(540.0), -180.0);

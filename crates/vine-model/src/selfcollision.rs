@@ -163,6 +163,32 @@ pub fn chain_self_collides(rule: &SelfRule, arcs: &[Arc], spacing: f64) -> bool 
     points_self_collide(rule, &chain_points(arcs, spacing))
 }
 
+/// The rule over a chain of arcs from the base, by the screens the engines
+/// use: every arc against itself ([`arc_self_collides`]) and against the
+/// body before it ([`SelfScreen`]). The same verdict as
+/// [`chain_self_collides`] (the tests compare them), in time about linear
+/// in the number of points rather than quadratic, so the planner checks
+/// its 1 mm bodies with it.
+pub fn chain_self_collides_screened(rule: &SelfRule, arcs: &[Arc], spacing: f64) -> bool {
+    let mut body = Body::new();
+    let mut screen = SelfScreen::default();
+    let mut pose = Pose::BASE;
+    for arc in arcs {
+        if arc_self_collides(rule, *arc, spacing) {
+            return true;
+        }
+        if !body.points.is_empty() {
+            screen.reset(rule, &body, pose, arc.curvature(), arc.length, spacing);
+            if !screen.clear(arc.length, spacing) {
+                return true;
+            }
+        }
+        body.push(pose, *arc, spacing);
+        pose = advance(pose, arc);
+    }
+    false
+}
+
 /// The rule within one arc: its points are equally spaced on one circle, so
 /// the distance depends only on the index difference d; the arc collides
 /// when some d with d ds >= s_ex - 1 nm has |p_0 - p_d| < 2 w - 1 nm.
@@ -998,6 +1024,37 @@ mod tests {
                 .any(|a| pts[n1..].iter().any(|b| r.pair_collides(a.s, b.s, a.p.distance_squared(b.p))));
             collided += plain as u32;
             disagreements += (fast != plain) as u32;
+        }
+        assert!(collided > 100, "too few collisions to test: {collided}");
+        assert_eq!(disagreements, 0);
+    }
+
+    #[test]
+    fn screened_chains_agree_with_the_plain_rule() {
+        let r = rule();
+        let kmax = RobotParams::ucsb2021().max_curvature();
+        let mut rnd = rng(0x51f1_5eed_0bad_cafe);
+        let (mut collided, mut disagreements) = (0u32, 0u32);
+        for i in 0..3000 {
+            let n = 1 + i % 4;
+            let mut left = 0.6;
+            let arcs: Vec<Arc> = (0..n)
+                .map(|_| {
+                    let l = left * rnd();
+                    left -= l;
+                    // Some arcs empty, some straight, as plans have them.
+                    let k = match (rnd() * 8.0) as u32 {
+                        0 => 0.0,
+                        1 => return Arc { bend: 0.0, length: 0.0 },
+                        _ => kmax * (2.0 * rnd() - 1.0),
+                    };
+                    Arc { bend: k * l, length: l }
+                })
+                .collect();
+            let spacing = if i % 3 == 0 { 0.001 } else { 0.005 };
+            let plain = chain_self_collides(&r, &arcs, spacing);
+            collided += plain as u32;
+            disagreements += (plain != chain_self_collides_screened(&r, &arcs, spacing)) as u32;
         }
         assert!(collided > 100, "too few collisions to test: {collided}");
         assert_eq!(disagreements, 0);

@@ -5,7 +5,7 @@ use serde::Serialize;
 use vine_model::collision::{arc_distance, body_clearance};
 use vine_model::kinematics::{advance, tip_pose};
 use vine_model::math::wrap_radians;
-use vine_model::selfcollision::{SelfRule, chain_self_collides};
+use vine_model::selfcollision::{SelfRule, chain_self_collides_screened};
 use vine_model::state::check_segment;
 use vine_model::units::number_text;
 use vine_model::{Arc, Point2, Pose, Region, RobotParams, Scene, Segment};
@@ -276,8 +276,9 @@ struct Ctx<'a> {
 const PLAN_SELF_SPACING: f64 = 0.001;
 
 /// Whether a plan's body passes through itself (docs/MODEL.md section 7a, on
-/// points every [`PLAN_SELF_SPACING`]); bodies whose headings span less
-/// than the rule's bound are clear without a look at their points.
+/// points every [`PLAN_SELF_SPACING`]), by the engines' self screens (each
+/// arc against the body before it); bodies whose headings span less than
+/// the rule's bound are clear without a look at their points.
 fn self_collides(rule: &SelfRule, arcs: &[Arc]) -> bool {
     let (mut phi, mut lo, mut hi) = (0.0f64, 0.0f64, 0.0f64);
     for a in arcs {
@@ -285,7 +286,7 @@ fn self_collides(rule: &SelfRule, arcs: &[Arc]) -> bool {
         lo = lo.min(phi);
         hi = hi.max(phi);
     }
-    rule.may_collide(hi - lo) && chain_self_collides(rule, arcs, PLAN_SELF_SPACING)
+    rule.may_collide(hi - lo) && chain_self_collides_screened(rule, arcs, PLAN_SELF_SPACING)
 }
 
 /// Position and heading slack on top of a tolerance: what floating point

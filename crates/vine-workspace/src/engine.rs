@@ -19,6 +19,10 @@
 //!   is a second screen of the same arcs (`SelfScreen`, prepared once per
 //!   pose); one iterator, `ClearArcs`, reads both screens for every loop
 //!   over lengths, in the enumeration and in the propagation.
+//! - Self-collision depends on the body's shape only and the rule is
+//!   mirror-symmetric, so at one lock a first segment and its mirror image
+//!   are one work item and share every self screen (`Ctx::final_segments`;
+//!   taken only when the tables are exact mirror images, checked).
 //! - A body that collides makes every longer chain through it collide, so
 //!   the depth-first enumeration prunes colliding prefixes.
 //! - A segment of length zero is the same for every fraction: it is
@@ -212,6 +216,26 @@ impl Tables {
         }
     }
 
+    /// Whether row n_c - 1 - m is the mirror image of row m (x and the
+    /// bend negated, y and the length equal, the same own-arc verdicts),
+    /// bit for bit, for every m: true of the reference grid, whose
+    /// fractions are exactly odd in m - (n_c - 1) / 2, when the arithmetic
+    /// is sign-symmetric, and checked here rather than assumed.
+    fn mirrored(&self, nc: u32) -> bool {
+        let rows = self.kappa.len() == nc as usize && self.px.len() == nc as usize * self.nl1;
+        rows && (0..nc).all(|m| {
+            let (a, b) = (self.row(m), self.row(nc - 1 - m));
+            self.kappa[m as usize] == -self.kappa[(nc - 1 - m) as usize]
+                && (0..self.nl1).all(|j| {
+                    self.px[a + j] == -self.px[b + j]
+                        && self.py[a + j] == self.py[b + j]
+                        && self.th[a + j] == -self.th[b + j]
+                        && self.ell[a + j] == self.ell[b + j]
+                        && self.own.get(a + j) == self.own.get(b + j)
+                })
+        })
+    }
+
     /// Whether arc (row `trow`, step `j`) collides with itself.
     #[inline(always)]
     pub(crate) fn own(&self, trow: u32, j: u32) -> bool {
@@ -289,6 +313,10 @@ pub(crate) struct Ctx<'a> {
     pub(crate) target: Option<Pose>,
     /// Witnesses to keep.
     pub(crate) keep: usize,
+    /// Self-collision verdicts of a body serve its mirror image too: one
+    /// lock, self-collision on, and rows n_c - 1 - m the exact mirror images
+    /// of rows m ([`Tables::mirrored`]). See [`Ctx::final_segments`].
+    pub(crate) mirror: bool,
 }
 
 enum Item {
@@ -296,6 +324,9 @@ enum Item {
     Empty,
     /// The first segment (j, m).
     Seg(u32, u32),
+    /// The first segments (j, m) and its mirror image (j, n_c - 1 - m),
+    /// m < n_c - 1 - m ([`Ctx::mirror`]).
+    Pair(u32, u32),
 }
 
 pub(crate) struct Worker {
@@ -330,7 +361,14 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
         let mut v = vec![Item::Empty];
         for j in 1..=spec.nl {
             for m in 0..spec.nc {
-                v.push(Item::Seg(j, m));
+                let image = spec.nc - 1 - m;
+                if !ctx.mirror {
+                    v.push(Item::Seg(j, m));
+                } else if m < image {
+                    v.push(Item::Pair(j, m));
+                } else if m == image {
+                    v.push(Item::Seg(j, m));
+                }
             }
         }
         v
@@ -362,6 +400,10 @@ impl<'a> Ctx<'a> {
             Vec::new()
         };
         let (region_lo, region_hi) = p.scene.region.bounds();
+        let mirror = p.self_rule.is_some()
+            && spec.locks == 1
+            && spec.method == crate::spec::Method::Enumerate
+            && t.mirrored(spec.nc);
         Ctx {
             p,
             t,
@@ -380,6 +422,7 @@ impl<'a> Ctx<'a> {
             region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
             target: opts.target,
             keep: opts.witnesses.max(1),
+            mirror,
         }
     }
 
@@ -625,7 +668,8 @@ impl<'a> Ctx<'a> {
                 // The body is empty: the screen finds nothing, own arcs only.
                 let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
                 self.self_prepare(&mut sscreen, &wk.body, &row, Pose::BASE, spec.nl as usize);
-                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None, &mut sscreen);
+                self.self_screen(&mut sscreen, &row, 0, row.ell[spec.nl as usize]);
+                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None, &sscreen);
                 wk.sscreens[0] = sscreen;
                 wk.row = Some(row);
             }
@@ -653,6 +697,26 @@ impl<'a> Ctx<'a> {
                 wk.path.push((j, m));
                 self.push_body(wk, Pose::BASE, arc);
                 self.visit(wk, 1, child, j, 1);
+                self.pop_body(wk);
+                wk.path.pop();
+            }
+            Item::Pair(j, m) => {
+                // One lock: the first segment and its mirror image, each
+                // counted only if clear of the obstacles; the body pushed is
+                // the first one's whether or not it is.
+                let image = spec.nc - 1 - m;
+                if self.t.own(m, j) {
+                    return; // and so does the image (`Tables::mirrored`)
+                }
+                let clear = |m: u32| !self.obstacles || self.verdict(&self.top[m as usize], &self.p.grid.arc(j, m));
+                let end = |m: u32| self.child(Pose::BASE, 0.0, 1.0, self.t.row(m) + j as usize);
+                let (first, second) = (clear(m).then(|| end(m)), clear(image).then(|| end(image)));
+                if first.is_none() && second.is_none() {
+                    return;
+                }
+                wk.path.push((j, m));
+                self.push_body(wk, Pose::BASE, self.p.grid.arc(j, m));
+                self.final_segments(wk, first, second, j, 1);
                 self.pop_body(wk);
                 wk.path.pop();
             }
@@ -796,27 +860,87 @@ impl<'a> Ctx<'a> {
 
     /// The last segment from `pose`: every (j, m) left, into the pose set.
     pub(crate) fn final_segment(&self, wk: &mut Worker, pose: Pose, used: u32, weight: u64) {
+        self.final_segments(wk, Some(pose), None, used, weight);
+    }
+
+    /// The last segment from `pose`, the end of the body so far (`wk.body`,
+    /// path `wk.path`), and from `image`, the end of that body's mirror
+    /// image ([`Ctx::mirror`]); `None` for an end not to count (its prefix
+    /// is blocked by an obstacle), while `wk.body` is still the first one's.
+    ///
+    /// Self-collision depends on the body's shape alone, and the rule is
+    /// exactly mirror-symmetric (distances of mirrored points are equal bit
+    /// for bit when the rows are exact mirror images and sine is odd), so
+    /// the arc of fraction m from `pose` and the arc of fraction
+    /// n_c - 1 - m from `image` get the same verdicts: one self screen
+    /// serves both. Obstacles, region and tips are each end's own.
+    pub(crate) fn final_segments(
+        &self,
+        wk: &mut Worker,
+        pose: Option<Pose>,
+        image: Option<Pose>,
+        used: u32,
+        weight: u64,
+    ) {
         let spec = self.p.spec;
-        if !self.start_clear(pose) {
-            return;
-        }
+        let pose = pose.filter(|&q| self.start_clear(q));
+        let image = image.filter(|&q| self.start_clear(q));
+        let Some(at) = pose.or(image) else { return };
         if used >= 1 {
             // The empty last segment: the tip is the prefix's end.
             wk.path.push((0, 0));
-            self.count(wk, pose, weight * spec.nc as u64);
+            if let Some(q) = pose {
+                self.count(wk, q, weight * spec.nc as u64);
+            }
+            if let Some(q) = image {
+                self.mirror_path(wk);
+                self.count(wk, q, weight * spec.nc as u64);
+                self.mirror_path(wk);
+            }
             wk.path.pop();
         }
         if used == spec.nl {
             return;
         }
-        let sc = sin_cos(pose.phi);
+        let jmax = (spec.nl - used) as usize;
+        let sc = pose.map(|q| sin_cos(q.phi));
+        let sc_image = image.map(|q| sin_cos(q.phi));
         let last = spec.locks as usize;
         let mut sscreen = std::mem::take(&mut wk.sscreens[last]);
-        self.self_prepare(&mut sscreen, &wk.body, &self.t, pose, (spec.nl - used) as usize);
+        // The screen is made from the first end (its body is `wk.body`).
+        let origin = if image.is_some() && pose.is_none() { self.mirror_pose(at) } else { at };
+        self.self_prepare(&mut sscreen, &wk.body, &self.t, origin, jmax);
         for m in 0..spec.nc {
-            self.final_fraction(wk, &self.t, m, pose, used, weight, m, Some(sc), &mut sscreen);
+            self.self_screen(&mut sscreen, &self.t, m, self.t.ell[self.t.row(m) + jmax]);
+            if let Some(q) = pose {
+                self.final_fraction(wk, &self.t, m, q, used, weight, m, sc, &sscreen);
+            }
+            if let Some(q) = image {
+                let mi = spec.nc - 1 - m;
+                self.mirror_path(wk);
+                self.final_fraction(wk, &self.t, mi, q, used, weight, mi, sc_image, &sscreen);
+                self.mirror_path(wk);
+            }
         }
         wk.sscreens[last] = sscreen;
+    }
+
+    /// The mirror image of a pose (x and heading negated).
+    #[inline]
+    fn mirror_pose(&self, q: Pose) -> Pose {
+        Pose::new(-q.x, q.y, -q.phi)
+    }
+
+    /// Mirror the fractions of `wk.path` (its own inverse), when witnesses
+    /// are kept.
+    #[inline]
+    fn mirror_path(&self, wk: &mut Worker) {
+        if self.rep {
+            let nc = self.p.spec.nc;
+            for step in wk.path.iter_mut().filter(|s| s.0 > 0) {
+                step.1 = nc - 1 - step.1;
+            }
+        }
     }
 
     /// Count a kept tip (robot frame) `weight` times.
@@ -871,7 +995,7 @@ impl<'a> Ctx<'a> {
         weight: u64,
         m: u32,
         sc: Option<(f64, f64)>,
-        sscreen: &mut SelfScreen,
+        sscreen: &SelfScreen,
     ) {
         let spec = self.p.spec;
         let jmax = (spec.nl - used) as usize;
@@ -880,9 +1004,9 @@ impl<'a> Ctx<'a> {
         }
         let (s, c) = sc.unwrap_or_else(|| sin_cos(pose.phi));
         let row = t.row(trow);
-        // Self-collision: lengths 1..=j_clear are clear of themselves and of
-        // the body so far; only the longer ones are tested one by one.
-        self.self_screen(sscreen, t, trow, t.ell[row + jmax]);
+        // Self-collision (`sscreen` screened for this row up to jmax):
+        // lengths 1..=j_clear are clear of themselves and of the body so
+        // far; only the longer ones are tested one by one.
         let j_clear = if self.p.self_rule.is_some() {
             let own = t.own_first[trow as usize].saturating_sub(1) as usize;
             let below = sscreen.clear_below();
@@ -1001,5 +1125,43 @@ impl<'a> Ctx<'a> {
         wk.idx = idx;
         wk.screen = screen;
         wk.scratch = scratch;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use vine_model::{RobotParams, Scene};
+
+    use super::*;
+    use crate::spec::{Method, WorkspaceSpec};
+
+    #[test]
+    fn reference_grids_take_the_mirror_path() {
+        let robot = RobotParams::ucsb2021();
+        let scene = Scene::built_in("wall_gap").unwrap();
+        let mirror = |locks: u32, nl: u32, nc: u32, self_collision: bool, method: Method| {
+            let s = WorkspaceSpec { locks, nl, nc, self_collision, method, ..Default::default() };
+            let p = Problem::new(&robot, &scene, &s).unwrap();
+            Ctx::new(&p, &RunOptions::default()).mirror
+        };
+        for (nl, nc) in [(120, 81), (60, 41), (16, 9), (12, 8), (480, 321)] {
+            assert!(mirror(1, nl, nc, true, Method::Enumerate), "n_L {nl}, n_c {nc}");
+        }
+        assert!(!mirror(1, 120, 81, false, Method::Enumerate));
+        assert!(!mirror(2, 12, 9, true, Method::Enumerate));
+        assert!(!mirror(1, 60, 41, true, Method::Propagate));
+    }
+
+    #[test]
+    fn an_asymmetric_row_turns_the_mirror_path_off() {
+        let robot = RobotParams::ucsb2021();
+        let scene = Scene::built_in("free").unwrap();
+        let s = WorkspaceSpec { locks: 1, nl: 16, nc: 9, ..Default::default() };
+        let p = Problem::new(&robot, &scene, &s).unwrap();
+        let mut t = Tables::new(&p, false, false);
+        assert!(t.mirrored(9));
+        let i = t.row(2) + 5;
+        t.px[i] = f64::from_bits(t.px[i].to_bits() + 1);
+        assert!(!t.mirrored(9));
     }
 }

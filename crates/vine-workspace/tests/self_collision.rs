@@ -1,6 +1,7 @@
 //! Self-collision (docs/MODEL.md section 7a): the engines against the plain rule,
 //! the known answer, and the counts without the rule (vine before 2026-12-16) with it off.
 
+use vine_model::kinematics::advance;
 use vine_model::selfcollision::{SelfRule, chain_self_collides};
 use vine_model::{RobotParams, Scene};
 use vine_workspace::reference::reference_metrics;
@@ -33,7 +34,7 @@ fn fast_engine_equals_the_plain_loop() {
     let robot = RobotParams::ucsb2021();
     for name in Scene::BUILT_IN {
         let scene = Scene::built_in(name).unwrap();
-        for (locks, nl, nc) in [(0, 40, 21), (1, 16, 9), (1, 13, 11), (2, 6, 5)] {
+        for (locks, nl, nc) in [(0, 40, 21), (1, 16, 9), (1, 13, 11), (1, 12, 8), (2, 6, 5)] {
             let s = spec(locks, nl, nc, true);
             let p = Problem::new(&robot, &scene, &s).unwrap();
             let slow = reference_metrics(&p);
@@ -71,6 +72,11 @@ fn kept_representatives_and_propagated_bodies_do_not_self_collide() {
             assert!(!out.witnesses.is_empty(), "{name} k={locks}: no witnesses");
             for wtn in &out.witnesses {
                 assert!(!chain_self_collides(&rule, &wtn.arcs, s.spacing), "{name} k={locks}: {:?}", wtn.arcs);
+                // The reported tip is the tip of the reported arcs (one lock
+                // reports mirror images of screened bodies by their own arcs).
+                let tip = wtn.arcs.iter().fold(scene.base, advance);
+                let err = tip.position().distance(wtn.tip.position()) + (tip.phi - wtn.tip.phi).abs();
+                assert!(err < 1e-9, "{name} k={locks}: tip {:?} of {:?}, reported {:?}", tip, wtn.arcs, wtn.tip);
             }
         }
     }
