@@ -4,10 +4,10 @@
 //! The reference grid makes tools comparable, but at long lengths the tips
 //! of neighbouring curvatures land more than a cell apart and the map is
 //! striped, so it undercounts. [`converge`] starts at a given grid and
-//! doubles n_L and (n_c - 1) (the grids are nested: every sample of a grid
-//! is a sample of the next, so the counts can only grow) until `cells`
-//! changes by less than [`AutoGrid::tolerance`] (0.5 %) from one grid to the
-//! next. It stops early, saying so, when the next grid would take the run
+//! doubles (n_c - 1), and n_L while its length step is more than half a
+//! cell ([`refine`]; the grids are nested: every sample of a grid is a
+//! sample of the next, so the counts can only grow) until `cells` changes
+//! by less than [`AutoGrid::tolerance`] (0.5 %) from one grid to the next. It stops early, saying so, when the next grid would take the run
 //! past [`AutoGrid::max_samples`] or the spec's limits. Each grid is a whole
 //! computation with its own memory check. The result is the last grid's.
 
@@ -31,10 +31,10 @@ impl Default for AutoGrid {
     }
 }
 
-/// The default sample budget of a converging run: 2e10 samples, about 20 s
-/// of enumeration on two cores. No lock converges far below it (n_L 4800,
-/// n_c 3201 is 1.5e7 samples); one lock in free space converges at n_L 480,
-/// n_c 321 (1.2e10 samples).
+/// The default sample budget of a converging run: 2e10 samples, about a
+/// minute of enumeration on two cores. No lock converges far below it
+/// (n_L 600, n_c 3201 is 1.9e6 samples); one lock in free space converges
+/// at n_L 240, n_c 321 (3e9 samples).
 pub const DEFAULT_MAX_SAMPLES: u128 = 20_000_000_000;
 
 /// One grid of a converging run.
@@ -118,9 +118,20 @@ fn relative(new: u64, old: u64) -> f64 {
     if old == 0 { if new == 0 { 0.0 } else { 1.0 } } else { (new as f64 - old as f64).abs() / old as f64 }
 }
 
-/// The next grid: n_L doubled, n_c - 1 doubled (nested).
-pub fn refine(spec: &WorkspaceSpec) -> Option<WorkspaceSpec> {
-    let nl = spec.nl.checked_mul(2)?;
+/// The next grid for a robot of length `max_length` (m): n_c - 1 doubled,
+/// and n_L doubled while its length step `max_length / n_L` is more than
+/// half the cell (nested either way: doubling is exact, so every length and
+/// fraction of a grid is again one of the next).
+///
+/// Why the two differ: growing a segment by one length step moves the tip
+/// by at most that step (an arc is no shorter than its chord), so at half a
+/// cell neighbouring lengths leave no gap a cell wide; neighbouring
+/// curvatures at long lengths land far more than a cell apart (the tip
+/// moves about L^2 / 2 per unit of curvature), which is what leaves the
+/// reference grid's stripes. Finer lengths would cost samples and change
+/// little.
+pub fn refine(spec: &WorkspaceSpec, max_length: f64) -> Option<WorkspaceSpec> {
+    let nl = if max_length / spec.nl as f64 > spec.cell / 2.0 { spec.nl.checked_mul(2)? } else { spec.nl };
     let nc = spec.nc.checked_sub(1)?.checked_mul(2)?.checked_add(1)?;
     Some(WorkspaceSpec { nl, nc, ..spec.clone() })
 }
@@ -177,7 +188,7 @@ pub fn converge(
         if step.cells_change.is_some_and(|c| c < rule.tolerance) {
             break;
         }
-        match refine(&current) {
+        match refine(&current, robot.max_length) {
             Some(next) => current = next,
             None => {
                 stopped = Some("the grid cannot be refined further".into());

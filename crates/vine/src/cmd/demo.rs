@@ -145,8 +145,8 @@ fn markdown(robot: &RobotParams, reports: &[&CaseReport], cases: &[(String, Vec<
         if reports.iter().any(|r| r.resolution.is_some()) {
             format!(
                 "Grids: for k <= 1 vine chose each grid by refinement (docs/MODEL.md section 7b): from the reference grid it \
-                 doubled n_L and n_c - 1 until the cells changed by under 0.5 % from one grid to the next, or until the \
-                 next grid would pass {:.0e} samples in all (then the row says NOT converged). The `grid` column gives the \
+                 doubled n_c - 1, and n_L while its length step was over half a cell, until the cells changed by under \
+                 0.5 % from one grid to the next, or until the next grid would pass {:.0e} samples in all (then the row says NOT converged). The `grid` column gives the \
                  last change; `vine workspace --nl N --nc M` reproduces any row exactly.",
                 DEFAULT_MAX_SAMPLES as f64
             )
