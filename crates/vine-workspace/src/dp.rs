@@ -32,8 +32,8 @@
 use vine_model::Pose;
 use vine_model::math::sin_cos;
 
-use crate::engine::{Ctx, EngineError, Outcome, RunOptions, Worker};
-use crate::kernel::{KernelPose, padded, tip_indices};
+use crate::engine::{Ctx, EngineError, Outcome, RunOptions, SelfRow, Worker};
+use crate::kernel::{KernelPose, padded};
 use crate::problem::{DpGrid, Problem};
 
 const EMPTY: u64 = u64::MAX;
@@ -105,7 +105,7 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
     let last = layers.last().expect("layer k");
     let acc = ctx.drive("last segment", last.len(), opts, |wk: &mut Worker, i| {
         let st = last[i];
-        if ctx.rep {
+        if wk.witnesses.is_some() {
             wk.path.clear();
             path_to(&layers, layers.len() - 1, i, &mut wk.path);
         }
@@ -145,7 +145,7 @@ fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &[Vec<State>], l: usize, i: usi
     // Heading range of the prefix, from the tables' bends.
     let (mut phi, mut lo, mut hi) = (0.0f64, 0.0f64, 0.0f64);
     for &(j, m) in &steps {
-        phi += ctx.t.th[ctx.t.row(m) + j as usize];
+        phi += ctx.bend(j, m);
         lo = lo.min(phi);
         hi = hi.max(phi);
     }
@@ -199,16 +199,7 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
         for (si, &st) in prev.iter().enumerate().skip(from).take(chunk) {
             // The empty segment carries the state along.
             let at0 = KernelPose { start: st.pose, s: 0.0, c: 1.0, base: None, region: None };
-            let row0 = ctx.t.row(0);
-            tip_indices(
-                ctx.isa,
-                &grid.bins,
-                &at0,
-                &ctx.t.px[row0..row0 + 1],
-                &ctx.t.py[row0..row0 + 1],
-                &ctx.t.th[row0..row0 + 1],
-                &mut idx[..1],
-            );
+            ctx.row_tips(&grid.bins, &at0, &ctx.t, 0, 0, 1, &mut idx);
             let k = idx[0] as usize;
             map[k] = map[k].min(pack(st.used, si as u32, 0, 0));
             if st.used == nl || !ctx.start_clear(st.pose) {
@@ -221,23 +212,14 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
             let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
             ctx.self_prepare(&mut sscreen, &wk.body, &ctx.t, st.pose, jmax);
             for m in 0..spec.nc {
-                let row = ctx.t.row(m);
-                let r = row + 1..row + 1 + padded(jmax);
-                tip_indices(
-                    ctx.isa,
-                    &grid.bins,
-                    &at,
-                    &ctx.t.px[r.clone()],
-                    &ctx.t.py[r.clone()],
-                    &ctx.t.th[r],
-                    &mut idx[..padded(jmax)],
-                );
+                ctx.row_tips(&grid.bins, &at, &ctx.t, m, 1, padded(jmax), &mut idx);
                 n += jmax as u64;
-                let len = ctx.t.ell[row + jmax];
+                let len = ctx.t.ell[ctx.t.row(m) + jmax];
                 let mut screen = std::mem::take(&mut wk.screen);
                 ctx.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &ctx.t, m, st.pose, len);
                 let obstacles = ctx.obstacles(&screen);
-                for j in ctx.clear_arcs(&ctx.t, m, m, (0, jmax as u32), obstacles, &sscreen, 0, |_| true) {
+                let mut srow = SelfRow::ready(&mut sscreen);
+                for j in ctx.clear_arcs(&ctx.t, m, m, (0, jmax as u32), obstacles, &mut srow, 0, |_| true) {
                     let k = idx[j as usize - 1] as usize;
                     map[k] = map[k].min(pack(st.used + j, si as u32, j, m));
                 }
@@ -255,16 +237,9 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
     // adds nothing: drop it (exact pruning, after the merge, so dominance is
     // decided among all states).
     let step = p.params.max_length / nl as f64;
-    let (lo, hi) = p.scene.region.bounds();
     let can_reach = |pose: Pose, used: u32| {
-        if ctx.region_box.is_none() {
-            return true;
-        }
-        let q = ctx.world(pose).position();
-        let dx = (lo.x - q.x).max(q.x - hi.x).max(0.0);
-        let dy = (lo.y - q.y).max(q.y - hi.y).max(0.0);
         let reach = (nl - used) as f64 * step * (1.0 + 1e-9) + 1e-9;
-        dx * dx + dy * dy <= reach * reach
+        ctx.region.within_reach(ctx.world(pose).position(), reach)
     };
     // Decode in key order: deterministic.
     let mut next = Vec::new();

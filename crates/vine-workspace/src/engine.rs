@@ -43,6 +43,7 @@ use crate::kernel::{Isa, KernelBins, KernelPose, padded, tip_indices, tips_into_
 use crate::poseset::{Metrics, PoseSet};
 use crate::problem::Problem;
 use crate::spec::CollisionMode;
+use crate::witness::{WitnessRule, Witnesses};
 
 /// Receives progress from a run (called from worker threads).
 pub trait Progress: Sync {
@@ -293,26 +294,91 @@ impl Tables {
     }
 }
 
+/// The scene's base pose with its trig computed once.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BaseFrame {
+    pose: Pose,
+    s: f64,
+    c: f64,
+    /// The base is the robot frame (world poses are robot poses).
+    identity: bool,
+}
+
+impl BaseFrame {
+    fn new(pose: Pose) -> Self {
+        let (s, c) = sin_cos(pose.phi);
+        BaseFrame { pose, s, c, identity: pose == Pose::BASE }
+    }
+
+    /// The world pose of a robot-frame pose: `base.compose(p)`,
+    /// bit-identical.
+    #[inline(always)]
+    pub(crate) fn world(&self, p: Pose) -> Pose {
+        if self.identity {
+            return p;
+        }
+        let q = self.pose.transform_point_sc(self.s, self.c, p.position());
+        Pose::new(q.x, q.y, self.pose.phi + p.phi)
+    }
+
+    /// The base as the kernel takes it (`None` when it is the identity).
+    #[inline(always)]
+    fn kernel(&self) -> Option<(Pose, f64, f64)> {
+        (!self.identity).then_some((self.pose, self.s, self.c))
+    }
+}
+
+/// The scene's region of interest as the loops test it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RegionTest {
+    /// Its bounding box, tested in the kernel (`None`: every pose counts).
+    pub(crate) bbox: Option<[f64; 4]>,
+    /// A polygon (a kernel's box test is then not the whole test).
+    polygon: bool,
+}
+
+impl RegionTest {
+    fn new(region: &Region) -> Self {
+        let (lo, hi) = region.bounds();
+        RegionTest {
+            bbox: (*region != Region::All).then_some([lo.x, hi.x, lo.y, hi.y]),
+            polygon: matches!(region, Region::Polygon { .. }),
+        }
+    }
+
+    /// Whether the disk about `c` (world) of radius `r` misses the box.
+    #[inline]
+    fn misses(&self, c: Point2, r: f64) -> bool {
+        self.bbox.is_some_and(|[x0, x1, y0, y1]| c.x + r <= x0 || c.x - r >= x1 || c.y + r <= y0 || c.y - r >= y1)
+    }
+
+    /// Whether a point `reach` from `q` (world) can be in the box.
+    #[inline]
+    pub(crate) fn within_reach(&self, q: Point2, reach: f64) -> bool {
+        self.bbox.is_none_or(|[x0, x1, y0, y1]| {
+            let dx = (x0 - q.x).max(q.x - x1).max(0.0);
+            let dy = (y0 - q.y).max(q.y - y1).max(0.0);
+            dx * dx + dy * dy <= reach * reach
+        })
+    }
+}
+
 pub(crate) struct Ctx<'a> {
     pub(crate) p: &'a Problem<'a>,
     pub(crate) t: Tables,
+    /// Obstacle screens of the arcs from the base, per fraction (one lock
+    /// or more, with obstacles).
     pub(crate) top: Vec<ArcScreen>,
     pub(crate) obstacles: bool,
+    /// Free space, no region, no witnesses: whole rows go to the kernel.
     pub(crate) free_kernel: bool,
-    pub(crate) base_identity: bool,
     pub(crate) exact: bool,
-    pub(crate) rep: bool,
-    pub(crate) region_lo: Point2,
-    pub(crate) region_hi: Point2,
     pub(crate) isa: Isa,
     pub(crate) bins: KernelBins,
-    pub(crate) base_sc: (f64, f64),
-    /// The region's bounding box, tested in the kernel.
-    pub(crate) region_box: Option<[f64; 4]>,
-    pub(crate) region_polygon: bool,
-    pub(crate) target: Option<Pose>,
-    /// Witnesses to keep.
-    pub(crate) keep: usize,
+    pub(crate) frame: BaseFrame,
+    pub(crate) region: RegionTest,
+    /// Witnesses wanted: each worker then carries a [`Witnesses`] sink.
+    pub(crate) witness: Option<WitnessRule>,
     /// Self-collision verdicts of a body serve its mirror image too: one
     /// lock, self-collision on, and rows n_c - 1 - m the exact mirror images
     /// of rows m ([`Tables::mirrored`]). See [`Ctx::final_segments`].
@@ -336,7 +402,8 @@ pub(crate) struct Worker {
     pub(crate) screen: ArcScreen,
     pub(crate) scratch: Vec<f64>,
     pub(crate) path: Vec<(u32, u32)>,
-    pub(crate) best: Vec<Witness>,
+    /// The witness sink, when witnesses are wanted.
+    pub(crate) witnesses: Option<Witnesses>,
     pub(crate) idx: Vec<i64>,
     /// The body so far (self-collision), and per depth the screen of the
     /// next arcs against it (index k for the last segment).
@@ -399,7 +466,6 @@ impl<'a> Ctx<'a> {
         } else {
             Vec::new()
         };
-        let (region_lo, region_hi) = p.scene.region.bounds();
         let mirror = p.self_rule.is_some()
             && spec.locks == 1
             && spec.method == crate::spec::Method::Enumerate
@@ -410,18 +476,12 @@ impl<'a> Ctx<'a> {
             top,
             obstacles,
             free_kernel: !obstacles && p.scene.region == Region::All && !opts.representative,
-            base_identity: base == Pose::BASE,
             exact: spec.collision == CollisionMode::Exact,
-            rep: opts.representative,
-            region_lo,
-            region_hi,
             isa: Isa::detect(),
             bins: p.bins,
-            base_sc: sin_cos(base.phi),
-            region_box: (p.scene.region != Region::All).then_some([region_lo.x, region_hi.x, region_lo.y, region_hi.y]),
-            region_polygon: matches!(p.scene.region, Region::Polygon { .. }),
-            target: opts.target,
-            keep: opts.witnesses.max(1),
+            frame: BaseFrame::new(base),
+            region: RegionTest::new(&p.scene.region),
+            witness: opts.representative.then_some(WitnessRule { keep: opts.witnesses.max(1), target: opts.target }),
             mirror,
         }
     }
@@ -438,7 +498,7 @@ impl<'a> Ctx<'a> {
             screen: ArcScreen::default(),
             scratch: Vec::new(),
             path: Vec::with_capacity(spec.locks as usize + 1),
-            best: Vec::new(),
+            witnesses: self.witness.map(Witnesses::new),
             idx: vec![0; padded(spec.nl as usize).max(crate::kernel::LANES)],
             body: Body::new(),
             sscreens: vec![SelfScreen::default(); spec.locks as usize + 1],
@@ -482,8 +542,8 @@ impl<'a> Ctx<'a> {
             acc.set.union_with(&w.set);
             acc.kept += w.kept;
             acc.outside += w.outside;
-            for b in w.best {
-                self.offer(&mut acc.best, b);
+            if let (Some(a), Some(b)) = (&mut acc.witnesses, w.witnesses) {
+                a.merge(b);
             }
             if acc.dp.is_empty() {
                 acc.dp = w.dp;
@@ -507,7 +567,9 @@ impl<'a> Ctx<'a> {
         }
         let metrics = Metrics::of(&acc.set, samples, acc.kept, p.spec.cell, p.spec.bin_deg);
         let witnesses: Vec<Representative> = acc
-            .best
+            .witnesses
+            .map(|w| w.best)
+            .unwrap_or_default()
             .into_iter()
             .map(|(depth, steps, tip)| Representative {
                 arcs: steps.iter().map(|&(j, m)| p.grid.arc(j, m)).collect(),
@@ -518,29 +580,7 @@ impl<'a> Ctx<'a> {
             .collect();
         Ok(Outcome { metrics, poses: acc.set, representative: witnesses.first().cloned(), witnesses })
     }
-
-    /// Offer a kept sample to a worker's best list: kept sorted best first
-    /// (higher score, then the smaller step sequence, so the choice does not
-    /// depend on thread order), distinct tips, at most `self.keep` long.
-    fn offer(&self, best: &mut Vec<Witness>, w: Witness) {
-        let beats = |a: &Witness, b: &Witness| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
-        if best.len() >= self.keep && best.last().is_some_and(|worst| !beats(&w, worst)) {
-            return;
-        }
-        if let Some(same) = best.iter().position(|b| b.2 == w.2) {
-            if !beats(&w, &best[same]) {
-                return;
-            }
-            best.remove(same);
-        }
-        let at = best.iter().position(|b| beats(&w, b)).unwrap_or(best.len());
-        best.insert(at, w);
-        best.truncate(self.keep);
-    }
 }
-
-/// A kept sample: its score, its (length step, fraction) path, its tip.
-pub(crate) type Witness = (f64, Vec<(u32, u32)>, Pose);
 
 /// The obstacle screen a [`ClearArcs`] tests with: made already, or made
 /// on the first verdict it needs (so a fraction whose every tip is filtered
@@ -555,13 +595,52 @@ pub(crate) enum Obstacles<'c> {
     Lazy { screen: &'c mut ArcScreen, scratch: &'c mut Vec<f64>, pose: Pose, kappa: f64, len: f64, ready: bool },
 }
 
+/// The self screen a [`ClearArcs`] tests with: a screen prepared for the
+/// pose (or any screen, self-collision off), screened for the row already
+/// or to be screened for curvature and length `todo` on the first verdict
+/// that needs it (so a row whose every tip is filtered out or blocked by an
+/// obstacle first never pays for it). The two ends of a mirror pair share
+/// one.
+pub(crate) struct SelfRow<'s> {
+    screen: &'s mut SelfScreen,
+    todo: Option<(f64, f64)>,
+}
+
+impl<'s> SelfRow<'s> {
+    /// A screen already screened for the row.
+    pub(crate) fn ready(screen: &'s mut SelfScreen) -> Self {
+        SelfRow { screen, todo: None }
+    }
+
+    /// A prepared screen to screen for row `trow` of `t` up to neutral
+    /// length `len` when first needed.
+    fn lazy(screen: &'s mut SelfScreen, t: &Tables, trow: u32, len: f64) -> Self {
+        SelfRow { screen, todo: Some((t.kappa[trow as usize], len)) }
+    }
+
+    /// The screen, screened now if it was not.
+    #[inline]
+    fn get(&mut self, ctx: &Ctx) -> &SelfScreen {
+        if let (Some((kappa, len)), Some(rule)) = (self.todo.take(), &ctx.p.self_rule) {
+            self.screen.screen(rule, kappa, len);
+        }
+        self.screen
+    }
+
+    /// The screen if it has been screened.
+    #[inline]
+    fn peek(&self) -> Option<&SelfScreen> {
+        self.todo.is_none().then_some(&*self.screen)
+    }
+}
+
 /// The lengths j of the arcs of one fraction from one pose that are clear
 /// of obstacles and of the body so far, in increasing order: the one
 /// screen / verdict / blocked-from loop of the enumeration and the
 /// propagation ([`Ctx::clear_arcs`]). A length the `keep` filter refuses is
 /// skipped before any screen is looked at. It ends early where a screen
 /// proves every longer arc blocked.
-pub(crate) struct ClearArcs<'c, 'a, F> {
+pub(crate) struct ClearArcs<'c, 'a, 's, F> {
     ctx: &'c Ctx<'a>,
     t: &'c Tables,
     trow: u32,
@@ -570,12 +649,12 @@ pub(crate) struct ClearArcs<'c, 'a, F> {
     j: u32,
     jmax: u32,
     obstacles: Obstacles<'c>,
-    sscreen: &'c SelfScreen,
+    sscreen: &'c mut SelfRow<'s>,
     self_from: u32,
     keep: F,
 }
 
-impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, F> {
+impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, '_, F> {
     type Item = u32;
 
     #[inline]
@@ -587,7 +666,7 @@ impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, F> {
             let j = self.j;
             let ell = self.t.ell[row + j as usize];
             let test_self = j > self.self_from && ctx.p.self_rule.is_some();
-            if test_self && ell >= self.sscreen.blocked_from() {
+            if test_self && self.sscreen.peek().is_some_and(|s| ell >= s.blocked_from()) {
                 break; // this and every longer arc collide with the body
             }
             if !(self.keep)(j) {
@@ -614,8 +693,14 @@ impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, F> {
                     continue;
                 }
             }
-            if test_self && !ctx.self_clear(self.t, self.sscreen, self.trow, j, ell) {
-                continue;
+            if test_self {
+                let sscreen = self.sscreen.get(ctx);
+                if ell >= sscreen.blocked_from() {
+                    break;
+                }
+                if !ctx.self_clear(self.t, sscreen, self.trow, j, ell) {
+                    continue;
+                }
             }
             return Some(j);
         }
@@ -629,12 +714,7 @@ impl<'a> Ctx<'a> {
     /// base's trig computed once (bit-identical).
     #[inline(always)]
     pub(crate) fn world(&self, p: Pose) -> Pose {
-        if self.base_identity {
-            return p;
-        }
-        let b = self.p.scene.base;
-        let q = b.transform_point_sc(self.base_sc.0, self.base_sc.1, p.position());
-        Pose::new(q.x, q.y, b.phi + p.phi)
+        self.frame.world(p)
     }
 
     #[inline(always)]
@@ -651,6 +731,31 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// Kernel indices on `bins` of the tips of `n` arcs of row `trow` of
+    /// `t`, length steps `first ..`, grown from `at` (rows are padded past
+    /// n_L by a whole vector, so a padded `n` fits).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn row_tips(
+        &self,
+        bins: &KernelBins,
+        at: &KernelPose,
+        t: &Tables,
+        trow: u32,
+        first: usize,
+        n: usize,
+        idx: &mut [i64],
+    ) {
+        let r = t.row(trow) + first..t.row(trow) + first + n;
+        tip_indices(self.isa, bins, at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..n]);
+    }
+
+    /// The bend of arc (j, m) of the tables.
+    #[inline(always)]
+    pub(crate) fn bend(&self, j: u32, m: u32) -> f64 {
+        self.t.th[self.t.row(m) + j as usize]
+    }
+
     #[inline(always)]
     pub(crate) fn child(&self, pose: Pose, s: f64, c: f64, i: usize) -> Pose {
         let q = pose.transform_point_sc(s, c, Point2::new(self.t.px[i], self.t.py[i]));
@@ -664,12 +769,14 @@ impl<'a> Ctx<'a> {
                 && self.start_clear(Pose::BASE)
             {
                 let mut row = wk.row.take().unwrap_or_else(|| Tables::empty(self.p));
-                row.fill_row(self.p, m, self.region_box.is_some());
+                row.fill_row(self.p, m, self.region.bbox.is_some());
                 // The body is empty: the screen finds nothing, own arcs only.
                 let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
-                self.self_prepare(&mut sscreen, &wk.body, &row, Pose::BASE, spec.nl as usize);
-                self.self_screen(&mut sscreen, &row, 0, row.ell[spec.nl as usize]);
-                self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, None, &sscreen);
+                if !self.row_misses_region(&row, 0, Pose::BASE, (0.0, 1.0), spec.nl as usize) {
+                    self.self_prepare(&mut sscreen, &wk.body, &row, Pose::BASE, spec.nl as usize);
+                    let mut srow = SelfRow::lazy(&mut sscreen, &row, 0, row.ell[spec.nl as usize]);
+                    self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, Some((0.0, 1.0)), &mut srow);
+                }
                 wk.sscreens[0] = sscreen;
                 wk.row = Some(row);
             }
@@ -750,7 +857,8 @@ impl<'a> Ctx<'a> {
             let mut screen = std::mem::take(&mut wk.screen);
             self.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &self.t, m, pose, len);
             let obstacles = self.obstacles(&screen);
-            for j in self.clear_arcs(&self.t, m, m, (0, jmax), obstacles, &sscreen, 0, |_| true) {
+            let mut srow = SelfRow::ready(&mut sscreen);
+            for j in self.clear_arcs(&self.t, m, m, (0, jmax), obstacles, &mut srow, 0, |_| true) {
                 let child = self.child(pose, s, c, row + j as usize);
                 wk.path.push((j, m));
                 self.push_body(wk, pose, self.p.grid.arc(j, m));
@@ -792,17 +900,17 @@ impl<'a> Ctx<'a> {
     /// known to be clear of it).
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub(crate) fn clear_arcs<'c, F: FnMut(u32) -> bool>(
+    pub(crate) fn clear_arcs<'c, 's, F: FnMut(u32) -> bool>(
         &'c self,
         t: &'c Tables,
         trow: u32,
         m: u32,
         (from, jmax): (u32, u32),
         obstacles: Obstacles<'c>,
-        sscreen: &'c SelfScreen,
+        sscreen: &'c mut SelfRow<'s>,
         self_from: u32,
         keep: F,
-    ) -> ClearArcs<'c, 'a, F> {
+    ) -> ClearArcs<'c, 'a, 's, F> {
         ClearArcs { ctx: self, t, trow, m, j: from, jmax, obstacles, sscreen, self_from, keep }
     }
 
@@ -911,14 +1019,20 @@ impl<'a> Ctx<'a> {
         let origin = if image.is_some() && pose.is_none() { self.mirror_pose(at) } else { at };
         self.self_prepare(&mut sscreen, &wk.body, &self.t, origin, jmax);
         for m in 0..spec.nc {
-            self.self_screen(&mut sscreen, &self.t, m, self.t.ell[self.t.row(m) + jmax]);
-            if let Some(q) = pose {
-                self.final_fraction(wk, &self.t, m, q, used, weight, m, sc, &sscreen);
+            let mi = spec.nc - 1 - m;
+            // Rows that cannot reach the region are not screened at all.
+            let first = pose.zip(sc).filter(|&(q, sc)| !self.row_misses_region(&self.t, m, q, sc, jmax));
+            let second = image.zip(sc_image).filter(|&(q, sc)| !self.row_misses_region(&self.t, mi, q, sc, jmax));
+            if first.is_none() && second.is_none() {
+                continue;
             }
-            if let Some(q) = image {
-                let mi = spec.nc - 1 - m;
+            let mut srow = SelfRow::lazy(&mut sscreen, &self.t, m, self.t.ell[self.t.row(m) + jmax]);
+            if let Some((q, sc)) = first {
+                self.final_fraction(wk, &self.t, m, q, used, weight, m, Some(sc), &mut srow);
+            }
+            if let Some((q, sc)) = second {
                 self.mirror_path(wk);
-                self.final_fraction(wk, &self.t, mi, q, used, weight, mi, sc_image, &sscreen);
+                self.final_fraction(wk, &self.t, mi, q, used, weight, mi, Some(sc), &mut srow);
                 self.mirror_path(wk);
             }
         }
@@ -935,7 +1049,7 @@ impl<'a> Ctx<'a> {
     /// are kept.
     #[inline]
     fn mirror_path(&self, wk: &mut Worker) {
-        if self.rep {
+        if wk.witnesses.is_some() {
             let nc = self.p.spec.nc;
             for step in wk.path.iter_mut().filter(|s| s.0 > 0) {
                 step.1 = nc - 1 - step.1;
@@ -955,30 +1069,8 @@ impl<'a> Ctx<'a> {
         if !wk.set.insert(b.cell(tip.x), b.cell(tip.y), b.bin(tip.phi)) {
             wk.outside += 1;
         }
-        if self.rep {
-            self.consider(wk, tip);
-        }
-    }
-
-    /// Keep `tip` (world) as the representative if it is deeper.
-    fn consider(&self, wk: &mut Worker, tip: Pose) {
-        {
-            let depth = match (self.target, &self.p.scene.region) {
-                (Some(t), _) => {
-                    let dphi = vine_model::math::wrap_radians(tip.phi - t.phi).abs();
-                    -(tip.position().distance(t.position()) + 1e-3 * dphi.to_degrees())
-                }
-                (None, Region::All) => tip.position().distance(self.p.scene.base.position()),
-                (None, r) => r.depth(tip.position()),
-            };
-            let worth = wk.best.len() < self.keep
-                || wk.best.last().is_some_and(|(d, path, _)| depth > *d || (depth == *d && wk.path < *path));
-            if worth {
-                let w = (depth, wk.path.clone(), tip);
-                let mut best = std::mem::take(&mut wk.best);
-                self.offer(&mut best, w);
-                wk.best = best;
-            }
+        if let Some(w) = &mut wk.witnesses {
+            w.consider(&self.p.scene, &wk.path, tip);
         }
     }
 
@@ -995,7 +1087,7 @@ impl<'a> Ctx<'a> {
         weight: u64,
         m: u32,
         sc: Option<(f64, f64)>,
-        sscreen: &SelfScreen,
+        srow: &mut SelfRow,
     ) {
         let spec = self.p.spec;
         let jmax = (spec.nl - used) as usize;
@@ -1004,10 +1096,16 @@ impl<'a> Ctx<'a> {
         }
         let (s, c) = sc.unwrap_or_else(|| sin_cos(pose.phi));
         let row = t.row(trow);
-        // Self-collision (`sscreen` screened for this row up to jmax):
-        // lengths 1..=j_clear are clear of themselves and of the body so
-        // far; only the longer ones are tested one by one.
+        if !self.free_kernel {
+            // One by one, the self screen made when a verdict first needs it.
+            self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, 0, jmax), srow);
+            return;
+        }
+        // Self-collision (the screen of this row up to jmax): lengths
+        // 1..=j_clear are clear of themselves and of the body so far; only
+        // the longer ones are tested one by one.
         let j_clear = if self.p.self_rule.is_some() {
+            let sscreen = srow.get(self);
             let own = t.own_first[trow as usize].saturating_sub(1) as usize;
             let below = sscreen.clear_below();
             // Neutral lengths grow with j along a row.
@@ -1016,37 +1114,42 @@ impl<'a> Ctx<'a> {
         } else {
             jmax
         };
-        if self.free_kernel {
-            wk.kept += weight * j_clear as u64;
-            let r = row + 1..row + t.nl1;
-            let at = KernelPose {
-                start: pose,
-                s,
-                c,
-                base: (!self.base_identity).then_some((self.p.scene.base, self.base_sc.0, self.base_sc.1)),
-                region: None,
-            };
-            tips_into_set(
-                self.isa,
-                &mut wk.set,
-                &self.bins,
-                &at,
-                &t.px[r.clone()],
-                &t.py[r.clone()],
-                &t.th[r],
-                j_clear,
-                &mut wk.idx,
-            );
-            if j_clear < jmax {
-                self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), sscreen);
-            }
-            return;
+        wk.kept += weight * j_clear as u64;
+        let r = row + 1..row + t.nl1;
+        let at = KernelPose { start: pose, s, c, base: self.frame.kernel(), region: None };
+        tips_into_set(
+            self.isa,
+            &mut wk.set,
+            &self.bins,
+            &at,
+            &t.px[r.clone()],
+            &t.py[r.clone()],
+            &t.th[r],
+            j_clear,
+            &mut wk.idx,
+        );
+        if j_clear < jmax {
+            self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), srow);
         }
-        self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, j_clear, jmax), sscreen);
+    }
+
+    /// Whether every arc of row `trow` of `t` up to `jmax` steps from `pose`
+    /// (trig `sc`) misses the region: an arc lies within half its length of
+    /// its midpoint, so when that disk misses the region's bounds no tip of
+    /// the row can count. Asked before a row is screened.
+    #[inline]
+    fn row_misses_region(&self, t: &Tables, trow: u32, pose: Pose, (s, c): (f64, f64), jmax: usize) -> bool {
+        if self.region.bbox.is_none() || jmax == 0 {
+            return false;
+        }
+        let i = t.row(trow) + jmax;
+        let mid = pose.transform_point_sc(s, c, Point2::new(t.mx[i], t.my[i]));
+        let mid = self.world(Pose::new(mid.x, mid.y, 0.0)).position();
+        self.region.misses(mid, t.ell[i] / 2.0 + 1e-9)
     }
 
     /// Final segments of fraction `m` from `pose`, lengths `j_from + 1
-    /// ..= jmax`, one by one: region, obstacles and, past `j_clear`,
+    /// ..= jmax`, one by one (the row does not miss the region): region, obstacles and, past `j_clear`,
     /// self-collision.
     #[allow(clippy::too_many_arguments)]
     fn final_each(
@@ -1059,35 +1162,16 @@ impl<'a> Ctx<'a> {
         weight: u64,
         m: u32,
         (j_from, j_clear, jmax): (usize, usize, usize),
-        sscreen: &SelfScreen,
+        srow: &mut SelfRow,
     ) {
         let row = t.row(trow);
         let len = t.ell[row + jmax];
-        if self.region_box.is_some() {
-            // The arc lies within len/2 of its midpoint: skip it when that
-            // disk misses the region's bounds.
-            let i = row + jmax;
-            let mid = pose.transform_point_sc(s, c, Point2::new(t.mx[i], t.my[i]));
-            let mid = self.world(Pose::new(mid.x, mid.y, 0.0)).position();
-            let r = len / 2.0 + 1e-9;
-            let (lo, hi) = (self.region_lo, self.region_hi);
-            if mid.x + r <= lo.x || mid.x - r >= hi.x || mid.y + r <= lo.y || mid.y - r >= hi.y {
-                return;
-            }
-        }
-        let at = KernelPose {
-            start: pose,
-            s,
-            c,
-            base: (!self.base_identity).then_some((self.p.scene.base, self.base_sc.0, self.base_sc.1)),
-            region: self.region_box,
-        };
+        let at = KernelPose { start: pose, s, c, base: self.frame.kernel(), region: self.region.bbox };
         // Tips of lengths j_from + 1 ..= jmax only (rows are padded past n_L
         // by a whole vector, so the slice fits).
         let n = padded(jmax - j_from);
-        let r = row + 1 + j_from..row + 1 + j_from + n;
         let mut idx = std::mem::take(&mut wk.idx);
-        tip_indices(self.isa, &self.bins, &at, &t.px[r.clone()], &t.py[r.clone()], &t.th[r], &mut idx[..n]);
+        self.row_tips(&self.bins, &at, t, trow, 1 + j_from, n, &mut idx);
         let trash = self.bins.trash() as i64;
         let mut screen = std::mem::take(&mut wk.screen);
         let mut scratch = std::mem::take(&mut wk.scratch);
@@ -1104,10 +1188,10 @@ impl<'a> Ctx<'a> {
         // Tips outside the window and the region are dropped first.
         let keep = |j: u32| {
             idx[j as usize - 1 - j_from] != trash
-                && (!self.region_polygon || self.p.scene.region.contains(self.world(tip(j as usize)).position()))
+                && (!self.region.polygon || self.p.scene.region.contains(self.world(tip(j as usize)).position()))
         };
         let (from, clear) = (j_from as u32, j_clear as u32);
-        for j in self.clear_arcs(t, trow, m, (from, jmax as u32), obstacles, sscreen, clear, keep) {
+        for j in self.clear_arcs(t, trow, m, (from, jmax as u32), obstacles, srow, clear, keep) {
             let bit = idx[j as usize - 1 - j_from];
             wk.kept += weight;
             // SAFETY: `bit` is a kernel index other than the trash bit (the
@@ -1116,9 +1200,9 @@ impl<'a> Ctx<'a> {
             // (`Ctx::new` takes the bins from the problem, `Ctx::worker` the
             // set and asserts `KernelBins::indexes` on the pair).
             unsafe { wk.set.set_unchecked(bit as usize) };
-            if self.rep {
+            if let Some(w) = &mut wk.witnesses {
                 wk.path.push((j, m));
-                self.consider(wk, self.world(tip(j as usize)));
+                w.consider(&self.p.scene, &wk.path, self.world(tip(j as usize)));
                 wk.path.pop();
             }
         }

@@ -29,6 +29,7 @@ pub mod problem;
 pub mod reference;
 pub mod resolution;
 pub mod spec;
+mod witness;
 
 pub use engine::{DEFAULT_MEMORY_LIMIT, EngineError, Outcome, Progress, Representative, RunOptions, run};
 
