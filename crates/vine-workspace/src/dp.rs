@@ -29,6 +29,8 @@
 //! inner approximation. The tests check the subset property at k = 2 and the
 //! distance from the enumeration at k = 1 is measured by `vine bench`.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use vine_model::Pose;
 use vine_model::math::sin_cos;
 
@@ -87,8 +89,10 @@ pub fn layers(p: &Problem, opts: &RunOptions, depth: u32) -> Result<Vec<Vec<Stat
 fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Vec<Vec<State>>, u64) {
     let mut layers: Vec<Vec<State>> = vec![vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }]];
     let mut evaluated = 0u64;
+    // One map for every thread and layer (emptied by each decode).
+    let map: Vec<AtomicU64> = (0..=grid.keys).map(|_| AtomicU64::new(EMPTY)).collect();
     for layer in 1..=depth {
-        let (next, n) = expand(ctx, grid, &layers, opts, &format!("propagating layer {layer}/{depth}"));
+        let (next, n) = expand(ctx, grid, &layers, &map, opts, &format!("propagating layer {layer}/{depth}"));
         evaluated += n;
         layers.push(next);
     }
@@ -179,20 +183,35 @@ pub fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u3
     out.extend(steps);
 }
 
-/// Extend every state of `prev` by one segment into a new layer.
-fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, label: &str) -> (Vec<State>, u64) {
+/// Keep `v` at `slot` if it is smaller: a plain load first, since most
+/// candidates lose to what is there, and the atomic minimum only for those
+/// that may win (the result is the minimum whatever the threads' order).
+#[inline(always)]
+fn offer(slot: &AtomicU64, v: u64) {
+    if v < slot.load(Ordering::Relaxed) {
+        slot.fetch_min(v, Ordering::Relaxed);
+    }
+}
+
+/// Extend every state of the last layer by one segment into a new layer,
+/// through `map` (every slot empty on entry, and again on return): each
+/// pose cell keeps its least state, whichever thread offers it.
+fn expand(
+    ctx: &Ctx,
+    grid: &DpGrid,
+    layers: &[Vec<State>],
+    map: &[AtomicU64],
+    opts: &RunOptions,
+    label: &str,
+) -> (Vec<State>, u64) {
     let prev = layers.last().expect("layer 0");
     let p = ctx.p;
     let spec = p.spec;
     let nl = spec.nl;
     let chunk = 16usize;
     let items = prev.len().div_ceil(chunk);
-    // Each worker keeps its own map; `drive` merges them by minimum.
+    // One map shared by the workers: memory does not grow with threads.
     let acc = ctx.drive(label, items, opts, |wk: &mut Worker, item| {
-        if wk.dp.is_empty() {
-            wk.dp = vec![EMPTY; grid.keys + 1];
-        }
-        let mut map = std::mem::take(&mut wk.dp);
         let mut idx = std::mem::take(&mut wk.idx);
         let mut n = 0u64;
         let from = item * chunk;
@@ -200,8 +219,7 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
             // The empty segment carries the state along.
             let at0 = KernelPose { start: st.pose, s: 0.0, c: 1.0, base: None, region: None };
             ctx.row_tips(&grid.bins, &at0, &ctx.t, 0, 0, 1, &mut idx);
-            let k = idx[0] as usize;
-            map[k] = map[k].min(pack(st.used, si as u32, 0, 0));
+            offer(&map[idx[0] as usize], pack(st.used, si as u32, 0, 0));
             if st.used == nl || !ctx.start_clear(st.pose) {
                 continue;
             }
@@ -220,8 +238,7 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
                 let obstacles = ctx.obstacles(&screen);
                 let mut srow = SelfRow::ready(&mut sscreen);
                 for j in ctx.clear_arcs(&ctx.t, m, m, (0, jmax as u32), obstacles, &mut srow, 0, |_| true) {
-                    let k = idx[j as usize - 1] as usize;
-                    map[k] = map[k].min(pack(st.used + j, si as u32, j, m));
+                    offer(&map[idx[j as usize - 1] as usize], pack(st.used + j, si as u32, j, m));
                 }
                 wk.screen = screen;
             }
@@ -230,7 +247,6 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
         // The worker's `kept` counts evaluated candidates here.
         wk.kept += n;
         wk.idx = idx;
-        wk.dp = map;
     });
     let evaluated = acc.kept;
     // A state whose remaining length cannot reach the region of interest
@@ -241,9 +257,12 @@ fn expand(ctx: &Ctx, grid: &DpGrid, layers: &[Vec<State>], opts: &RunOptions, la
         let reach = (nl - used) as f64 * step * (1.0 + 1e-9) + 1e-9;
         ctx.region.within_reach(ctx.world(pose).position(), reach)
     };
-    // Decode in key order: deterministic.
+    // Decode in key order (deterministic), emptying the map for the next
+    // layer; the last slot is the trash of poses outside the grid.
     let mut next = Vec::new();
-    for &v in acc.dp.iter().take(grid.keys) {
+    map[grid.keys].store(EMPTY, Ordering::Relaxed);
+    for slot in &map[..grid.keys] {
+        let v = slot.swap(EMPTY, Ordering::Relaxed);
         if v == EMPTY {
             continue;
         }

@@ -411,8 +411,6 @@ pub(crate) struct Worker {
     pub(crate) sscreens: Vec<SelfScreen>,
     /// Propagation: the steps of the state being extended.
     pub(crate) steps: Vec<(u32, u32)>,
-    /// Propagation: this worker's map of the next layer.
-    pub(crate) dp: Vec<u64>,
     /// k = 0: the row of the fraction being enumerated.
     row: Option<Tables>,
 }
@@ -503,7 +501,6 @@ impl<'a> Ctx<'a> {
             body: Body::new(),
             sscreens: vec![SelfScreen::default(); spec.locks as usize + 1],
             steps: Vec::new(),
-            dp: Vec::new(),
             row: None,
         }
     }
@@ -544,13 +541,6 @@ impl<'a> Ctx<'a> {
             acc.outside += w.outside;
             if let (Some(a), Some(b)) = (&mut acc.witnesses, w.witnesses) {
                 a.merge(b);
-            }
-            if acc.dp.is_empty() {
-                acc.dp = w.dp;
-            } else {
-                for (a, b) in acc.dp.iter_mut().zip(&w.dp) {
-                    *a = (*a).min(*b);
-                }
             }
         }
         acc

@@ -163,12 +163,13 @@ impl<'a> Problem<'a> {
         let row = (nl1 * 8 * 6) as u128;
         let tables = if spec.locks == 0 && spec.method == Method::Enumerate { 0 } else { row * spec.nc as u128 };
         let bitset = window_bits(self.window, self.binner.nb as usize) / 8 + 16;
-        let mut per_thread = bitset + row + (nl1 as u128) * 8;
+        let per_thread = bitset + row + (nl1 as u128) * 8;
         let mut layers = 0u128;
         if let Some(dp) = &self.dp {
-            per_thread += (dp.keys as u128 + 1) * 8;
-            // Every layer holds at most one state per pose of the grid.
-            layers = spec.locks as u128 * dp.keys as u128 * std::mem::size_of::<crate::dp::State>() as u128;
+            // One pose map shared by the threads, and every layer holds at
+            // most one state per pose of the grid.
+            layers = (dp.keys as u128 + 1) * 8
+                + spec.locks as u128 * dp.keys as u128 * std::mem::size_of::<crate::dp::State>() as u128;
         }
         Memory { tables, per_thread, threads: threads.max(1), layers, propagation: self.dp.is_some() }
     }
@@ -210,11 +211,12 @@ impl<'a> Problem<'a> {
 pub struct Memory {
     /// Arc tables, shared by all threads.
     pub tables: u128,
-    /// Each thread's pose bitset, scratch and (propagation) pose map.
+    /// Each thread's pose bitset and scratch.
     pub per_thread: u128,
     /// Threads.
     pub threads: usize,
-    /// Propagation layers (an upper bound: one state per grid pose per layer).
+    /// Propagation: the pose map shared by the threads and the layers (an
+    /// upper bound: one state per grid pose per layer).
     pub layers: u128,
     /// Whether the run propagates.
     pub propagation: bool,

@@ -104,3 +104,18 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn propagation_memory_does_not_grow_with_threads() {
+    // One pose map for every thread: only the per-thread pose bitsets and
+    // scratch scale with threads, and the map is far larger than those.
+    let robot = RobotParams::ucsb2021();
+    let scene = Scene::built_in("free").unwrap();
+    let s = spec(2, 40, 21);
+    let p = Problem::new(&robot, &scene, &s).unwrap();
+    let (one, eight) = (p.memory(1), p.memory(8));
+    assert!(one.propagation);
+    assert_eq!(eight.total() - one.total(), 7 * one.per_thread);
+    assert_eq!(eight.layers, one.layers);
+    assert!(one.per_thread < one.layers / 8, "{one:?}");
+}
