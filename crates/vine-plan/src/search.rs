@@ -51,6 +51,10 @@ pub struct PlanOptions {
     /// Most heap the workspace engines may hold (bytes); `None` is the
     /// engine's default (2 GiB).
     pub memory_limit: Option<u64>,
+    /// The nearest-pose search of a refusal scores every sample instead of
+    /// skipping the states that cannot beat the poses kept: the same
+    /// answer, slower (the benchmark's baseline).
+    pub nearest_full_scoring: bool,
 }
 
 impl Default for PlanOptions {
@@ -65,6 +69,7 @@ impl Default for PlanOptions {
             dp_bin_deg: 5.0,
             max_prefixes: 600,
             memory_limit: None,
+            nearest_full_scoring: false,
         }
     }
 }
@@ -940,8 +945,13 @@ fn nearest(ctx: &mut Ctx, req: &PlanRequest) -> Result<Option<(Chosen, Pose)>, P
     };
     let open = Scene { region: Region::All, ..ctx.scene.clone() };
     let problem = Problem::new(&grid_robot, &open, &spec)?;
-    let opts =
-        RunOptions { representative: true, target: Some(req.target), witnesses: NEAREST_WITNESSES, ..run_options(ctx) };
+    let opts = RunOptions {
+        representative: true,
+        target: Some(req.target),
+        witnesses: NEAREST_WITNESSES,
+        nearest_only: !ctx.opts.nearest_full_scoring,
+        ..run_options(ctx)
+    };
     let out = vine_workspace::compute(&problem, &opts).map_err(engine_error)?;
     for wit in out.outcome.witnesses {
         let arcs: Vec<Arc> = wit.arcs.into_iter().filter(|a| a.length > 0.0).collect();

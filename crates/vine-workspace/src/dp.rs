@@ -107,7 +107,33 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
     let spec = p.spec;
     let (layers, mut evaluated) = build_layers(&ctx, &grid, opts, spec.locks);
     let last = layers.last().expect("layer k");
+    // Nearest only: the states in order of how near the target any of their
+    // tips can be (a tip is within the material length left of the state's
+    // pose), each skipped when that cannot beat the witnesses kept.
+    let step = p.params.max_length / spec.nl as f64;
+    let bound = |st: &State| -> f64 {
+        let target = opts.target.expect("nearest_only has a target");
+        let reach = (spec.nl - st.used) as f64 * step * (1.0 + 1e-9) + 1e-9;
+        (ctx.world(st.pose).position().distance(target.position()) - reach).max(0.0)
+    };
+    let prune = opts.nearest_only && opts.representative && opts.target.is_some();
+    let order: Vec<(f64, usize)> = if prune {
+        let mut o: Vec<(f64, usize)> = last.iter().enumerate().map(|(i, st)| (bound(st), i)).collect();
+        o.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        o
+    } else {
+        Vec::new()
+    };
     let acc = ctx.drive("last segment", last.len(), opts, |wk: &mut Worker, i| {
+        let i = if prune {
+            let (near, i) = order[i];
+            if wk.witnesses.as_ref().is_some_and(|w| !w.may_keep_at(near)) {
+                return;
+            }
+            i
+        } else {
+            i
+        };
         let st = last[i];
         if wk.witnesses.is_some() {
             wk.path.clear();

@@ -73,6 +73,13 @@ pub struct RunOptions<'a> {
     /// `None` is [`DEFAULT_MEMORY_LIMIT`]. Checked before anything is
     /// allocated.
     pub memory_limit: Option<u64>,
+    /// With `representative` and `target`: only the witnesses are wanted.
+    /// Propagation then visits its last layer nearest the target first and
+    /// skips every state none of whose tips could be kept (farther from
+    /// the target, by the length left, than the witnesses already kept), so
+    /// the witnesses are exactly those of a full run while the metrics and
+    /// the pose set are partial. The planner's nearest-pose search uses it.
+    pub nearest_only: bool,
 }
 
 /// The default memory limit of a run: 2 GiB.

@@ -48,8 +48,34 @@ impl Witnesses {
         }
     }
 
+    /// The score a sample must reach to be kept, once the list is full.
+    #[inline]
+    pub(crate) fn bar(&self) -> Option<f64> {
+        if self.best.len() >= self.rule.keep { self.best.last().map(|w| w.0) } else { None }
+    }
+
+    /// With a target: whether a tip at least `distance` (m) from it can
+    /// still be kept (its score is at most -distance). Conservative by a
+    /// part in 1e9, so a sample it refuses could never have been kept.
+    #[inline]
+    pub(crate) fn may_keep_at(&self, distance: f64) -> bool {
+        match (self.rule.target, self.bar()) {
+            (Some(_), Some(bar)) => -distance >= bar - 1e-9 * (1.0 + bar.abs()),
+            _ => true,
+        }
+    }
+
     /// Offer the kept sample of steps `path` with tip `tip` (world).
     pub(crate) fn consider(&mut self, scene: &Scene, path: &[(u32, u32)], tip: Pose) {
+        if let (Some(t), Some(bar)) = (self.rule.target, self.bar()) {
+            // Its score is at most minus its distance: no square root or
+            // heading needed to refuse most samples.
+            let (dx, dy) = (tip.x - t.x, tip.y - t.y);
+            let far = -bar * (1.0 + 1e-9) + 1e-12;
+            if bar < 0.0 && dx * dx + dy * dy > far * far {
+                return;
+            }
+        }
         let depth = self.score(scene, tip);
         let worth = self.best.len() < self.rule.keep
             || self.best.last().is_some_and(|(d, p, _)| depth > *d || (depth == *d && path < p.as_slice()));

@@ -119,3 +119,31 @@ fn propagation_memory_does_not_grow_with_threads() {
     assert_eq!(eight.layers, one.layers);
     assert!(one.per_thread < one.layers / 8, "{one:?}");
 }
+
+#[test]
+fn nearest_only_keeps_exactly_the_full_runs_witnesses() {
+    use vine_model::Pose;
+    let robot = RobotParams::ucsb2021();
+    for name in Scene::BUILT_IN {
+        let scene = Scene { region: vine_model::Region::All, ..Scene::built_in(name).unwrap() };
+        let s = spec(2, 15, 11);
+        let p = Problem::new(&robot, &scene, &s).unwrap();
+        for target in [Pose::new(0.7, 0.0, 0.0), Pose::new(-0.1, 0.35, 1.2), Pose::new(0.05, -0.1, 3.0)] {
+            let full = RunOptions {
+                parallel: true,
+                representative: true,
+                target: Some(target),
+                witnesses: 16,
+                ..Default::default()
+            };
+            let a = dp::run(&p, &full).unwrap().outcome;
+            let b = dp::run(&p, &RunOptions { nearest_only: true, ..full }).unwrap().outcome;
+            assert_eq!(a.witnesses.len(), 16, "{name} {target:?}");
+            assert_eq!(a.witnesses, b.witnesses, "{name} {target:?}");
+            if target.x > 0.6 {
+                // Beyond the reach: most states are skipped.
+                assert!(b.metrics.kept * 2 < a.metrics.kept, "{name}: {} of {}", b.metrics.kept, a.metrics.kept);
+            }
+        }
+    }
+}

@@ -267,7 +267,10 @@ fn plan(a: BenchArgs) -> Result<()> {
             speedup: base_ms * 1e3 / med,
         });
     }
-    emit(&a.json, &rows, || {
+    let refusals = refusals(&robot, &opts, runs, a.quick)?;
+    let report = PlanReport { plans: rows, refusals };
+    emit(&a.json, &report, || {
+        let rows = &report.plans;
         let mut t = Table::new(&[
             "case",
             "median us",
@@ -280,7 +283,7 @@ fn plan(a: BenchArgs) -> Result<()> {
             "speedup",
         ])
         .left(&[0]);
-        for r in &rows {
+        for r in rows {
             t.row(vec![
                 r.case.clone(),
                 sig3(r.median_us),
@@ -293,13 +296,118 @@ fn plan(a: BenchArgs) -> Result<()> {
                 format!("{}x", sig3(r.speedup)),
             ]);
         }
+        let mut f = Table::new(&[
+            "refusal",
+            "reason",
+            "median ms",
+            "target ms",
+            "met",
+            "full scoring ms",
+            "speedup",
+            "same nearest",
+        ])
+        .left(&[0, 1]);
+        for r in &report.refusals {
+            f.row(vec![
+                r.case.clone(),
+                r.reason.clone(),
+                sig3(r.median_ms),
+                r.target_ms.map_or("-".into(), sig3),
+                r.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+                sig3(r.baseline_ms),
+                format!("{}x", sig3(r.speedup)),
+                if r.same_nearest { "yes".into() } else { "NO".into() },
+            ]);
+        }
         format!(
-            "one-lock plans ({} runs of {} plans each; median per plan), against searching the one-lock grid for the nearest sample\n{}",
+            "one-lock plans ({} runs of {} plans each; median per plan), against searching the one-lock grid for the nearest sample\n{}\n\
+             refusals (up to 2 locks; median of {} runs), against the same nearest-pose search scoring every sample:\n{}",
             runs,
             rows.first().map_or(0, |r| r.plans_per_run),
-            t.render()
+            t.render(),
+            runs,
+            f.render()
         )
     })
+}
+
+#[derive(Serialize)]
+struct PlanReport {
+    plans: Vec<PlanRow>,
+    refusals: Vec<RefusalRow>,
+}
+
+#[derive(Serialize)]
+struct RefusalRow {
+    case: String,
+    reason: String,
+    median_ms: f64,
+    target_ms: Option<f64>,
+    meets_target: Option<bool>,
+    baseline: &'static str,
+    baseline_ms: f64,
+    speedup: f64,
+    same_nearest: bool,
+}
+
+/// Refusals of unreachable targets, each with the nearest reachable pose:
+/// timed against the planner's nearest-pose search scoring every sample
+/// (`PlanOptions::nearest_full_scoring`), which must find the same pose.
+fn refusals(robot: &RobotParams, opts: &vine_plan::PlanOptions, runs: usize, quick: bool) -> Result<Vec<RefusalRow>> {
+    use vine_model::Pose;
+    use vine_plan::PlanRequest;
+    let cases: [(&str, (f64, f64, f64), f64); 3] = [
+        ("free", (0.70, 0.0, 0.0), 10.0),
+        ("free", (-0.40, -0.30, 90.0), 100.0),
+        ("overhead", (0.0, 0.40, 180.0), 100.0),
+    ];
+    let mut rows = Vec::new();
+    for (scene_name, (x, y, phi), target_ms) in cases {
+        let scene = Scene::built_in(scene_name).expect("built-in");
+        let req = PlanRequest {
+            target: Pose::new(x, y, phi.to_radians()),
+            tol_position: 0.002,
+            tol_heading: 2f64.to_radians(),
+            max_locks: 2,
+        };
+        let full = vine_plan::PlanOptions { nearest_full_scoring: true, ..*opts };
+        let time = |o: &vine_plan::PlanOptions| -> Result<(f64, vine_plan::Plan)> {
+            let t = Instant::now();
+            let p = vine_plan::plan(robot, &scene, &req, o)?;
+            Ok((t.elapsed().as_secs_f64() * 1e3, p))
+        };
+        let (mut fast, mut slow) = (Vec::new(), Vec::new());
+        let (mut a, mut b) = (None, None);
+        for _ in 0..runs {
+            let (t, p) = time(opts)?;
+            fast.push(t);
+            a = Some(p);
+            let (t, p) = time(&full)?;
+            slow.push(t);
+            b = Some(p);
+        }
+        let (a, b) = (a.expect("one run"), b.expect("one run"));
+        let failure = a.failure.as_ref().map_or("planned (not a refusal)".to_string(), |f| {
+            serde_json::to_value(&f.reason)
+                .ok()
+                .and_then(|v| v.get("kind").and_then(|k| k.as_str()).map(str::to_string))
+                .unwrap_or_default()
+        });
+        let nearest = |p: &vine_plan::Plan| p.failure.as_ref().and_then(|f| f.nearest.map(|n| n.pose));
+        let (med, base) = (median(&mut fast), median(&mut slow));
+        rows.push(RefusalRow {
+            case: format!("{scene_name}, target {:.0} mm, {:.0} mm, {:.0} deg", x * 1e3, y * 1e3, phi),
+            reason: failure,
+            median_ms: med,
+            target_ms: (!quick).then_some(target_ms),
+            meets_target: (!quick).then_some(med <= target_ms),
+            baseline: "the nearest-pose search scoring every sample",
+            baseline_ms: base,
+            speedup: base / med,
+            same_nearest: nearest(&a) == nearest(&b),
+        });
+    }
+    Ok(rows)
 }
 
 fn workspace(a: BenchArgs) -> Result<()> {

@@ -278,6 +278,7 @@ pub fn run(a: WorkspaceArgs) -> Result<()> {
         target: None,
         witnesses: 1,
         memory_limit: Some(a.max_memory),
+        nearest_only: false,
     };
     // No grid given: an enumeration converges (docs/MODEL.md section 7b); a
     // propagation has its own pose grid and keeps the reference one.
