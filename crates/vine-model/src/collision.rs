@@ -23,7 +23,7 @@ use core::f64::consts::PI;
 
 use crate::kinematics::{Arc, sample_intervals};
 use crate::math::{Point2, Pose, sin_cos};
-use crate::scene::{Obstacle, Scene, clearance_limit};
+use crate::scene::{Obstacle, ObstacleIndex, Scene, clearance_limit};
 
 /// Radius margin between the over- and under-approximations (m).
 const RADIUS_MARGIN: f64 = 1e-9;
@@ -142,7 +142,7 @@ pub fn forbidden_intervals(
 ) {
     let mut s = [core::mem::take(scratch)];
     let mut o = [core::mem::take(out)];
-    forbidden_intervals_multi(start, kappa, len, obstacles, &[radius], &mut s, &mut o);
+    forbidden_intervals_multi(start, kappa, len, obstacles.iter(), &[radius], &mut s, &mut o, None);
     let [s] = s;
     let [o] = o;
     *scratch = s;
@@ -150,21 +150,26 @@ pub fn forbidden_intervals(
 }
 
 /// [`forbidden_intervals`] for several radii at once, sharing the work that
-/// does not depend on the radius.
-pub fn forbidden_intervals_multi<const N: usize>(
+/// does not depend on the radius, among `obstacles` (all of a scene's, or
+/// those an index says may be near). With `points`, an index of all the
+/// obstacles padded by at least every radius, the point tests between
+/// crossings ask only the obstacles listed at the point (the same answer).
+#[allow(clippy::too_many_arguments)]
+pub fn forbidden_intervals_multi<'o, const N: usize>(
     start: Pose,
     kappa: f64,
     len: f64,
-    obstacles: &[Obstacle],
+    obstacles: impl Iterator<Item = &'o Obstacle> + Clone,
     radii: &[f64; N],
     scratch: &mut [Vec<f64>; N],
     out: &mut [Vec<(f64, f64)>; N],
+    points: Option<(&ObstacleIndex, &[Obstacle])>,
 ) {
     for i in 0..N {
         out[i].clear();
         scratch[i].clear();
     }
-    if obstacles.is_empty() || len.is_nan() || len < 0.0 {
+    if len.is_nan() || len < 0.0 {
         return;
     }
     let (s_phi, c_phi) = sin_cos(start.phi);
@@ -184,7 +189,7 @@ pub fn forbidden_intervals_multi<const N: usize>(
     let reach = len / 2.0 + r_max;
     let reach2 = reach * reach;
     let mut any = false;
-    for o in obstacles {
+    for o in obstacles.clone() {
         let (lo, hi) = o.bounds();
         let dx = (lo.x - mid.x).max(mid.x - hi.x).max(0.0);
         let dy = (lo.y - mid.y).max(mid.y - hi.y).max(0.0);
@@ -220,7 +225,10 @@ pub fn forbidden_intervals_multi<const N: usize>(
         let r2 = radii[i] * radii[i];
         let forbidden = |s: f64| {
             let p = point_on(&start, s_phi, c_phi, kappa, s);
-            obstacles.iter().any(|o| o.distance_squared(p) < r2)
+            match points {
+                Some((ix, all)) => !ix.near_point(p, |j| all[j as usize].distance_squared(p) >= r2),
+                None => obstacles.clone().any(|o| o.distance_squared(p) < r2),
+            }
         };
         let out = &mut out[i];
         let mut prev = sc[0];
@@ -259,6 +267,9 @@ pub struct ArcScreen {
     /// From this neutral length on, the sampled test certainly fails.
     blocked_from: f64,
     scratch2: Vec<f64>,
+    /// The obstacles whose bounding box is within reach of the master arc
+    /// (ascending): no other can come within w of any of its points.
+    near: Vec<u32>,
 }
 
 impl ArcScreen {
@@ -284,21 +295,58 @@ impl ArcScreen {
         spacing: f64,
         scratch: &mut Vec<f64>,
     ) {
+        self.reset_among(scene, None, start, kappa, max_len, w, spacing, scratch);
+    }
+
+    /// [`ArcScreen::reset`] looking only at the obstacles `index` (built
+    /// for `scene` with a padding of at least w + 1 um) lists near the
+    /// master arc's bounding disk; the same screen.
+    #[allow(clippy::too_many_arguments)]
+    pub fn reset_among(
+        &mut self,
+        scene: &Scene,
+        index: Option<&ObstacleIndex>,
+        start: Pose,
+        kappa: f64,
+        max_len: f64,
+        w: f64,
+        spacing: f64,
+        scratch: &mut Vec<f64>,
+    ) {
         self.start = start;
         self.sin_cos = sin_cos(start.phi);
         let world = scene.base.compose(start);
         let inner = (w - RADIUS_MARGIN).max(0.0);
+        let outer = w + RADIUS_MARGIN;
+        // The obstacles whose box is within len / 2 + outer of the arc's
+        // midpoint: every point of the arc is within len / 2 of it.
+        let (s_phi, c_phi) = sin_cos(world.phi);
+        let mid = point_on(&world, s_phi, c_phi, kappa, max_len / 2.0);
+        let reach = max_len / 2.0 + outer;
+        let mut near = core::mem::take(&mut self.near);
+        match index {
+            Some(ix) => {
+                debug_assert!(ix.pad() >= outer);
+                ix.near_disk(mid, reach, &mut near);
+            }
+            None => {
+                near.clear();
+                near.extend(0..scene.obstacles.len() as u32);
+            }
+        }
+        near.retain(|&i| {
+            let o = &scene.obstacles[i as usize];
+            let (lo, hi) = o.bounds();
+            let dx = (lo.x - mid.x).max(mid.x - hi.x).max(0.0);
+            let dy = (lo.y - mid.y).max(mid.y - hi.y).max(0.0);
+            dx * dx + dy * dy <= reach * reach || (o.is_filled() && o.distance_squared(mid) == 0.0)
+        });
+        self.near = near;
         let mut sc = [core::mem::take(scratch), core::mem::take(&mut self.scratch2)];
         let mut out = [core::mem::take(&mut self.maybe), core::mem::take(&mut self.sure)];
-        forbidden_intervals_multi(
-            world,
-            kappa,
-            max_len,
-            &scene.obstacles,
-            &[w + RADIUS_MARGIN, inner],
-            &mut sc,
-            &mut out,
-        );
+        let obstacles = self.near.iter().map(|&i| &scene.obstacles[i as usize]);
+        let points = index.map(|ix| (ix, scene.obstacles.as_slice()));
+        forbidden_intervals_multi(world, kappa, max_len, obstacles, &[outer, inner], &mut sc, &mut out, points);
         let [s0, s1] = sc;
         *scratch = s0;
         self.scratch2 = s1;
@@ -345,6 +393,20 @@ impl ArcScreen {
     /// point s = ell q / Q is clear of every obstacle by `w`. Exactly the
     /// answer of [`Scene::chain_clear`] for this segment.
     pub fn sampled_clear(&self, scene: &Scene, arc: &Arc, w: f64, spacing: f64) -> bool {
+        self.sampled_clear_among(scene, None, arc, w, spacing)
+    }
+
+    /// [`ArcScreen::sampled_clear`], each sample point tested against the
+    /// obstacles `index` (built for `scene` with a padding of at least w)
+    /// lists at that point; the same verdict.
+    pub fn sampled_clear_among(
+        &self,
+        scene: &Scene,
+        index: Option<&ObstacleIndex>,
+        arc: &Arc,
+        w: f64,
+        spacing: f64,
+    ) -> bool {
         let ell = arc.length;
         if ell < self.clear_below() {
             return true;
@@ -385,7 +447,14 @@ impl ArcScreen {
             while q <= hi {
                 let at = ell * q / qf;
                 let p = scene.base.transform_point(self.start.transform_point_sc(s, c, arc.point_at(at)));
-                if scene.obstacles.iter().any(|o| o.distance_squared(p) < lim) {
+                // Only obstacles near the master arc can be near its points,
+                // and of those only the ones listed where the point is.
+                let clear = |i: u32| scene.obstacles[i as usize].distance_squared(p) >= lim;
+                let ok = match index {
+                    Some(ix) => ix.near_point(p, clear),
+                    None => self.near.iter().all(|&i| clear(i)),
+                };
+                if !ok {
                     return false;
                 }
                 q += 1.0;

@@ -385,6 +385,62 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_obstacle_index_lists_every_obstacle_that_can_be_near() {
+        let mut x = 0x1234_5678_9abc_def1u64;
+        let mut rnd = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut obstacles = Vec::new();
+        for i in 0..300 {
+            let (cx, cy) = (2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
+            obstacles.push(match i % 3 {
+                0 => Obstacle::Segment { a: Point2::new(cx, cy), b: Point2::new(cx + 0.1 * rnd(), cy - 0.1 * rnd()) },
+                1 => Obstacle::Rectangle { min: Point2::new(cx, cy), max: Point2::new(cx + 0.05, cy + 0.3 * rnd()) },
+                _ => Obstacle::Segment { a: Point2::new(-3.0, cy), b: Point2::new(3.0, cy) }, // long: listed widely
+            });
+        }
+        let pad = 0.0225;
+        let ix = ObstacleIndex::new(&obstacles, pad, 0.045);
+        let bbox_dist = |o: &Obstacle, p: Point2| {
+            let (lo, hi) = o.bounds();
+            let dx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
+            let dy = (lo.y - p.y).max(p.y - hi.y).max(0.0);
+            libm::sqrt(dx * dx + dy * dy)
+        };
+        let mut out = Vec::new();
+        for _ in 0..2000 {
+            let p = Point2::new(3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5);
+            let mut listed = Vec::new();
+            ix.near_point(p, |i| {
+                listed.push(i);
+                true
+            });
+            for (i, o) in obstacles.iter().enumerate() {
+                if bbox_dist(o, p) <= pad {
+                    assert!(listed.contains(&(i as u32)), "point {p:?} misses obstacle {i}");
+                }
+            }
+            let r = 0.4 * rnd();
+            ix.near_disk(p, r, &mut out);
+            assert!(out.windows(2).all(|w| w[0] < w[1]), "ascending, once each");
+            for (i, o) in obstacles.iter().enumerate() {
+                if bbox_dist(o, p) <= r {
+                    assert!(out.binary_search(&(i as u32)).is_ok(), "disk {p:?} {r} misses obstacle {i}");
+                }
+            }
+        }
+        // An early stop is reported.
+        let p = match &obstacles[0] {
+            Obstacle::Segment { a, .. } => *a,
+            _ => unreachable!(),
+        };
+        assert!(!ix.near_point(p, |_| false));
+    }
+
+    #[test]
     fn distances() {
         let s = Obstacle::Segment { a: Point2::new(0.0, 0.0), b: Point2::new(1.0, 0.0) };
         assert_eq!(s.distance(Point2::new(0.5, 2.0)), 2.0);
@@ -413,5 +469,201 @@ mod tests {
         assert!(!s.region.contains(Point2::new(-0.15, 0.25)));
         assert!(s.region.contains(Point2::new(-0.1500001, 0.25)));
         assert!(s.region.depth(Point2::new(-0.2, 0.0)) > 0.049);
+    }
+}
+
+/// The clutter benchmark scene: `n` segments 20 mm long, their centres
+/// uniform over x in [-0.6, 0.6] m and y in [-0.3, 0.6] m but none within
+/// 0.12 m of the base, at uniform angles, drawn by a xorshift generator
+/// from `seed`: the same scene on every machine. No region.
+pub fn clutter(n: usize, seed: u64) -> Scene {
+    let mut x = seed | 1;
+    let mut rnd = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut obstacles = Vec::with_capacity(n);
+    while obstacles.len() < n {
+        let (cx, cy) = (1.2 * rnd() - 0.6, 0.9 * rnd() - 0.3);
+        if cx * cx + cy * cy < 0.12 * 0.12 {
+            continue;
+        }
+        let (s, c) = crate::math::sin_cos(core::f64::consts::PI * rnd());
+        let (dx, dy) = (0.01 * c, 0.01 * s);
+        obstacles.push(Obstacle::Segment { a: Point2::new(cx - dx, cy - dy), b: Point2::new(cx + dx, cy + dy) });
+    }
+    Scene { name: alloc::format!("clutter{n}"), base: Pose::BASE, obstacles, region: Region::All }
+}
+
+/// A uniform grid over the obstacles' bounding boxes, so that the loops
+/// asking "which obstacles can be near here" look at a few instead of all.
+///
+/// Every obstacle is listed in each cell that its bounding box, grown by
+/// `pad`, overlaps, in ascending obstacle order; one whose grown box covers
+/// more than [`ObstacleIndex::MAX_CELLS_PER_OBSTACLE`] cells is listed in
+/// every answer instead. The grid has at most [`ObstacleIndex::MAX_CELLS`]
+/// cells and at most [`ObstacleIndex::MAX_ENTRIES`] listings (the cell
+/// grows until both fit, counted before anything is allocated), so it
+/// holds at most a few tens of MB whatever the scene.
+#[derive(Clone, Debug, Default)]
+pub struct ObstacleIndex {
+    lo: Point2,
+    inv: f64,
+    nx: usize,
+    ny: usize,
+    pad: f64,
+    /// Cell c's obstacles are `ids[starts[c]..starts[c + 1]]`.
+    starts: Vec<u32>,
+    ids: Vec<u32>,
+    /// Obstacles in every answer (too large to list per cell).
+    always: Vec<u32>,
+}
+
+impl ObstacleIndex {
+    /// Most cells of a grid.
+    pub const MAX_CELLS: usize = 1 << 16;
+    /// Most cells one obstacle is listed in.
+    pub const MAX_CELLS_PER_OBSTACLE: usize = 1024;
+    /// Most listings in all cells together.
+    pub const MAX_ENTRIES: usize = 1 << 22;
+
+    /// Index `obstacles` for queries of points within `pad` (m) and of
+    /// disks, with cells of about `cell` (m).
+    pub fn new(obstacles: &[Obstacle], pad: f64, cell: f64) -> Self {
+        let boxes: Vec<(Point2, Point2)> = obstacles
+            .iter()
+            .map(|o| {
+                let (lo, hi) = o.bounds();
+                (Point2::new(lo.x - pad, lo.y - pad), Point2::new(hi.x + pad, hi.y + pad))
+            })
+            .collect();
+        let mut index = ObstacleIndex { pad, ..Default::default() };
+        let finite =
+            |(lo, hi): &(Point2, Point2)| lo.x.is_finite() && lo.y.is_finite() && hi.x.is_finite() && hi.y.is_finite();
+        let (lo, hi) = boxes.iter().filter(|b| finite(b)).fold(
+            (Point2::new(f64::INFINITY, f64::INFINITY), Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY)),
+            |(lo, hi), (a, b)| (Point2::new(lo.x.min(a.x), lo.y.min(a.y)), Point2::new(hi.x.max(b.x), hi.y.max(b.y))),
+        );
+        let usable = lo.x <= hi.x && lo.y <= hi.y && cell > 0.0;
+        if !usable {
+            index.always = (0..obstacles.len() as u32).collect();
+            return index;
+        }
+        let (w, h) = (hi.x - lo.x, hi.y - lo.y);
+        let mut cell = cell.max(libm::sqrt(w * h / Self::MAX_CELLS as f64)).max(w / 4096.0).max(h / 4096.0).max(1e-9);
+        loop {
+            let nx = ((w / cell) as usize + 1).max(1);
+            let ny = ((h / cell) as usize + 1).max(1);
+            (index.lo, index.inv, index.nx, index.ny) = (lo, 1.0 / cell, nx, ny);
+            // Count the listings before allocating them.
+            let entries: usize = boxes
+                .iter()
+                .filter(|b| finite(b))
+                .filter_map(|b| index.cells(b.0, b.1))
+                .map(|(x0, x1, y0, y1)| (x1 - x0 + 1) * (y1 - y0 + 1))
+                .filter(|&n| n <= Self::MAX_CELLS_PER_OBSTACLE)
+                .sum();
+            if (entries <= Self::MAX_ENTRIES && nx * ny <= Self::MAX_CELLS) || nx * ny == 1 {
+                break;
+            }
+            cell *= 2.0;
+        }
+        let (nx, ny) = (index.nx, index.ny);
+        let mut lists: Vec<Vec<u32>> = alloc::vec![Vec::new(); nx * ny];
+        for (i, b) in boxes.iter().enumerate() {
+            let range = finite(b).then(|| index.cells(b.0, b.1)).flatten();
+            match range {
+                Some((x0, x1, y0, y1)) if (x1 - x0 + 1) * (y1 - y0 + 1) <= Self::MAX_CELLS_PER_OBSTACLE => {
+                    for y in y0..=y1 {
+                        for x in x0..=x1 {
+                            lists[y * nx + x].push(i as u32);
+                        }
+                    }
+                }
+                Some(_) | None => index.always.push(i as u32),
+            }
+        }
+        index.starts.push(0);
+        for l in &lists {
+            index.ids.extend_from_slice(l);
+            index.starts.push(index.ids.len() as u32);
+        }
+        index
+    }
+
+    /// The cells a box overlaps, clipped to the grid (`None` if it misses).
+    fn cells(&self, lo: Point2, hi: Point2) -> Option<(usize, usize, usize, usize)> {
+        let f = |v: f64, o: f64, n: usize| -> Option<usize> {
+            let c = libm::floor((v - o) * self.inv);
+            if c < 0.0 {
+                Some(0)
+            } else if c >= n as f64 {
+                None
+            } else {
+                Some(c as usize)
+            }
+        };
+        let g = |v: f64, o: f64, n: usize| -> Option<usize> {
+            let c = libm::floor((v - o) * self.inv);
+            if c < 0.0 {
+                None
+            } else if c >= n as f64 {
+                Some(n - 1)
+            } else {
+                Some(c as usize)
+            }
+        };
+        if !(lo.x <= hi.x && lo.y <= hi.y) || self.nx == 0 {
+            return None;
+        }
+        Some((
+            f(lo.x, self.lo.x, self.nx)?,
+            g(hi.x, self.lo.x, self.nx)?,
+            f(lo.y, self.lo.y, self.ny)?,
+            g(hi.y, self.lo.y, self.ny)?,
+        ))
+    }
+
+    /// Calls `f` with every obstacle whose bounding box is within `pad` of
+    /// `p` (and maybe some farther), each once.
+    #[inline]
+    pub fn near_point(&self, p: Point2, mut f: impl FnMut(u32) -> bool) -> bool {
+        for &i in &self.always {
+            if !f(i) {
+                return false;
+            }
+        }
+        if let Some((x, _, y, _)) = self.cells(p, p) {
+            let c = y * self.nx + x;
+            for &i in &self.ids[self.starts[c] as usize..self.starts[c + 1] as usize] {
+                if !f(i) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// The obstacles whose bounding box is within `r` of `c` (and maybe some
+    /// farther), ascending and each once, into `out`.
+    pub fn near_disk(&self, c: Point2, r: f64, out: &mut Vec<u32>) {
+        out.clear();
+        out.extend_from_slice(&self.always);
+        let q = r.max(0.0);
+        if let Some((x0, x1, y0, y1)) = self.cells(Point2::new(c.x - q, c.y - q), Point2::new(c.x + q, c.y + q)) {
+            for y in y0..=y1 {
+                let row = y * self.nx;
+                out.extend_from_slice(&self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize]);
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+
+    /// The padding it was built for (m).
+    pub fn pad(&self) -> f64 {
+        self.pad
     }
 }

@@ -35,7 +35,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use vine_model::collision::ArcScreen;
 use vine_model::math::{Point2, sin_cos};
-use vine_model::scene::Region;
+use vine_model::scene::{ObstacleIndex, Region, clearance_limit};
 use vine_model::selfcollision::{Body, SelfScreen, TurnWindows};
 use vine_model::{Arc, Pose};
 
@@ -390,7 +390,14 @@ pub(crate) struct Ctx<'a> {
     /// lock, self-collision on, and rows n_c - 1 - m the exact mirror images
     /// of rows m ([`Tables::mirrored`]). See [`Ctx::final_segments`].
     pub(crate) mirror: bool,
+    /// A grid of the obstacles for scenes with many (see [`INDEX_FROM`]).
+    pub(crate) index: Option<ObstacleIndex>,
 }
+
+/// Scenes with at least this many obstacles are screened through an
+/// [`ObstacleIndex`] (cells of 2 w): with fewer, looking at all of them is
+/// as fast.
+pub(crate) const INDEX_FROM: usize = 8;
 
 enum Item {
     /// The first segment empty (one enumeration for n_c fractions).
@@ -488,6 +495,8 @@ impl<'a> Ctx<'a> {
             region: RegionTest::new(&p.scene.region),
             witness: opts.representative.then_some(WitnessRule { keep: opts.witnesses.max(1), target: opts.target }),
             mirror,
+            index: (p.scene.obstacles.len() >= INDEX_FROM)
+                .then(|| ObstacleIndex::new(&p.scene.obstacles, p.w + 1e-6, 2.0 * p.w)),
         }
     }
 
@@ -675,7 +684,8 @@ impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, '_, F> {
                 Obstacles::Lazy { screen, scratch, pose, kappa, len, ready } => {
                     if !*ready {
                         let p = ctx.p;
-                        screen.reset(&p.scene, *pose, *kappa, *len, p.w, p.spec.spacing, scratch);
+                        let ix = ctx.index.as_ref();
+                        screen.reset_among(&p.scene, ix, *pose, *kappa, *len, p.w, p.spec.spacing, scratch);
                         *ready = true;
                     }
                     Some(&**screen)
@@ -716,7 +726,17 @@ impl<'a> Ctx<'a> {
 
     #[inline(always)]
     pub(crate) fn start_clear(&self, pose: Pose) -> bool {
-        !self.obstacles || self.p.scene.point_clear(self.world(pose).position(), self.p.w)
+        if !self.obstacles {
+            return true;
+        }
+        let q = self.world(pose).position();
+        match &self.index {
+            None => self.p.scene.point_clear(q, self.p.w),
+            Some(ix) => {
+                let lim = clearance_limit(self.p.w);
+                ix.near_point(q, |i| self.p.scene.obstacles[i as usize].distance_squared(q) >= lim)
+            }
+        }
     }
 
     #[inline(always)]
@@ -724,7 +744,7 @@ impl<'a> Ctx<'a> {
         if self.exact {
             screen.exact_clear(arc.length)
         } else {
-            screen.sampled_clear(&self.p.scene, arc, self.p.w, self.p.spec.spacing)
+            screen.sampled_clear_among(&self.p.scene, self.index.as_ref(), arc, self.p.w, self.p.spec.spacing)
         }
     }
 
@@ -885,7 +905,16 @@ impl<'a> Ctx<'a> {
     ) {
         if self.obstacles {
             let kappa = t.kappa[trow as usize];
-            screen.reset(&self.p.scene, pose, kappa, len, self.p.w, self.p.spec.spacing, scratch);
+            screen.reset_among(
+                &self.p.scene,
+                self.index.as_ref(),
+                pose,
+                kappa,
+                len,
+                self.p.w,
+                self.p.spec.spacing,
+                scratch,
+            );
         }
         self.self_screen(sscreen, t, trow, len);
     }

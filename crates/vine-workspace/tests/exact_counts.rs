@@ -83,3 +83,40 @@ fn moved_base_and_filled_obstacles() {
     check(&scene, 0, 12, 9);
     check(&scene, 1, 12, 9);
 }
+
+/// `n` short segments (20 mm) placed by a seeded generator around the
+/// reach, away from the base: enough obstacles for the obstacle index.
+fn clutter(n: usize, seed: u64) -> Scene {
+    let mut x = seed;
+    let mut rnd = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut obstacles = Vec::new();
+    while obstacles.len() < n {
+        let (cx, cy) = (1.2 * rnd() - 0.6, 0.9 * rnd() - 0.3);
+        if cx.hypot(cy) < 0.12 {
+            continue;
+        }
+        let a = std::f64::consts::PI * rnd();
+        let (dx, dy) = (0.01 * a.cos(), 0.01 * a.sin());
+        obstacles.push(Obstacle::Segment { a: Point2::new(cx - dx, cy - dy), b: Point2::new(cx + dx, cy + dy) });
+    }
+    Scene { name: format!("clutter{n}"), base: Pose::BASE, obstacles, region: Region::All }
+}
+
+#[test]
+fn clutter_through_the_obstacle_index() {
+    // Past the index threshold: screens, point tests and sampled verdicts
+    // go through the grid of obstacles and must not change a count.
+    for (n, seed) in [(12, 7), (60, 11)] {
+        let scene = clutter(n, seed);
+        check(&scene, 0, 60, 41);
+        check(&scene, 1, 14, 9);
+    }
+    let mut with_region = clutter(40, 3);
+    with_region.region = Region::Box { x_min: -0.3, x_max: 0.3, y_min: 0.2, y_max: 0.6 };
+    check(&with_region, 1, 12, 9);
+}

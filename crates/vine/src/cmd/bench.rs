@@ -113,7 +113,9 @@ fn median(v: &mut [f64]) -> f64 {
 /// Samples/s of the plain loop (the slow reference implementation) on the
 /// first samples of the same case.
 fn baseline(p: &Problem) -> f64 {
-    let limit = 300_000;
+    // The plain loop tests every obstacle at every point: fewer samples in
+    // cluttered scenes keep its timing short.
+    let limit = (300_000 / (p.scene.obstacles.len() as u64 / 4).max(1)).max(1000);
     let t = Instant::now();
     let m = reference_run(p, limit);
     m.samples as f64 / t.elapsed().as_secs_f64()
@@ -127,7 +129,19 @@ fn bench_case(
     target: Option<f64>,
 ) -> Result<BenchRow> {
     let scene = Scene::built_in(scene_name).expect("built-in");
-    let p = Problem::new(robot, &scene, &spec)?;
+    bench_scene(robot, &scene, spec, runs, target)
+}
+
+/// [`bench_case`] on any scene.
+fn bench_scene(
+    robot: &RobotParams,
+    scene: &Scene,
+    spec: WorkspaceSpec,
+    runs: usize,
+    target: Option<f64>,
+) -> Result<BenchRow> {
+    let scene_name = scene.name.as_str();
+    let p = Problem::new(robot, scene, &spec)?;
     let opts = RunOptions { parallel: true, ..Default::default() };
     let _ = compute(&p, &opts)?; // warm-up (thread pool, page faults)
     let mut times = Vec::with_capacity(runs);
@@ -423,6 +437,15 @@ fn workspace(a: BenchArgs) -> Result<()> {
         bench_case(&robot, "wall_gap", k1.clone(), runs, target(0.10))?,
         bench_case(&robot, "overhead", k1.clone(), runs, target(0.10))?,
     ];
+    // Clutter: the seeded bench scenes of 10, 160 and 1000 short segments
+    // (`vine_model::scene::clutter`, seed 1); 160 has the target of three
+    // times the free-space time measured above.
+    let free_k1 = rows[1].median_s;
+    for (n, runs) in [(10, runs), (160, runs), (1000, 1)] {
+        let scene = vine_model::scene::clutter(n, 1);
+        let t = (n == 160).then_some(3.0 * free_k1).and_then(&target);
+        rows.push(bench_scene(&robot, &scene, k1.clone(), runs, t)?);
+    }
     let mut acc = Vec::new();
     for scene in Scene::BUILT_IN {
         let dp1 = WorkspaceSpec { method: Method::Propagate, ..k1.clone() };
