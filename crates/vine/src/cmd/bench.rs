@@ -43,6 +43,7 @@ struct BenchReport {
     rows: Vec<BenchRow>,
     propagation_vs_enumeration_k1: Vec<Accuracy>,
     self_collision_cost: SelfCost,
+    scatter_limit: Scatter,
 }
 
 /// The cost of the self-collision rule: one case with it on and off, the
@@ -91,6 +92,77 @@ fn self_cost(robot: &RobotParams, spec: &WorkspaceSpec, runs: usize, target: Opt
         meets_target: target.map(|t| ratio <= t),
         on_kept,
         off_kept,
+    })
+}
+
+/// The scatter limit: random bit writes into a bitset the size of the
+/// one-lock pose set, every thread its own, as many as the case has samples
+/// (the enumeration's last step, with no arithmetic at all), against the
+/// one-lock free-space rate without self-collision.
+#[derive(Serialize)]
+struct Scatter {
+    bits: usize,
+    bytes: usize,
+    threads: usize,
+    writes: u64,
+    median_s: f64,
+    writes_per_s: f64,
+    /// Samples/s of the one-lock free-space case without self-collision.
+    free_k1_off_samples_per_s: f64,
+    /// The scatter limit over that rate (the target is at most 1.5).
+    ratio: f64,
+    target_ratio: Option<f64>,
+    meets_target: Option<bool>,
+}
+
+fn scatter(
+    robot: &RobotParams,
+    spec: &WorkspaceSpec,
+    runs: usize,
+    off: &SelfCost,
+    target: Option<f64>,
+) -> Result<Scatter> {
+    let scene = Scene::built_in("free").expect("built-in");
+    let p = Problem::new(robot, &scene, spec)?;
+    let threads = rayon::current_num_threads();
+    let bits = p.pose_set().len_bits();
+    let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
+    let per_thread = samples / threads as u64;
+    let pass = |seed: u64| {
+        let mut set = p.pose_set();
+        let mut x = seed | 1;
+        for _ in 0..per_thread {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            // A uniform index by multiply-shift (no division).
+            set.set(((x as u128 * bits as u128) >> 64) as usize);
+        }
+        std::hint::black_box(set.bytes())
+    };
+    rayon::broadcast(|c| pass(c.index() as u64 + 1)); // warm-up
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let t = Instant::now();
+        rayon::broadcast(|c| pass(c.index() as u64 + 7));
+        times.push(t.elapsed().as_secs_f64());
+    }
+    let med = median(&mut times);
+    let writes = per_thread * threads as u64;
+    let writes_per_s = writes as f64 / med;
+    let free_off = samples as f64 / off.off_median_s;
+    let ratio = writes_per_s / free_off;
+    Ok(Scatter {
+        bits,
+        bytes: bits / 8,
+        threads,
+        writes,
+        median_s: med,
+        writes_per_s,
+        free_k1_off_samples_per_s: free_off,
+        ratio,
+        target_ratio: target,
+        meets_target: target.map(|t| ratio <= t),
     })
 }
 
@@ -469,11 +541,13 @@ fn workspace(a: BenchArgs) -> Result<()> {
     }
     // The issue's target: self-collision costs at most twice the time.
     let self_collision_cost = self_cost(&robot, &k1, runs.max(3), target(2.0))?;
+    let scatter_limit = scatter(&robot, &k1, runs.max(3), &self_collision_cost, target(1.5))?;
     let report = BenchReport {
         machine_threads: rayon::current_num_threads(),
         rows,
         propagation_vs_enumeration_k1: acc,
         self_collision_cost,
+        scatter_limit,
     };
     emit(&a.json, &report, || {
         let mut t = Table::new(&[
@@ -527,16 +601,42 @@ fn workspace(a: BenchArgs) -> Result<()> {
             sc.target_ratio.map_or("-".into(), |t| format!("{t}x")),
             sc.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
         ]);
+        let x = &report.scatter_limit;
+        let mut l = Table::new(&[
+            "bitset",
+            "threads",
+            "writes",
+            "median s",
+            "writes/s",
+            "free k = 1 off /s",
+            "limit / rate",
+            "target",
+            "met",
+        ]);
+        l.row(vec![
+            vine_model::units::bytes_text(x.bytes as u128),
+            x.threads.to_string(),
+            x.writes.to_string(),
+            sig3(x.median_s),
+            sig3(x.writes_per_s),
+            sig3(x.free_k1_off_samples_per_s),
+            format!("{:.2}", x.ratio),
+            x.target_ratio.map_or("-".into(), |t| format!("{t}x")),
+            x.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+        ]);
         format!(
             "workspace engines on {} threads ({} timed runs per enumeration case after a warm-up; propagation runs once)\n{}\n\
              propagation against enumeration at k = 1 (5 mm x 5 deg intermediate grid):\n{}\n\
-             self-collision cost (medians of {} alternating runs each):\n{}",
+             self-collision cost (medians of {} alternating runs each):\n{}\n\
+             scatter limit (random bit writes into a bitset the size of the one-lock pose set, one per thread, \
+             as many as that case's samples) against the one-lock free-space rate without self-collision:\n{}",
             report.machine_threads,
             runs,
             t.render(),
             a.render(),
             sc.runs,
-            c.render()
+            c.render(),
+            l.render()
         )
     })
 }
