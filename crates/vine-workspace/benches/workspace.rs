@@ -4,7 +4,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use vine_model::collision::ArcScreen;
-use vine_model::{Pose, RobotParams, Scene};
+use vine_model::{Pose, RobotParams, Scene, scene};
 use vine_workspace::kernel::{Isa, KernelBins, KernelPose, tip_indices};
 use vine_workspace::poseset::CellWindow;
 use vine_workspace::{Method, Problem, RunOptions, WorkspaceSpec, dp, run};
@@ -42,6 +42,23 @@ fn self_collision(c: &mut Criterion) {
         let spec = WorkspaceSpec { locks: 1, nl: 120, nc: 81, self_collision: on, ..Default::default() };
         let p = Problem::new(&robot, &s, &spec).unwrap();
         let name = format!("free_k1_nl120_nc81_{}", if on { "on" } else { "off" });
+        g.bench_function(name, |b| b.iter(|| run(&p, &RunOptions { parallel: true, ..Default::default() }).unwrap()));
+    }
+    g.finish();
+}
+
+/// Clutter: the seeded bench scenes of short segments against free space,
+/// one lock (the obstacle index is used from 8 obstacles on).
+fn clutter(c: &mut Criterion) {
+    let robot = RobotParams::ucsb2021();
+    let mut g = c.benchmark_group("clutter");
+    g.sample_size(10);
+    let spec = WorkspaceSpec { locks: 1, nl: 60, nc: 41, ..Default::default() };
+    let scenes =
+        [Scene::built_in("free").unwrap(), scene::clutter(10, 1), scene::clutter(160, 1), scene::clutter(1000, 1)];
+    for s in &scenes {
+        let p = Problem::new(&robot, s, &spec).unwrap();
+        let name = format!("{}_k1_nl60_nc41", s.name);
         g.bench_function(name, |b| b.iter(|| run(&p, &RunOptions { parallel: true, ..Default::default() }).unwrap()));
     }
     g.finish();
@@ -96,5 +113,5 @@ fn propagate(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, enumerate, self_collision, pieces, propagate);
+criterion_group!(benches, enumerate, self_collision, clutter, pieces, propagate);
 criterion_main!(benches);
