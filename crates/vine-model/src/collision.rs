@@ -267,9 +267,11 @@ pub struct ArcScreen {
     /// From this neutral length on, the sampled test certainly fails.
     blocked_from: f64,
     scratch2: Vec<f64>,
-    /// The obstacles whose bounding box is within reach of the master arc
-    /// (ascending): no other can come within w of any of its points.
+    /// The obstacles whose bounding box is within reach of the master arc:
+    /// no other can come within w of any of its points.
     near: Vec<u32>,
+    /// Scratch of the index query.
+    seen: (Vec<u32>, u32),
 }
 
 impl ArcScreen {
@@ -327,7 +329,7 @@ impl ArcScreen {
         match index {
             Some(ix) => {
                 debug_assert!(ix.pad() >= outer);
-                ix.near_disk(mid, reach, &mut near);
+                ix.near_disk(mid, reach, &mut near, &mut self.seen);
             }
             None => {
                 near.clear();

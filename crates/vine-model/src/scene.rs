@@ -411,6 +411,7 @@ mod tests {
             libm::sqrt(dx * dx + dy * dy)
         };
         let mut out = Vec::new();
+        let mut seen = (Vec::new(), 0);
         for _ in 0..2000 {
             let p = Point2::new(3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5);
             let mut listed = Vec::new();
@@ -424,11 +425,14 @@ mod tests {
                 }
             }
             let r = 0.4 * rnd();
-            ix.near_disk(p, r, &mut out);
-            assert!(out.windows(2).all(|w| w[0] < w[1]), "ascending, once each");
+            ix.near_disk(p, r, &mut out, &mut seen);
+            let mut sorted = out.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), out.len(), "each once");
             for (i, o) in obstacles.iter().enumerate() {
                 if bbox_dist(o, p) <= r {
-                    assert!(out.binary_search(&(i as u32)).is_ok(), "disk {p:?} {r} misses obstacle {i}");
+                    assert!(sorted.binary_search(&(i as u32)).is_ok(), "disk {p:?} {r} misses obstacle {i}");
                 }
             }
         }
@@ -519,6 +523,8 @@ pub struct ObstacleIndex {
     ids: Vec<u32>,
     /// Obstacles in every answer (too large to list per cell).
     always: Vec<u32>,
+    /// How many obstacles it indexes.
+    obstacles: usize,
 }
 
 impl ObstacleIndex {
@@ -539,7 +545,7 @@ impl ObstacleIndex {
                 (Point2::new(lo.x - pad, lo.y - pad), Point2::new(hi.x + pad, hi.y + pad))
             })
             .collect();
-        let mut index = ObstacleIndex { pad, ..Default::default() };
+        let mut index = ObstacleIndex { pad, obstacles: obstacles.len(), ..Default::default() };
         let finite =
             |(lo, hi): &(Point2, Point2)| lo.x.is_finite() && lo.y.is_finite() && hi.x.is_finite() && hi.y.is_finite();
         let (lo, hi) = boxes.iter().filter(|b| finite(b)).fold(
@@ -635,8 +641,11 @@ impl ObstacleIndex {
                 return false;
             }
         }
-        if let Some((x, _, y, _)) = self.cells(p, p) {
-            let c = y * self.nx + x;
+        // The point's cell (two truncations; NaN and points off the grid
+        // fall outside it).
+        let (fx, fy) = ((p.x - self.lo.x) * self.inv, (p.y - self.lo.y) * self.inv);
+        if fx >= 0.0 && fy >= 0.0 && fx < self.nx as f64 && fy < self.ny as f64 {
+            let c = fy as usize * self.nx + fx as usize;
             for &i in &self.ids[self.starts[c] as usize..self.starts[c + 1] as usize] {
                 if !f(i) {
                     return false;
@@ -647,19 +656,33 @@ impl ObstacleIndex {
     }
 
     /// The obstacles whose bounding box is within `r` of `c` (and maybe some
-    /// farther), ascending and each once, into `out`.
-    pub fn near_disk(&self, c: Point2, r: f64, out: &mut Vec<u32>) {
+    /// farther), each once, into `out` (in no particular order). `seen` is
+    /// the caller's scratch: a stamp per obstacle and the last stamp used.
+    pub fn near_disk(&self, c: Point2, r: f64, out: &mut Vec<u32>, seen: &mut (Vec<u32>, u32)) {
         out.clear();
         out.extend_from_slice(&self.always);
         let q = r.max(0.0);
-        if let Some((x0, x1, y0, y1)) = self.cells(Point2::new(c.x - q, c.y - q), Point2::new(c.x + q, c.y + q)) {
-            for y in y0..=y1 {
-                let row = y * self.nx;
-                out.extend_from_slice(&self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize]);
+        let Some((x0, x1, y0, y1)) = self.cells(Point2::new(c.x - q, c.y - q), Point2::new(c.x + q, c.y + q)) else {
+            return;
+        };
+        let (stamps, last) = seen;
+        if stamps.len() != self.obstacles || *last == u32::MAX {
+            stamps.clear();
+            stamps.resize(self.obstacles, 0);
+            *last = 0;
+        }
+        *last += 1;
+        let tag = *last;
+        for y in y0..=y1 {
+            let row = y * self.nx;
+            for &i in &self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize] {
+                let s = &mut stamps[i as usize];
+                if *s != tag {
+                    *s = tag;
+                    out.push(i);
+                }
             }
         }
-        out.sort_unstable();
-        out.dedup();
     }
 
     /// The padding it was built for (m).
