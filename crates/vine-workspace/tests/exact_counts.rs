@@ -84,27 +84,9 @@ fn moved_base_and_filled_obstacles() {
     check(&scene, 1, 12, 9);
 }
 
-/// `n` short segments (20 mm) placed by a seeded generator around the
-/// reach, away from the base: enough obstacles for the obstacle index.
+/// The seeded clutter bench scene: enough obstacles for the obstacle index.
 fn clutter(n: usize, seed: u64) -> Scene {
-    let mut x = seed;
-    let mut rnd = move || {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        (x >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut obstacles = Vec::new();
-    while obstacles.len() < n {
-        let (cx, cy) = (1.2 * rnd() - 0.6, 0.9 * rnd() - 0.3);
-        if cx.hypot(cy) < 0.12 {
-            continue;
-        }
-        let a = std::f64::consts::PI * rnd();
-        let (dx, dy) = (0.01 * a.cos(), 0.01 * a.sin());
-        obstacles.push(Obstacle::Segment { a: Point2::new(cx - dx, cy - dy), b: Point2::new(cx + dx, cy + dy) });
-    }
-    Scene { name: format!("clutter{n}"), base: Pose::BASE, obstacles, region: Region::All }
+    vine_model::scene::clutter(n, seed)
 }
 
 #[test]
