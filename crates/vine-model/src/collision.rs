@@ -727,13 +727,7 @@ mod distance_tests {
                 vertices: alloc::vec![Point2::new(0.0, 0.5), Point2::new(0.1, 0.55), Point2::new(-0.05, 0.6)],
             },
         ];
-        let mut seed = 12345u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::math::xorshift_unit(12345);
         for _ in 0..400 {
             let start = Pose::new(rnd() * 0.4 - 0.2, rnd() * 0.4, rnd() * 6.0 - 3.0);
             let arc = Arc::new(rnd() * 16.0 - 8.0, rnd() * 0.6);

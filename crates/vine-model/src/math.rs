@@ -133,6 +133,18 @@ pub fn sin_cos(a: f64) -> (f64, f64) {
     libm::sincos(a)
 }
 
+/// Uniform numbers in [0, 1) from a xorshift generator started at `seed`
+/// (not 0): the same sequence on every machine, for seeded scenes and
+/// tests.
+pub fn xorshift_unit(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// `floor(v)` as an integer, exact for |v| < 2^62, without a libm call.
 ///
 /// Baseline x86-64 has no rounding instruction, so `f64::floor` there is a
@@ -209,12 +221,9 @@ mod tests {
     fn sine_is_exactly_odd_and_cosine_exactly_even() {
         // The workspace engine's mirror path relies on it (mirror images
         // get bit-identical distances).
-        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = xorshift_unit(0x2545_f491_4f6c_dd1d);
         for i in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+            let u = rnd();
             let a = if i % 2 == 0 { 8.0 * (u - 0.5) } else { 1e-6 * u };
             let (s, c) = sin_cos(a);
             let (sn, cn) = sin_cos(-a);

@@ -386,13 +386,7 @@ mod tests {
 
     #[test]
     fn the_obstacle_index_lists_every_obstacle_that_can_be_near() {
-        let mut x = 0x1234_5678_9abc_def1u64;
-        let mut rnd = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::math::xorshift_unit(0x1234_5678_9abc_def1);
         let mut obstacles = Vec::new();
         for i in 0..300 {
             let (cx, cy) = (2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
@@ -481,13 +475,7 @@ mod tests {
 /// 0.12 m of the base, at uniform angles, drawn by a xorshift generator
 /// from `seed`: the same scene on every machine. No region.
 pub fn clutter(n: usize, seed: u64) -> Scene {
-    let mut x = seed | 1;
-    let mut rnd = move || {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        (x >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rnd = crate::math::xorshift_unit(seed | 1);
     let mut obstacles = Vec::with_capacity(n);
     while obstacles.len() < n {
         let (cx, cy) = (1.2 * rnd() - 0.6, 0.9 * rnd() - 0.3);

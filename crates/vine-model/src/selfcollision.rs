@@ -990,13 +990,7 @@ mod tests {
     fn screen_agrees_with_the_plain_rule() {
         let r = rule();
         let kmax = RobotParams::ucsb2021().max_curvature();
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = rng(0x9e37_79b9_7f4a_7c15);
         let mut disagreements = 0;
         let mut collided = 0;
         for _ in 0..20000 {
@@ -1060,15 +1054,7 @@ mod tests {
         assert_eq!(disagreements, 0);
     }
 
-    /// Random numbers in [0, 1) for the tests (xorshift).
-    fn rng(mut seed: u64) -> impl FnMut() -> f64 {
-        move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::math::xorshift_unit as rng;
 
     /// The plain rule on the pairs of a body point and a point of `arc`
     /// from `pose` (the body's end).

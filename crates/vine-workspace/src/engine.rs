@@ -834,13 +834,13 @@ impl<'a> Ctx<'a> {
                 }
                 let clear = |m: u32| !self.obstacles || self.verdict(&self.top[m as usize], &self.p.grid.arc(j, m));
                 let end = |m: u32| self.child(Pose::BASE, 0.0, 1.0, self.t.row(m) + j as usize);
-                let (first, second) = (clear(m).then(|| end(m)), clear(image).then(|| end(image)));
-                if first.is_none() && second.is_none() {
+                let (live, second) = (clear(m), clear(image).then(|| end(image)));
+                if !live && second.is_none() {
                     return;
                 }
                 wk.path.push((j, m));
                 self.push_body(wk, Pose::BASE, self.p.grid.arc(j, m));
-                self.final_segments(wk, first, second, j, 1);
+                self.final_segments(wk, (end(m), live), second, j, 1);
                 self.pop_body(wk);
                 wk.path.pop();
             }
@@ -994,13 +994,14 @@ impl<'a> Ctx<'a> {
 
     /// The last segment from `pose`: every (j, m) left, into the pose set.
     pub(crate) fn final_segment(&self, wk: &mut Worker, pose: Pose, used: u32, weight: u64) {
-        self.final_segments(wk, Some(pose), None, used, weight);
+        self.final_segments(wk, (pose, true), None, used, weight);
     }
 
-    /// The last segment from `pose`, the end of the body so far (`wk.body`,
-    /// path `wk.path`), and from `image`, the end of that body's mirror
-    /// image ([`Ctx::mirror`]); `None` for an end not to count (its prefix
-    /// is blocked by an obstacle), while `wk.body` is still the first one's.
+    /// The last segment from `end`, the end of the body so far (`wk.body`,
+    /// path `wk.path`), counted when `live` (false when its prefix is
+    /// blocked by an obstacle, the body still screening for its image), and
+    /// from `image`, the end of that body's mirror image ([`Ctx::mirror`]),
+    /// when given.
     ///
     /// Self-collision depends on the body's shape alone, and the rule is
     /// exactly mirror-symmetric (distances of mirrored points are equal bit
@@ -1011,15 +1012,17 @@ impl<'a> Ctx<'a> {
     pub(crate) fn final_segments(
         &self,
         wk: &mut Worker,
-        pose: Option<Pose>,
+        (end, live): (Pose, bool),
         image: Option<Pose>,
         used: u32,
         weight: u64,
     ) {
         let spec = self.p.spec;
-        let pose = pose.filter(|&q| self.start_clear(q));
+        let pose = Some(end).filter(|&q| live && self.start_clear(q));
         let image = image.filter(|&q| self.start_clear(q));
-        let Some(at) = pose.or(image) else { return };
+        if pose.is_none() && image.is_none() {
+            return;
+        }
         if used >= 1 {
             // The empty last segment: the tip is the prefix's end.
             wk.path.push((0, 0));
@@ -1041,9 +1044,8 @@ impl<'a> Ctx<'a> {
         let sc_image = image.map(|q| sin_cos(q.phi));
         let last = spec.locks as usize;
         let mut sscreen = std::mem::take(&mut wk.sscreens[last]);
-        // The screen is made from the first end (its body is `wk.body`).
-        let origin = if image.is_some() && pose.is_none() { self.mirror_pose(at) } else { at };
-        self.self_prepare(&mut sscreen, &wk.body, &self.t, origin, jmax);
+        // The screen is made from the body's own end.
+        self.self_prepare(&mut sscreen, &wk.body, &self.t, end, jmax);
         for m in 0..spec.nc {
             let mi = spec.nc - 1 - m;
             // Rows that cannot reach the region are not screened at all.
@@ -1063,12 +1065,6 @@ impl<'a> Ctx<'a> {
             }
         }
         wk.sscreens[last] = sscreen;
-    }
-
-    /// The mirror image of a pose (x and heading negated).
-    #[inline]
-    fn mirror_pose(&self, q: Pose) -> Pose {
-        Pose::new(-q.x, q.y, -q.phi)
     }
 
     /// Mirror the fractions of `wk.path` (its own inverse), when witnesses

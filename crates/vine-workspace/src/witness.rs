@@ -50,29 +50,33 @@ impl Witnesses {
 
     /// The score a sample must reach to be kept, once the list is full.
     #[inline]
-    pub(crate) fn bar(&self) -> Option<f64> {
+    fn bar(&self) -> Option<f64> {
         if self.best.len() >= self.rule.keep { self.best.last().map(|w| w.0) } else { None }
     }
 
-    /// With a target: whether a tip at least `distance` (m) from it can
-    /// still be kept (its score is at most -distance). Conservative by a
-    /// part in 1e9, so a sample it refuses could never have been kept.
+    /// With a target and a full list: the distance from the target past
+    /// which no tip can be kept (a tip's score is at most minus its
+    /// distance). Conservative by a part in 1e9, so a sample refused by it
+    /// could never have been kept.
+    #[inline]
+    fn far(&self) -> Option<(Pose, f64)> {
+        let (target, bar) = (self.rule.target?, self.bar()?);
+        Some((target, -bar + 1e-9 * (1.0 + bar.abs())))
+    }
+
+    /// Whether a tip at least `distance` (m) from the target can still be
+    /// kept.
     #[inline]
     pub(crate) fn may_keep_at(&self, distance: f64) -> bool {
-        match (self.rule.target, self.bar()) {
-            (Some(_), Some(bar)) => -distance >= bar - 1e-9 * (1.0 + bar.abs()),
-            _ => true,
-        }
+        self.far().is_none_or(|(_, far)| distance <= far)
     }
 
     /// Offer the kept sample of steps `path` with tip `tip` (world).
     pub(crate) fn consider(&mut self, scene: &Scene, path: &[(u32, u32)], tip: Pose) {
-        if let (Some(t), Some(bar)) = (self.rule.target, self.bar()) {
-            // Its score is at most minus its distance: no square root or
-            // heading needed to refuse most samples.
+        if let Some((t, far)) = self.far() {
+            // No square root or heading needed to refuse most samples.
             let (dx, dy) = (tip.x - t.x, tip.y - t.y);
-            let far = -bar * (1.0 + 1e-9) + 1e-12;
-            if bar < 0.0 && dx * dx + dy * dy > far * far {
+            if dx * dx + dy * dy > far * far {
                 return;
             }
         }

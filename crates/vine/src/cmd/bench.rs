@@ -177,6 +177,11 @@ struct Accuracy {
     cells_ratio: f64,
 }
 
+/// A table's "met" cell: yes, NO, or - when there is no target.
+fn met_text(met: Option<bool>) -> String {
+    met.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() })
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -375,7 +380,7 @@ fn plan(a: BenchArgs) -> Result<()> {
                 sig3(r.median_us),
                 format!("{}..{}", sig3(r.min_us), sig3(r.max_us)),
                 r.target_us.map_or("-".into(), sig3),
-                r.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+                met_text(r.meets_target),
                 format!("{:.2e}", r.tip_error_m * 1e3),
                 sig3(r.baseline_ms),
                 sig3(r.baseline_error_m * 1e3),
@@ -399,10 +404,10 @@ fn plan(a: BenchArgs) -> Result<()> {
                 r.reason.clone(),
                 sig3(r.median_ms),
                 r.target_ms.map_or("-".into(), sig3),
-                r.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+                met_text(r.meets_target),
                 sig3(r.baseline_ms),
                 format!("{}x", sig3(r.speedup)),
-                if r.same_nearest { "yes".into() } else { "NO".into() },
+                met_text(Some(r.same_nearest)),
             ]);
         }
         format!(
@@ -571,7 +576,7 @@ fn workspace(a: BenchArgs) -> Result<()> {
                 format!("{}..{}", sig3(r.min_s), sig3(r.max_s)),
                 sig3(r.samples_per_s),
                 r.target_s.map_or("-".into(), sig3),
-                r.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+                met_text(r.meets_target),
                 sig3(r.baseline_samples_per_s),
                 format!("{}x", sig3(r.speedup_vs_plain_loop)),
                 sig3(r.peak_bytes as f64 / 1e6),
@@ -599,7 +604,7 @@ fn workspace(a: BenchArgs) -> Result<()> {
             sig3(sc.off_median_s),
             format!("{:.2}", sc.ratio),
             sc.target_ratio.map_or("-".into(), |t| format!("{t}x")),
-            sc.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+            met_text(sc.meets_target),
         ]);
         let x = &report.scatter_limit;
         let mut l = Table::new(&[
@@ -622,7 +627,7 @@ fn workspace(a: BenchArgs) -> Result<()> {
             sig3(x.free_k1_off_samples_per_s),
             format!("{:.2}", x.ratio),
             x.target_ratio.map_or("-".into(), |t| format!("{t}x")),
-            x.meets_target.map_or("-".into(), |m| if m { "yes".into() } else { "NO".into() }),
+            met_text(x.meets_target),
         ]);
         format!(
             "workspace engines on {} threads ({} timed runs per enumeration case after a warm-up; propagation runs once)\n{}\n\
