@@ -135,6 +135,9 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
             i
         };
         let st = last[i];
+        if prune && ctx.nothing_to_keep(wk, st.pose, st.used) {
+            return;
+        }
         if wk.witnesses.is_some() {
             wk.path.clear();
             path_to(&layers, layers.len() - 1, i, &mut wk.path);

@@ -392,6 +392,10 @@ pub(crate) struct Ctx<'a> {
     pub(crate) mirror: bool,
     /// A grid of the obstacles for scenes with many (see [`INDEX_FROM`]).
     pub(crate) index: Option<ObstacleIndex>,
+    /// Only the witnesses nearest a target are wanted
+    /// (`RunOptions::nearest_only`): rows none of whose tips could be kept
+    /// are skipped ([`Ctx::row_cannot_improve`]).
+    pub(crate) nearest: bool,
 }
 
 /// Scenes with at least this many obstacles are screened through an
@@ -460,7 +464,8 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
 impl<'a> Ctx<'a> {
     /// Tables, screens from the base and kernel constants for `p`.
     pub(crate) fn new(p: &'a Problem<'a>, opts: &RunOptions) -> Self {
-        let midpoints = p.scene.region != Region::All;
+        let nearest = opts.nearest_only && opts.representative && opts.target.is_some();
+        let midpoints = p.scene.region != Region::All || nearest;
         // The enumeration of k = 0 uses each row once and builds it on the
         // fly; everything else reuses the tables.
         let on_the_fly = p.spec.locks == 0 && p.spec.method == crate::spec::Method::Enumerate;
@@ -497,6 +502,7 @@ impl<'a> Ctx<'a> {
             mirror,
             index: (p.scene.obstacles.len() >= INDEX_FROM)
                 .then(|| ObstacleIndex::new(&p.scene.obstacles, p.w + 1e-6, 2.0 * p.w)),
+            nearest,
         }
     }
 
@@ -533,17 +539,24 @@ impl<'a> Ctx<'a> {
         if let Some(pr) = opts.progress {
             pr.start(label, n as u64);
         }
+        // Items are claimed in chunks, small enough (about 256 per thread)
+        // that the threads finish together, so that claiming and progress
+        // cost nothing beside the cheapest items.
+        let chunk = (n / (256 * opts.threads())).clamp(1, 64);
         let next = AtomicUsize::new(0);
         let work = || {
             let mut wk = self.worker();
             loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= n {
+                let from = next.fetch_add(chunk, Ordering::Relaxed);
+                if from >= n {
                     break;
                 }
-                f(&mut wk, i);
+                let to = (from + chunk).min(n);
+                for i in from..to {
+                    f(&mut wk, i);
+                }
                 if let Some(pr) = opts.progress {
-                    pr.advance(1);
+                    pr.advance((to - from) as u64);
                 }
             }
             wk
@@ -786,10 +799,13 @@ impl<'a> Ctx<'a> {
                 && self.start_clear(Pose::BASE)
             {
                 let mut row = wk.row.take().unwrap_or_else(|| Tables::empty(self.p));
-                row.fill_row(self.p, m, self.region.bbox.is_some());
+                row.fill_row(self.p, m, self.region.bbox.is_some() || self.nearest);
                 // The body is empty: the screen finds nothing, own arcs only.
                 let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
-                if !self.row_misses_region(&row, 0, Pose::BASE, (0.0, 1.0), spec.nl as usize) {
+                let nl = spec.nl as usize;
+                if !self.row_misses_region(&row, 0, Pose::BASE, (0.0, 1.0), nl)
+                    && !self.row_cannot_improve(wk, &row, 0, Pose::BASE, (0.0, 1.0), nl)
+                {
                     self.self_prepare(&mut sscreen, &wk.body, &row, Pose::BASE, spec.nl as usize);
                     let mut srow = SelfRow::lazy(&mut sscreen, &row, 0, row.ell[spec.nl as usize]);
                     self.final_fraction(wk, &row, 0, Pose::BASE, 0, 1, m, Some((0.0, 1.0)), &mut srow);
@@ -1042,6 +1058,14 @@ impl<'a> Ctx<'a> {
         let jmax = (spec.nl - used) as usize;
         let sc = pose.map(|q| sin_cos(q.phi));
         let sc_image = image.map(|q| sin_cos(q.phi));
+        if self.nearest {
+            let none = |q: Option<Pose>, sc: Option<(f64, f64)>| {
+                q.zip(sc).is_none_or(|(q, sc)| self.rows_cannot_improve(wk, q, sc, jmax))
+            };
+            if none(pose, sc) && none(image, sc_image) {
+                return; // not worth preparing the self screen
+            }
+        }
         let last = spec.locks as usize;
         let mut sscreen = std::mem::take(&mut wk.sscreens[last]);
         // The screen is made from the body's own end.
@@ -1049,8 +1073,13 @@ impl<'a> Ctx<'a> {
         for m in 0..spec.nc {
             let mi = spec.nc - 1 - m;
             // Rows that cannot reach the region are not screened at all.
-            let first = pose.zip(sc).filter(|&(q, sc)| !self.row_misses_region(&self.t, m, q, sc, jmax));
-            let second = image.zip(sc_image).filter(|&(q, sc)| !self.row_misses_region(&self.t, mi, q, sc, jmax));
+            // Nor are rows none of whose tips could be kept as witnesses.
+            let wanted = |trow: u32, q: Pose, sc: (f64, f64)| {
+                !self.row_misses_region(&self.t, trow, q, sc, jmax)
+                    && !self.row_cannot_improve(wk, &self.t, trow, q, sc, jmax)
+            };
+            let first = pose.zip(sc).filter(|&(q, sc)| wanted(m, q, sc));
+            let second = image.zip(sc_image).filter(|&(q, sc)| wanted(mi, q, sc));
             if first.is_none() && second.is_none() {
                 continue;
             }
@@ -1168,6 +1197,66 @@ impl<'a> Ctx<'a> {
         let mid = pose.transform_point_sc(s, c, Point2::new(t.mx[i], t.my[i]));
         let mid = self.world(Pose::new(mid.x, mid.y, 0.0)).position();
         self.region.misses(mid, t.ell[i] / 2.0 + 1e-9)
+    }
+
+    /// Nearest only ([`Ctx::nearest`]): whether no tip of row `trow` from
+    /// `pose`, lengths 1..=jmax, can be kept by the worker's witnesses. Its
+    /// score is at least a lower bound of its distance from the target (the
+    /// arc lies within half its length of its midpoint, and on its circle)
+    /// plus one of its heading difference (the row's headings run between
+    /// the bends of lengths 1 and jmax); past the witnesses' bar, none is
+    /// kept, so skipping the row changes no witness.
+    fn row_cannot_improve(&self, wk: &Worker, t: &Tables, trow: u32, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
+        if !self.nearest || jmax == 0 {
+            return false;
+        }
+        let Some((target, far)) = wk.witnesses.as_ref().and_then(Witnesses::far) else { return false };
+        let (row, kappa) = (t.row(trow), t.kappa[trow as usize]);
+        let i = row + jmax;
+        let local = |x: f64, y: f64| {
+            let q = pose.transform_point_sc(sc.0, sc.1, Point2::new(x, y));
+            self.world(Pose::new(q.x, q.y, 0.0)).position()
+        };
+        let goal = target.position();
+        let to_mid = goal.distance(local(t.mx[i], t.my[i]));
+        let mut distance = to_mid - t.ell[i] / 2.0 - 1e-9 * (1.0 + to_mid + t.ell[i]);
+        if kappa.abs() > 1e-6 {
+            // The circle: centre a radius to the side the arc turns to.
+            let radius = 1.0 / kappa.abs();
+            let to_centre = goal.distance(local(1.0 / kappa, 0.0));
+            distance = distance.max((to_centre - radius).abs() - 1e-9 * (1.0 + to_centre + radius));
+        }
+        let (a, b) = (t.th[row + 1], t.th[i]);
+        let span = (b - a).abs();
+        let tau = core::f64::consts::TAU;
+        let u = (self.world(pose).phi + a.min(b) - target.phi).rem_euclid(tau);
+        let heading = if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) };
+        distance.max(0.0) + 1e-3 * (heading.to_degrees() - 1e-9) > far
+    }
+
+    /// Nearest only: whether no last segment from `pose` (lengths 1..=jmax,
+    /// any fraction) can be kept by the worker's witnesses.
+    fn rows_cannot_improve(&self, wk: &Worker, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
+        (0..self.p.spec.nc).all(|m| self.row_cannot_improve(wk, &self.t, m, pose, sc, jmax))
+    }
+
+    /// Nearest only: whether nothing grown from `pose` after `used` length
+    /// steps (the empty last segment or any other) can be kept by the
+    /// worker's witnesses, so the state need not even load its body.
+    pub(crate) fn nothing_to_keep(&self, wk: &Worker, pose: Pose, used: u32) -> bool {
+        if !self.nearest {
+            return false;
+        }
+        let Some((target, far)) = wk.witnesses.as_ref().and_then(Witnesses::far) else { return false };
+        if used >= 1 {
+            let tip = self.world(pose);
+            let heading = vine_model::math::wrap_radians(tip.phi - target.phi).abs();
+            if tip.position().distance(target.position()) + 1e-3 * heading.to_degrees() <= far {
+                return false;
+            }
+        }
+        let jmax = (self.p.spec.nl - used) as usize;
+        jmax == 0 || self.rows_cannot_improve(wk, pose, sin_cos(pose.phi), jmax)
     }
 
     /// Final segments of fraction `m` from `pose`, lengths `j_from + 1

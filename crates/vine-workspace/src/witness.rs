@@ -59,7 +59,7 @@ impl Witnesses {
     /// distance). Conservative by a part in 1e9, so a sample refused by it
     /// could never have been kept.
     #[inline]
-    fn far(&self) -> Option<(Pose, f64)> {
+    pub(crate) fn far(&self) -> Option<(Pose, f64)> {
         let (target, bar) = (self.rule.target?, self.bar()?);
         Some((target, -bar + 1e-9 * (1.0 + bar.abs())))
     }

@@ -147,3 +147,32 @@ fn nearest_only_keeps_exactly_the_full_runs_witnesses() {
         }
     }
 }
+
+#[test]
+fn nearest_only_enumeration_keeps_exactly_the_full_runs_witnesses() {
+    use vine_model::Pose;
+    use vine_workspace::{Method, WorkspaceSpec};
+    let robot = RobotParams::ucsb2021();
+    for name in Scene::BUILT_IN {
+        let scene = Scene { region: vine_model::Region::All, ..Scene::built_in(name).unwrap() };
+        // No lock (rows built on the fly), one lock with the mirror pairs
+        // (odd n_c) and without (even n_c).
+        for (locks, nl, nc) in [(0, 40, 31), (1, 16, 11), (1, 14, 10)] {
+            let s = WorkspaceSpec { locks, nl, nc, method: Method::Enumerate, ..Default::default() };
+            let p = Problem::new(&robot, &scene, &s).unwrap();
+            for target in [Pose::new(0.7, 0.0, 0.0), Pose::new(-0.1, 0.35, 1.2), Pose::new(0.05, -0.1, 3.0)] {
+                let full = RunOptions {
+                    parallel: true,
+                    representative: true,
+                    target: Some(target),
+                    witnesses: 16,
+                    ..Default::default()
+                };
+                let a = vine_workspace::compute(&p, &full).unwrap().outcome;
+                let b = vine_workspace::compute(&p, &RunOptions { nearest_only: true, ..full }).unwrap().outcome;
+                assert_eq!(a.witnesses.len(), 16, "{name} {locks} {target:?}");
+                assert_eq!(a.witnesses, b.witnesses, "{name} {locks} {target:?}");
+            }
+        }
+    }
+}
