@@ -701,7 +701,7 @@ fn more_locks(ctx: &mut Ctx, k: u32, t: Point2, phi: f64) -> Result<Vec<Candidat
     let open = Scene { region: Region::All, ..ctx.scene.clone() };
     let problem = Problem::new(&grid_robot, &open, &spec)?;
     let layers = dp::layers(&problem, &run_options(ctx), k - 1).map_err(engine_error)?;
-    let last = layers.last().expect("layers");
+    let last = &layers.last;
     let step = grid_robot.max_length / spec.nl as f64;
     // Prefixes that can still reach the target, most slack first.
     let mut ranked: Vec<(f64, usize)> = last
@@ -728,7 +728,7 @@ fn more_locks(ctx: &mut Ctx, k: u32, t: Point2, phi: f64) -> Result<Vec<Candidat
             pr.advance(1);
         }
         path.clear();
-        dp::path_to(&layers, layers.len() - 1, i, &mut path);
+        layers.path_to(i, &mut path);
         if path.iter().any(|&(j, _)| j == 0) {
             continue; // fewer locks: already tried
         }

@@ -65,6 +65,77 @@ pub struct State {
     pub step: (u32, u32),
 }
 
+/// A state's way back: its parent in the layer before and the segment
+/// from it. Eight bytes, so the layers before the last cost a fifth of a
+/// full [`State`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Link {
+    /// Index of the parent state in the previous layer (u32::MAX for the base).
+    pub parent: u32,
+    /// Length step of the segment from the parent.
+    pub j: u16,
+    /// Fraction of the segment from the parent.
+    pub m: u16,
+}
+
+impl Link {
+    fn of(st: &State) -> Self {
+        // The grid has at most 1023 length steps and fractions (spec).
+        Link { parent: st.parent, j: st.step.0 as u16, m: st.step.1 as u16 }
+    }
+}
+
+/// The propagated layers: the last layer's states in full and every layer
+/// before it as links (layer 0 is the base). Only the last layer is
+/// extended or completed; the paths back to the base need only the links,
+/// so memory grows by 8 bytes per state and layer instead of 40.
+#[derive(Clone, Debug)]
+pub struct Layers {
+    /// Layers 0..depth - 1, per state: the link to its parent.
+    pub links: Vec<Vec<Link>>,
+    /// The states of the last layer (layer `depth`).
+    pub last: Vec<State>,
+}
+
+impl Layers {
+    fn base() -> Self {
+        Layers { links: Vec::new(), last: vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }] }
+    }
+
+    /// Segments of every state of the last layer (0: the base alone).
+    pub fn depth(&self) -> usize {
+        self.links.len()
+    }
+
+    /// States per layer.
+    pub fn sizes(&self) -> Vec<usize> {
+        self.links.iter().map(Vec::len).chain(std::iter::once(self.last.len())).collect()
+    }
+
+    /// Append the (j, m) steps from the base to state `i` of the last layer.
+    pub fn path_to(&self, i: usize, out: &mut Vec<(u32, u32)>) {
+        if self.links.is_empty() {
+            return; // the base
+        }
+        let from = out.len();
+        let st = self.last[i];
+        out.push(st.step);
+        let mut i = st.parent as usize;
+        for links in self.links[1..].iter().rev() {
+            let link = links[i];
+            out.push((link.j as u32, link.m as u32));
+            i = link.parent as usize;
+        }
+        out[from..].reverse();
+    }
+
+    /// Make `next` the last layer, the last one links.
+    fn push(&mut self, next: Vec<State>) {
+        let prev = std::mem::replace(&mut self.last, next);
+        self.links.push(prev.iter().map(Link::of).collect());
+    }
+}
+
 /// What propagation produced besides the metrics.
 #[derive(Clone, Debug)]
 pub struct Propagation {
@@ -79,15 +150,15 @@ pub struct Propagation {
 /// The propagated layers 0..=depth (layer i: poses after i segments, each a
 /// collision-free configuration of the grid; states that cannot reach the
 /// region are dropped). The planner searches lock sequences over them.
-pub fn layers(p: &Problem, opts: &RunOptions, depth: u32) -> Result<Vec<Vec<State>>, EngineError> {
+pub fn layers(p: &Problem, opts: &RunOptions, depth: u32) -> Result<Layers, EngineError> {
     let grid = grid_of(p)?;
     opts.check(p)?;
     let ctx = Ctx::new(p, opts);
     Ok(build_layers(&ctx, &grid, opts, depth).0)
 }
 
-fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Vec<Vec<State>>, u64) {
-    let mut layers: Vec<Vec<State>> = vec![vec![State { pose: Pose::BASE, used: 0, parent: u32::MAX, step: (0, 0) }]];
+fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Layers, u64) {
+    let mut layers = Layers::base();
     let mut evaluated = 0u64;
     // One map for every thread and layer (emptied by each decode).
     let map: Vec<AtomicU64> = (0..=grid.keys).map(|_| AtomicU64::new(EMPTY)).collect();
@@ -106,7 +177,7 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
     let ctx = Ctx::new(p, opts);
     let spec = p.spec;
     let (layers, mut evaluated) = build_layers(&ctx, &grid, opts, spec.locks);
-    let last = layers.last().expect("layer k");
+    let last = &layers.last;
     // Nearest only: the states in order of how near the target any of their
     // tips can be (a tip is within the material length left of the state's
     // pose), each skipped when that cannot beat the witnesses kept.
@@ -140,16 +211,16 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
         }
         if wk.witnesses.is_some() {
             wk.path.clear();
-            path_to(&layers, layers.len() - 1, i, &mut wk.path);
+            layers.path_to(i, &mut wk.path);
         }
-        load_body(&ctx, wk, &layers, layers.len() - 1, i, (spec.nl - st.used) as usize);
+        load_body(&ctx, wk, &layers, i, (spec.nl - st.used) as usize);
         ctx.final_segment(wk, st.pose, st.used, 1);
     });
     // The last segments, counted as `final_segment` counts what it keeps:
     // every (j, m) left, and the empty segment n_c times (its duplicates, as
     // docs/MODEL.md counts them), so `kept <= samples` always.
     evaluated += last.iter().map(|s| ((spec.nl - s.used) as u64 + (s.used > 0) as u64) * spec.nc as u64).sum::<u64>();
-    let layer_sizes = layers.iter().map(Vec::len).collect();
+    let layer_sizes = layers.sizes();
     let outcome = ctx.finish(acc, evaluated)?;
     Ok(Propagation { outcome, layer_sizes, evaluated })
 }
@@ -165,16 +236,16 @@ fn grid_of(p: &Problem) -> Result<DpGrid, EngineError> {
     })
 }
 
-/// Self-collision: make `wk.body` the body of state `i` of layer `l`, or
+/// Self-collision: make `wk.body` the body of state `i` of the last layer, or
 /// leave it empty when no arc of at most `jmax` steps can make it collide
 /// (its heading range plus the largest turn left stays below the rule's
 /// bound). Own-arc collisions are tested from the tables either way.
-fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &[Vec<State>], l: usize, i: usize, jmax: usize) {
+fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &Layers, i: usize, jmax: usize) {
     let Some(rule) = &ctx.p.self_rule else { return };
     wk.body.clear();
     let mut steps = std::mem::take(&mut wk.steps);
     steps.clear();
-    path_to(layers, l, i, &mut steps);
+    layers.path_to(i, &mut steps);
     // Heading range of the prefix, from the tables' bends.
     let (mut phi, mut lo, mut hi) = (0.0f64, 0.0f64, 0.0f64);
     for &(j, m) in &steps {
@@ -198,20 +269,6 @@ fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &[Vec<State>], l: usize, i: usi
     wk.steps = steps;
 }
 
-/// The (j, m) steps from the base to state `i` of layer `l`.
-pub fn path_to(layers: &[Vec<State>], l: usize, i: usize, out: &mut Vec<(u32, u32)>) {
-    let mut steps = Vec::with_capacity(l);
-    let (mut l, mut i) = (l, i);
-    while l > 0 {
-        let st = layers[l][i];
-        steps.push(st.step);
-        i = st.parent as usize;
-        l -= 1;
-    }
-    steps.reverse();
-    out.extend(steps);
-}
-
 /// Keep `v` at `slot` if it is smaller: a plain load first, since most
 /// candidates lose to what is there, and the atomic minimum only for those
 /// that may win (the result is the minimum whatever the threads' order).
@@ -228,12 +285,12 @@ fn offer(slot: &AtomicU64, v: u64) {
 fn expand(
     ctx: &Ctx,
     grid: &DpGrid,
-    layers: &[Vec<State>],
+    layers: &Layers,
     map: &[AtomicU64],
     opts: &RunOptions,
     label: &str,
 ) -> (Vec<State>, u64) {
-    let prev = layers.last().expect("layer 0");
+    let prev = &layers.last;
     let p = ctx.p;
     let spec = p.spec;
     let nl = spec.nl;
@@ -255,7 +312,7 @@ fn expand(
             let jmax = (nl - st.used) as usize;
             let (s, c) = sin_cos(st.pose.phi);
             let at = KernelPose { start: st.pose, s, c, base: None, region: None };
-            load_body(ctx, wk, layers, layers.len() - 1, si, jmax);
+            load_body(ctx, wk, layers, si, jmax);
             let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
             ctx.self_prepare(&mut sscreen, &wk.body, &ctx.t, st.pose, jmax);
             for m in 0..spec.nc {

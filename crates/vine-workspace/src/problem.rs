@@ -166,10 +166,15 @@ impl<'a> Problem<'a> {
         let per_thread = bitset + row + (nl1 as u128) * 8;
         let mut layers = 0u128;
         if let Some(dp) = &self.dp {
-            // One pose map shared by the threads, and every layer holds at
-            // most one state per pose of the grid.
-            layers = (dp.keys as u128 + 1) * 8
-                + spec.locks as u128 * dp.keys as u128 * std::mem::size_of::<crate::dp::State>() as u128;
+            // One pose map shared by the threads; every layer holds at most
+            // one state per pose of the grid: the last two (the one extended
+            // and the one built) in full, the one extended also as links,
+            // and those before as links.
+            let keys = dp.keys as u128;
+            let (state, link) =
+                (std::mem::size_of::<crate::dp::State>() as u128, std::mem::size_of::<crate::dp::Link>() as u128);
+            let full = spec.locks.min(2) as u128 * state;
+            layers = (keys + 1) * 8 + keys * (full + spec.locks.saturating_sub(1) as u128 * link);
         }
         Memory { tables, per_thread, threads: threads.max(1), layers, propagation: self.dp.is_some() }
     }

@@ -176,3 +176,17 @@ fn nearest_only_enumeration_keeps_exactly_the_full_runs_witnesses() {
         }
     }
 }
+
+#[test]
+fn six_locks_on_the_default_grid_fit_in_a_gibibyte() {
+    let robot = RobotParams::ucsb2021();
+    let scene = Scene::built_in("free").unwrap();
+    let s = WorkspaceSpec { locks: 6, method: Method::Propagate, ..Default::default() };
+    let p = Problem::new(&robot, &scene, &s).unwrap();
+    let m = p.memory(2);
+    // Links of 8 bytes for every layer, full states for the last two.
+    assert_eq!(std::mem::size_of::<vine_workspace::dp::Link>(), 8);
+    assert!(m.total() < 1 << 30, "{m:?}: {} bytes", m.total());
+    // The same on any thread count but for the per-thread bitsets.
+    assert_eq!(p.memory(8).layers, m.layers);
+}
