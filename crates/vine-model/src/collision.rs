@@ -17,6 +17,14 @@
 //! forbidden interval, so the answer is exactly the reference test's, at a
 //! fraction of the cost. It also gives the exact (continuous) answer: is the
 //! whole arc clear?
+//!
+//! A screen looks only at obstacles that can matter: those within half the
+//! arc's length (plus the radius) of its midpoint and within the radius of
+//! its circle, taken in order of their distance from the start (a lower
+//! bound of the arc length at which the arc can reach them). Once one of
+//! them certainly blocks every arc from some length on, the obstacles the
+//! arc cannot reach before that length are not looked at: no shorter arc
+//! comes near them, and every longer one is blocked anyway.
 
 use alloc::vec::Vec;
 use core::f64::consts::PI;
@@ -149,6 +157,128 @@ pub fn forbidden_intervals(
     *out = o;
 }
 
+/// An arc's frame for the crossing computations: its start (world) with
+/// its sine and cosine, curvature and length.
+struct ArcFrame {
+    start: Pose,
+    s_phi: f64,
+    c_phi: f64,
+    kappa: f64,
+    len: f64,
+}
+
+impl ArcFrame {
+    fn new(start: Pose, kappa: f64, len: f64) -> Self {
+        let (s_phi, c_phi) = sin_cos(start.phi);
+        ArcFrame { start, s_phi, c_phi, kappa, len }
+    }
+
+    /// A world point in the arc's local frame, mirrored in x when the
+    /// curvature is negative (the crossings work with kappa >= 0).
+    #[inline]
+    fn local(&self, p: Point2) -> Point2 {
+        let dx = p.x - self.start.x;
+        let dy = p.y - self.start.y;
+        let q = Point2::new(self.c_phi * dx - self.s_phi * dy, self.s_phi * dx + self.c_phi * dy);
+        if self.kappa < 0.0 { Point2::new(-q.x, q.y) } else { q }
+    }
+
+    /// The point at arc length `s` (world).
+    #[inline]
+    fn point(&self, s: f64) -> Point2 {
+        point_on(&self.start, self.s_phi, self.c_phi, self.kappa, s)
+    }
+
+    /// Whether the arc's whole circle (its line, when straight) stays
+    /// farther than `radius` from the box `lo`..`hi`, so that no obstacle
+    /// inside the box can come within `radius` of the arc.
+    fn circle_misses_box(&self, (lo, hi): (Point2, Point2), radius: f64) -> bool {
+        let k = self.kappa;
+        if k.abs() < 1e-9 {
+            // The line x = 0 of the local frame: the box's corners' local x.
+            let (mut a, mut b) = (f64::INFINITY, f64::NEG_INFINITY);
+            for p in [lo, hi, Point2::new(lo.x, hi.y), Point2::new(hi.x, lo.y)] {
+                let x = self.local(p).x;
+                a = a.min(x);
+                b = b.max(x);
+            }
+            let margin = radius + 1e-9;
+            return a > margin || b < -margin;
+        }
+        let r = 1.0 / k.abs();
+        let c = self.centre();
+        let dx = (lo.x - c.x).max(c.x - hi.x).max(0.0);
+        let dy = (lo.y - c.y).max(c.y - hi.y).max(0.0);
+        let near2 = dx * dx + dy * dy;
+        let (fx, fy) = ((lo.x - c.x).abs().max((hi.x - c.x).abs()), (lo.y - c.y).abs().max((hi.y - c.y).abs()));
+        let far2 = fx * fx + fy * fy;
+        // Squared distances, with a relative margin far above their rounding.
+        let margin = radius + 1e-9 * (1.0 + r + fx + fy);
+        let (outside, inside) = (r + margin, r - margin);
+        near2 > outside * outside || (inside > 0.0 && far2 < inside * inside)
+    }
+
+    /// The centre of the arc's circle (world; curvature not zero): a
+    /// radius to the side it turns to.
+    #[inline]
+    fn centre(&self) -> Point2 {
+        let r = 1.0 / self.kappa;
+        // The local point (1 / kappa, 0) in the world.
+        Point2::new(self.start.x + self.c_phi * r, self.start.y - self.s_phi * r)
+    }
+
+    /// Push the arc's crossings with the boundary of `o` grown by each
+    /// radius: lines offset from its edges, circles around its vertices.
+    fn push_crossings(&self, o: &Obstacle, radii: &[f64], scratch: &mut [Vec<f64>]) {
+        let (k, len) = (self.kappa.abs(), self.len);
+        let filled = o.is_filled();
+        o.for_each_edge(|a, b| {
+            let (la, lb) = (self.local(a), self.local(b));
+            let d = Point2::new(lb.x - la.x, lb.y - la.y);
+            let l = libm::hypot(d.x, d.y);
+            if l > 0.0 {
+                let n = Point2::new(-d.y / l, d.x / l);
+                let e0 = n.x * la.x + n.y * la.y;
+                line_crossings(n, e0, k, len, radii, scratch);
+            }
+            // Each vertex once: a closed boundary's edges share them.
+            circle_crossings(la, k, len, radii, scratch);
+            if !filled {
+                circle_crossings(lb, k, len, radii, scratch);
+            }
+        });
+    }
+
+    /// Classify the pieces between the crossings `sc` (and the arc's ends)
+    /// by whether their midpoint is `forbidden`, appending the forbidden
+    /// ones to `out`, consecutive pieces merged (never with what `out` held
+    /// before).
+    fn classify(&self, sc: &mut Vec<f64>, forbidden: impl Fn(Point2) -> bool, out: &mut Vec<(f64, f64)>) {
+        let len = self.len;
+        let from = out.len();
+        sc.push(0.0);
+        sc.push(len);
+        sc.sort_unstable_by(f64::total_cmp);
+        let mut prev = sc[0];
+        for &s in sc.iter().skip(1) {
+            if s <= prev {
+                continue;
+            }
+            if forbidden(self.point(0.5 * (prev + s))) {
+                match out[from..].last_mut() {
+                    Some(last) if last.1 >= prev => last.1 = s,
+                    _ => out.push((prev, s)),
+                }
+            }
+            prev = s;
+        }
+        // A zero-length arc leaves its one point to check.
+        if out.len() == from && len == 0.0 && forbidden(self.point(0.0)) {
+            out.push((0.0, 0.0));
+        }
+    }
+}
+
 /// [`forbidden_intervals`] for several radii at once, sharing the work that
 /// does not depend on the radius, among `obstacles` (all of a scene's, or
 /// those an index says may be near). With `points`, an index of all the
@@ -172,19 +302,9 @@ pub fn forbidden_intervals_multi<'o, const N: usize>(
     if len.is_nan() || len < 0.0 {
         return;
     }
-    let (s_phi, c_phi) = sin_cos(start.phi);
-    // Work with kappa >= 0: a negative curvature is the mirror image in the
-    // arc's local x.
-    let flip = kappa < 0.0;
-    let k = kappa.abs();
-    let local = |p: Point2| {
-        let dx = p.x - start.x;
-        let dy = p.y - start.y;
-        let q = Point2::new(c_phi * dx - s_phi * dy, s_phi * dx + c_phi * dy);
-        if flip { Point2::new(-q.x, q.y) } else { q }
-    };
+    let frame = ArcFrame::new(start, kappa, len);
     // A disk holding the whole arc: centre at its midpoint, radius len / 2.
-    let mid = point_on(&start, s_phi, c_phi, kappa, len / 2.0);
+    let mid = frame.point(len / 2.0);
     let r_max = radii.iter().fold(0.0f64, |a, &b| a.max(b));
     let reach = len / 2.0 + r_max;
     let reach2 = reach * reach;
@@ -197,58 +317,35 @@ pub fn forbidden_intervals_multi<'o, const N: usize>(
             continue;
         }
         any = true;
-        let filled = o.is_filled();
-        o.for_each_edge(|a, b| {
-            let (la, lb) = (local(a), local(b));
-            let d = Point2::new(lb.x - la.x, lb.y - la.y);
-            let l = libm::hypot(d.x, d.y);
-            if l > 0.0 {
-                let n = Point2::new(-d.y / l, d.x / l);
-                let e0 = n.x * la.x + n.y * la.y;
-                line_crossings(n, e0, k, len, radii, scratch);
-            }
-            // Each vertex once: a closed boundary's edges share them.
-            circle_crossings(la, k, len, radii, scratch);
-            if !filled {
-                circle_crossings(lb, k, len, radii, scratch);
-            }
-        });
+        frame.push_crossings(o, radii, scratch);
     }
     if !any {
         return;
     }
     for i in 0..N {
-        let sc = &mut scratch[i];
-        sc.push(0.0);
-        sc.push(len);
-        sc.sort_unstable_by(f64::total_cmp);
         let r2 = radii[i] * radii[i];
-        let forbidden = |s: f64| {
-            let p = point_on(&start, s_phi, c_phi, kappa, s);
-            match points {
-                Some((ix, all)) => !ix.near_point(p, |j| all[j as usize].distance_squared(p) >= r2),
-                None => obstacles.clone().any(|o| o.distance_squared(p) < r2),
-            }
+        let forbidden = |p: Point2| match points {
+            Some((ix, all)) => !ix.near_point(p, |j| all[j as usize].distance_squared(p) >= r2),
+            None => obstacles.clone().any(|o| o.distance_squared(p) < r2),
         };
-        let out = &mut out[i];
-        let mut prev = sc[0];
-        for &s in sc.iter().skip(1) {
-            if s <= prev {
-                continue;
-            }
-            if forbidden(0.5 * (prev + s)) {
-                match out.last_mut() {
-                    Some(last) if last.1 >= prev => last.1 = s,
-                    _ => out.push((prev, s)),
-                }
-            }
-            prev = s;
-        }
-        // A zero-length arc leaves its one point to check.
-        if out.is_empty() && len == 0.0 && forbidden(0.0) {
-            out.push((0.0, 0.0));
+        frame.classify(&mut scratch[i], forbidden, &mut out[i]);
+    }
+}
+
+/// Sort intervals by their start and merge those that overlap or touch.
+fn merge_intervals(v: &mut Vec<(f64, f64)>) {
+    v.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut n = 0;
+    for i in 0..v.len() {
+        let iv = v[i];
+        if n > 0 && iv.0 <= v[n - 1].1 {
+            v[n - 1].1 = v[n - 1].1.max(iv.1);
+        } else {
+            v[n] = iv;
+            n += 1;
         }
     }
+    v.truncate(n);
 }
 
 /// Collision screening of all arcs of one curvature grown from one start
@@ -272,6 +369,8 @@ pub struct ArcScreen {
     near: Vec<u32>,
     /// Scratch of the index query.
     seen: (Vec<u32>, u32),
+    /// Scratch: the near obstacles by how soon the arc can reach them.
+    order: Vec<(f64, u32)>,
 }
 
 impl ArcScreen {
@@ -316,14 +415,16 @@ impl ArcScreen {
         scratch: &mut Vec<f64>,
     ) {
         self.start = start;
-        self.sin_cos = sin_cos(start.phi);
         let world = scene.base.compose(start);
+        let frame = ArcFrame::new(world, kappa, max_len);
+        self.sin_cos =
+            if world.phi.to_bits() == start.phi.to_bits() { (frame.s_phi, frame.c_phi) } else { sin_cos(start.phi) };
         let inner = (w - RADIUS_MARGIN).max(0.0);
         let outer = w + RADIUS_MARGIN;
         // The obstacles whose box is within len / 2 + outer of the arc's
-        // midpoint: every point of the arc is within len / 2 of it.
-        let (s_phi, c_phi) = sin_cos(world.phi);
-        let mid = point_on(&world, s_phi, c_phi, kappa, max_len / 2.0);
+        // midpoint (every point of the arc is within len / 2 of it) and
+        // within outer of its circle.
+        let mid = frame.point(max_len / 2.0);
         let reach = max_len / 2.0 + outer;
         let mut near = core::mem::take(&mut self.near);
         match index {
@@ -336,23 +437,67 @@ impl ArcScreen {
                 near.extend(0..scene.obstacles.len() as u32);
             }
         }
+        let bounds = |i: u32| index.map_or_else(|| scene.obstacles[i as usize].bounds(), |ix| ix.bounds(i));
         near.retain(|&i| {
             let o = &scene.obstacles[i as usize];
-            let (lo, hi) = o.bounds();
+            let (lo, hi) = bounds(i);
             let dx = (lo.x - mid.x).max(mid.x - hi.x).max(0.0);
             let dy = (lo.y - mid.y).max(mid.y - hi.y).max(0.0);
-            dx * dx + dy * dy <= reach * reach || (o.is_filled() && o.distance_squared(mid) == 0.0)
+            (dx * dx + dy * dy <= reach * reach || (o.is_filled() && o.distance_squared(mid) == 0.0))
+                && !frame.circle_misses_box((lo, hi), outer)
         });
         self.near = near;
+        // The obstacles nearest the start first: one whose bounding box is
+        // d from the start point cannot come within `outer` of the arc
+        // before arc length d - outer (a chord is never longer than its
+        // arc). Once some obstacle certainly blocks every length from
+        // `stop` on, the ones that cannot reach the arc before `stop` can
+        // change no verdict: shorter arcs never come near them, and the
+        // screen answers "blocked" from `stop` on without them.
+        let from = world.position();
+        let mut order = core::mem::take(&mut self.order);
+        order.clear();
+        order.extend(self.near.iter().map(|&i| {
+            let (lo, hi) = bounds(i);
+            let dx = (lo.x - from.x).max(from.x - hi.x).max(0.0);
+            let dy = (lo.y - from.y).max(from.y - hi.y).max(0.0);
+            ((libm::sqrt(dx * dx + dy * dy) - outer).max(0.0), i)
+        }));
+        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let (mut maybe, mut sure) = (core::mem::take(&mut self.maybe), core::mem::take(&mut self.sure));
+        maybe.clear();
+        sure.clear();
         let mut sc = [core::mem::take(scratch), core::mem::take(&mut self.scratch2)];
-        let mut out = [core::mem::take(&mut self.maybe), core::mem::take(&mut self.sure)];
-        let obstacles = self.near.iter().map(|&i| &scene.obstacles[i as usize]);
-        let points = index.map(|ix| (ix, scene.obstacles.as_slice()));
-        forbidden_intervals_multi(world, kappa, max_len, obstacles, &[outer, inner], &mut sc, &mut out, points);
+        // An interval longer than the largest sample gap, lying inside an
+        // arc, always holds one of its sample points.
+        let gap = spacing * (1.0 + 1e-6);
+        let mut stop = f64::INFINITY;
+        if !(max_len.is_nan() || max_len < 0.0) {
+            let (outer2, inner2) = (outer * outer, inner * inner);
+            for &(lb, i) in &order {
+                if lb >= stop {
+                    break;
+                }
+                let o = &scene.obstacles[i as usize];
+                sc[0].clear();
+                sc[1].clear();
+                frame.push_crossings(o, &[outer, inner], &mut sc);
+                frame.classify(&mut sc[0], |p| o.distance_squared(p) < outer2, &mut maybe);
+                let first = sure.len();
+                frame.classify(&mut sc[1], |p| o.distance_squared(p) < inner2, &mut sure);
+                for &(a, b) in &sure[first..] {
+                    if (b - S_PAD) - (a + S_PAD) > gap {
+                        stop = stop.min(b - S_PAD);
+                    }
+                }
+            }
+        }
+        self.order = order;
+        merge_intervals(&mut maybe);
+        merge_intervals(&mut sure);
         let [s0, s1] = sc;
         *scratch = s0;
         self.scratch2 = s1;
-        let [maybe, sure] = out;
         self.maybe = maybe;
         self.sure = sure;
         for iv in &mut self.maybe {
@@ -364,11 +509,7 @@ impl ArcScreen {
             iv.1 -= S_PAD;
             iv.1 > iv.0
         });
-        // An interval longer than the largest sample gap, lying inside an
-        // arc, always holds one of its sample points.
-        let gap = spacing * (1.0 + 1e-6);
-        self.blocked_from =
-            self.sure.iter().filter(|(a, b)| b - a > gap).map(|&(_, b)| b).fold(f64::INFINITY, f64::min);
+        self.blocked_from = self.sure.iter().filter(|(a, b)| b - a > gap).map(|&(_, b)| b).fold(stop, f64::min);
     }
 
     /// Nothing within this length can collide.
@@ -468,6 +609,18 @@ impl ArcScreen {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_arc_frame_centre_is_a_radius_from_every_point() {
+        for (phi, kappa) in [(0.3, 2.0), (-1.2, -5.0), (2.9, 0.7), (0.0, -1.0)] {
+            let f = super::ArcFrame::new(super::Pose::new(0.1, -0.2, phi), kappa, 3.0);
+            let c = f.centre();
+            for s in [0.0, 0.4, 1.1, 2.9] {
+                let p = f.point(s);
+                assert!(((p.x - c.x).hypot(p.y - c.y) - 1.0 / f64::abs(kappa)).abs() < 1e-12, "{phi} {kappa} {s}");
+            }
+        }
+    }
+
     use super::*;
     use crate::kinematics::arc_sample_points;
 

@@ -513,6 +513,8 @@ pub struct ObstacleIndex {
     always: Vec<u32>,
     /// How many obstacles it indexes.
     obstacles: usize,
+    /// Each obstacle's bounding box ([`Obstacle::bounds`]), unpadded.
+    boxes: Vec<(Point2, Point2)>,
 }
 
 impl ObstacleIndex {
@@ -533,7 +535,12 @@ impl ObstacleIndex {
                 (Point2::new(lo.x - pad, lo.y - pad), Point2::new(hi.x + pad, hi.y + pad))
             })
             .collect();
-        let mut index = ObstacleIndex { pad, obstacles: obstacles.len(), ..Default::default() };
+        let mut index = ObstacleIndex {
+            pad,
+            obstacles: obstacles.len(),
+            boxes: obstacles.iter().map(Obstacle::bounds).collect(),
+            ..Default::default()
+        };
         let finite =
             |(lo, hi): &(Point2, Point2)| lo.x.is_finite() && lo.y.is_finite() && hi.x.is_finite() && hi.y.is_finite();
         let (lo, hi) = boxes.iter().filter(|b| finite(b)).fold(
@@ -671,6 +678,12 @@ impl ObstacleIndex {
                 }
             }
         }
+    }
+
+    /// Obstacle `i`'s bounding box, as [`Obstacle::bounds`] gives it.
+    #[inline]
+    pub fn bounds(&self, i: u32) -> (Point2, Point2) {
+        self.boxes[i as usize]
     }
 
     /// The padding it was built for (m).

@@ -377,8 +377,9 @@ pub(crate) struct Ctx<'a> {
     /// or more, with obstacles).
     pub(crate) top: Vec<ArcScreen>,
     pub(crate) obstacles: bool,
-    /// Free space, no region, no witnesses: whole rows go to the kernel.
-    pub(crate) free_kernel: bool,
+    /// No region, no witnesses: the lengths of a row below its first
+    /// possible block (obstacles and self-collision) go to the kernel.
+    pub(crate) kernel_rows: bool,
     pub(crate) exact: bool,
     pub(crate) isa: Isa,
     pub(crate) bins: KernelBins,
@@ -492,7 +493,7 @@ impl<'a> Ctx<'a> {
             t,
             top,
             obstacles,
-            free_kernel: !obstacles && p.scene.region == Region::All && !opts.representative,
+            kernel_rows: p.scene.region == Region::All && !opts.representative,
             exact: spec.collision == CollisionMode::Exact,
             isa: Isa::detect(),
             bins: p.bins,
@@ -1147,9 +1148,38 @@ impl<'a> Ctx<'a> {
         }
         let (s, c) = sc.unwrap_or_else(|| sin_cos(pose.phi));
         let row = t.row(trow);
-        if !self.free_kernel {
+        if !self.kernel_rows {
             // One by one, the self screen made when a verdict first needs it.
-            self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, 0, jmax), srow);
+            self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, 0, jmax), srow, false);
+            return;
+        }
+        // Obstacles (the screen of this row up to jmax): lengths below its
+        // first possible block are clear of them, and from its certain
+        // block on none is (`ArcScreen::clear_below`, `blocked_from`).
+        let (j_obstacles, j_end) = if self.obstacles {
+            let mut screen = std::mem::take(&mut wk.screen);
+            let p = self.p;
+            let len = t.ell[row + jmax];
+            screen.reset_among(
+                &p.scene,
+                self.index.as_ref(),
+                pose,
+                t.kappa[trow as usize],
+                len,
+                p.w,
+                p.spec.spacing,
+                &mut wk.scratch,
+            );
+            let ells = &t.ell[row + 1..=row + jmax];
+            let (below, from) = (screen.clear_below(), screen.blocked_from());
+            wk.screen = screen;
+            (ells.partition_point(|&ell| ell < below), ells.partition_point(|&ell| ell < from))
+        } else {
+            (jmax, jmax)
+        };
+        if j_obstacles == 0 {
+            // Blocked at once: one by one, the self screen when first needed.
+            self.final_each(wk, t, trow, pose, (s, c), weight, m, (0, 0, j_end), srow, self.obstacles);
             return;
         }
         // Self-collision (the screen of this row up to jmax): lengths
@@ -1161,9 +1191,9 @@ impl<'a> Ctx<'a> {
             let below = sscreen.clear_below();
             // Neutral lengths grow with j along a row.
             let screen = t.ell[row + 1..=row + jmax].partition_point(|&ell| ell <= below);
-            own.min(screen).min(jmax)
+            own.min(screen).min(j_obstacles)
         } else {
-            jmax
+            j_obstacles
         };
         wk.kept += weight * j_clear as u64;
         let r = row + 1..row + t.nl1;
@@ -1179,8 +1209,8 @@ impl<'a> Ctx<'a> {
             j_clear,
             &mut wk.idx,
         );
-        if j_clear < jmax {
-            self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, jmax), srow);
+        if j_clear < j_end {
+            self.final_each(wk, t, trow, pose, (s, c), weight, m, (j_clear, j_clear, j_end), srow, self.obstacles);
         }
     }
 
@@ -1260,8 +1290,9 @@ impl<'a> Ctx<'a> {
     }
 
     /// Final segments of fraction `m` from `pose`, lengths `j_from + 1
-    /// ..= jmax`, one by one (the row does not miss the region): region, obstacles and, past `j_clear`,
-    /// self-collision.
+    /// ..= jmax`, one by one (the row does not miss the region): region,
+    /// obstacles and, past `j_clear`, self-collision. With `screened`,
+    /// `wk.screen` is this row's obstacle screen already.
     #[allow(clippy::too_many_arguments)]
     fn final_each(
         &self,
@@ -1274,6 +1305,7 @@ impl<'a> Ctx<'a> {
         m: u32,
         (j_from, j_clear, jmax): (usize, usize, usize),
         srow: &mut SelfRow,
+        screened: bool,
     ) {
         let row = t.row(trow);
         let len = t.ell[row + jmax];
@@ -1288,7 +1320,7 @@ impl<'a> Ctx<'a> {
         let mut scratch = std::mem::take(&mut wk.scratch);
         let obstacles = if self.obstacles {
             let kappa = t.kappa[trow as usize];
-            Obstacles::Lazy { screen: &mut screen, scratch: &mut scratch, pose, kappa, len, ready: false }
+            Obstacles::Lazy { screen: &mut screen, scratch: &mut scratch, pose, kappa, len, ready: screened }
         } else {
             Obstacles::None
         };
