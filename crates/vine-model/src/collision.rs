@@ -227,6 +227,26 @@ impl ArcFrame {
         Point2::new(self.start.x + self.c_phi * r, self.start.y - self.s_phi * r)
     }
 
+    /// Points on the arc at arc lengths 0, d, ..., n d (n d = its length),
+    /// each within 1e-7 m of the exact point: every point of the arc is then
+    /// within d / 2 + 1e-7 m of one of them. One sine and cosine for all
+    /// (a rotation recurrence), the arc taken as straight when it leaves its
+    /// chord by less than 1e-7 m.
+    fn samples(&self, n: usize, d: f64) -> impl Iterator<Item = Point2> + '_ {
+        let k = self.kappa;
+        let straight = k.abs() * self.len * self.len < 2e-7;
+        let (sd, cd) = sin_cos(k * d);
+        let (mut s, mut c) = (0.0f64, 1.0f64);
+        (0..=n).map(move |i| {
+            let (qx, qy) = if straight { (0.0, i as f64 * d) } else { ((1.0 - c) / k, s / k) };
+            (s, c) = (s * cd + c * sd, c * cd - s * sd);
+            Point2::new(
+                self.start.x + self.c_phi * qx + self.s_phi * qy,
+                self.start.y - self.s_phi * qx + self.c_phi * qy,
+            )
+        })
+    }
+
     /// Push the arc's crossings with the boundary of `o` grown by each
     /// radius: lines offset from its edges, circles around its vertices.
     fn push_crossings(&self, o: &Obstacle, radii: &[f64], scratch: &mut [Vec<f64>]) {
@@ -429,8 +449,20 @@ impl ArcScreen {
         let mut near = core::mem::take(&mut self.near);
         match index {
             Some(ix) => {
+                // The index lists an obstacle in every cell its box grown by
+                // the padding (>= outer) overlaps, so the cells within d / 2
+                // of points d apart along the arc hold every obstacle that
+                // comes within outer of it.
                 debug_assert!(ix.pad() >= outer);
-                ix.near_disk(mid, reach, &mut near, &mut self.seen);
+                // Where obstacles are sparse, one disk around the whole arc
+                // looks at fewer listings.
+                let n = if max_len > 0.0 { libm::ceil(max_len / ix.cell()).clamp(1.0, 4096.0) as usize } else { 0 };
+                if ix.listings_near(reach) <= 8.0 * (n + 1) as f64 {
+                    ix.near_disk(mid, reach, &mut near, &mut self.seen);
+                } else {
+                    let d = max_len / n as f64;
+                    ix.near_disks(frame.samples(n, d), d / 2.0 + 1e-6, &mut near, &mut self.seen);
+                }
             }
             None => {
                 near.clear();

@@ -596,8 +596,11 @@ impl ObstacleIndex {
 
     /// The cells a box overlaps, clipped to the grid (`None` if it misses).
     fn cells(&self, lo: Point2, hi: Point2) -> Option<(usize, usize, usize, usize)> {
+        // Truncation is floor for c >= 0, and the tests below give the
+        // same answers on c as on floor(c) (n is an integer; NaN passes
+        // neither, as floor keeps it NaN).
         let f = |v: f64, o: f64, n: usize| -> Option<usize> {
-            let c = libm::floor((v - o) * self.inv);
+            let c = (v - o) * self.inv;
             if c < 0.0 {
                 Some(0)
             } else if c >= n as f64 {
@@ -607,7 +610,7 @@ impl ObstacleIndex {
             }
         };
         let g = |v: f64, o: f64, n: usize| -> Option<usize> {
-            let c = libm::floor((v - o) * self.inv);
+            let c = (v - o) * self.inv;
             if c < 0.0 {
                 None
             } else if c >= n as f64 {
@@ -654,12 +657,21 @@ impl ObstacleIndex {
     /// farther), each once, into `out` (in no particular order). `seen` is
     /// the caller's scratch: a stamp per obstacle and the last stamp used.
     pub fn near_disk(&self, c: Point2, r: f64, out: &mut Vec<u32>, seen: &mut (Vec<u32>, u32)) {
+        self.near_disks(core::iter::once(c), r, out, seen);
+    }
+
+    /// [`ObstacleIndex::near_disk`] for several disks of radius `r` at once:
+    /// the obstacles near any of the `centres`, each once.
+    pub fn near_disks(
+        &self,
+        centres: impl IntoIterator<Item = Point2>,
+        r: f64,
+        out: &mut Vec<u32>,
+        seen: &mut (Vec<u32>, u32),
+    ) {
         out.clear();
         out.extend_from_slice(&self.always);
         let q = r.max(0.0);
-        let Some((x0, x1, y0, y1)) = self.cells(Point2::new(c.x - q, c.y - q), Point2::new(c.x + q, c.y + q)) else {
-            return;
-        };
         let (stamps, last) = seen;
         if stamps.len() != self.obstacles || *last == u32::MAX {
             stamps.clear();
@@ -668,16 +680,37 @@ impl ObstacleIndex {
         }
         *last += 1;
         let tag = *last;
-        for y in y0..=y1 {
-            let row = y * self.nx;
-            for &i in &self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize] {
-                let s = &mut stamps[i as usize];
-                if *s != tag {
-                    *s = tag;
-                    out.push(i);
+        for c in centres {
+            let Some((x0, x1, y0, y1)) = self.cells(Point2::new(c.x - q, c.y - q), Point2::new(c.x + q, c.y + q))
+            else {
+                continue;
+            };
+            for y in y0..=y1 {
+                let row = y * self.nx;
+                for &i in &self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize] {
+                    let s = &mut stamps[i as usize];
+                    if *s != tag {
+                        *s = tag;
+                        out.push(i);
+                    }
                 }
             }
         }
+    }
+
+    /// About how many listings [`ObstacleIndex::near_disk`] would look at
+    /// for a disk of radius `r`: the mean listings per cell times the cells
+    /// of the disk's square (its cost, without looking).
+    #[inline]
+    pub fn listings_near(&self, r: f64) -> f64 {
+        let side = 2.0 * r.max(0.0) * self.inv + 1.0;
+        self.ids.len() as f64 / (self.nx * self.ny) as f64 * side * side
+    }
+
+    /// The side of a cell (m).
+    #[inline]
+    pub fn cell(&self) -> f64 {
+        1.0 / self.inv
     }
 
     /// Obstacle `i`'s bounding box, as [`Obstacle::bounds`] gives it.

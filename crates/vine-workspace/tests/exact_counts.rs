@@ -93,7 +93,7 @@ fn clutter(n: usize, seed: u64) -> Scene {
 fn clutter_through_the_obstacle_index() {
     // Past the index threshold: screens, point tests and sampled verdicts
     // go through the grid of obstacles and must not change a count.
-    for (n, seed) in [(12, 7), (60, 11)] {
+    for (n, seed) in [(12, 7), (60, 11), (400, 5)] {
         let scene = clutter(n, seed);
         check(&scene, 0, 60, 41);
         check(&scene, 1, 14, 9);
