@@ -44,6 +44,80 @@ struct BenchReport {
     propagation_vs_enumeration_k1: Vec<Accuracy>,
     self_collision_cost: SelfCost,
     scatter_limit: Scatter,
+    /// The performance targets stated as ratios to a baseline of this run.
+    ratios: Vec<Ratio>,
+}
+
+/// One target stated as a ratio: a measured figure against a baseline of
+/// the same run.
+#[derive(Serialize)]
+struct Ratio {
+    what: String,
+    value: f64,
+    baseline: String,
+    baseline_value: f64,
+    unit: &'static str,
+    ratio: f64,
+    target_ratio: Option<f64>,
+    meets_target: Option<bool>,
+}
+
+impl Ratio {
+    fn new(
+        what: String,
+        value: f64,
+        baseline: String,
+        baseline_value: f64,
+        unit: &'static str,
+        target: Option<f64>,
+    ) -> Self {
+        let ratio = value / baseline_value;
+        Ratio {
+            what,
+            value,
+            baseline,
+            baseline_value,
+            unit,
+            ratio,
+            target_ratio: target,
+            meets_target: target.map(|t| ratio <= t),
+        }
+    }
+}
+
+/// One-lock free space at a cell of 1 mm against 5 mm (medians of
+/// alternating runs), self-collision on and off: the pose bitsets of fine
+/// cells leave the cache.
+fn fine_cells(robot: &RobotParams, spec: &WorkspaceSpec, runs: usize, target: Option<f64>) -> Result<Vec<Ratio>> {
+    let scene = Scene::built_in("free").expect("built-in");
+    let opts = RunOptions { parallel: true, ..Default::default() };
+    let mut out = Vec::new();
+    for self_collision in [true, false] {
+        let coarse = WorkspaceSpec { self_collision, cell: 0.005, ..spec.clone() };
+        let fine = WorkspaceSpec { cell: 0.001, ..coarse.clone() };
+        let (pc, pf) = (Problem::new(robot, &scene, &coarse)?, Problem::new(robot, &scene, &fine)?);
+        let samples = pc.spec.samples() as f64;
+        let _ = (compute(&pc, &opts)?, compute(&pf, &opts)?); // warm-up
+        let (mut tc, mut tf) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
+        for _ in 0..runs {
+            for (p, times) in [(&pc, &mut tc), (&pf, &mut tf)] {
+                let t = Instant::now();
+                std::hint::black_box(compute(p, &opts)?);
+                times.push(t.elapsed().as_secs_f64());
+            }
+        }
+        let on = if self_collision { "on" } else { "off" };
+        // Rates: the ratio is the coarse rate over the fine rate.
+        out.push(Ratio::new(
+            format!("free k = 1, h 5 mm rate / h 1 mm rate, self-collision {on}"),
+            samples / median(&mut tc),
+            format!("h 1 mm, self-collision {on}"),
+            samples / median(&mut tf),
+            "samples/s",
+            target,
+        ));
+    }
+    Ok(out)
 }
 
 /// The cost of the self-collision rule: one case with it on and off, the
@@ -547,12 +621,40 @@ fn workspace(a: BenchArgs) -> Result<()> {
     // The issue's target: self-collision costs at most twice the time.
     let self_collision_cost = self_cost(&robot, &k1, runs.max(3), target(2.0))?;
     let scatter_limit = scatter(&robot, &k1, runs.max(3), &self_collision_cost, target(1.5))?;
+    // The targets that are ratios to the free-space one-lock time.
+    let row = |scene: &str| rows.iter().find(|r| r.scene == scene && r.locks == 1).map(|r| r.median_s);
+    let free_label = format!("free k = 1, nl {}, nc {}", k1.nl, k1.nc);
+    let mut ratios = Vec::new();
+    for (scene, t) in [("wall_gap", 1.3), ("overhead", 1.3), ("clutter160", 3.0)] {
+        if let Some(v) = row(scene) {
+            ratios.push(Ratio::new(format!("{scene} k = 1 time"), v, free_label.clone(), free_k1, "s", target(t)));
+        }
+    }
+    if let (Some(a), Some(b)) = (row("clutter1000"), row("clutter10")) {
+        // "Roughly flat": no hard limit, the figure is reported.
+        ratios.push(Ratio::new("clutter1000 k = 1 time".into(), a, "clutter10 k = 1".into(), b, "s", None));
+    }
+    ratios.extend(fine_cells(&robot, &k1, runs.max(3), target(1.5))?);
+    // Memory of six locks on the default propagation grid (the estimate
+    // checked before a run allocates), against 1 GiB.
+    let k6 = WorkspaceSpec { locks: 6, method: Method::Propagate, ..Default::default() };
+    let free = Scene::built_in("free").expect("built-in");
+    let m6 = Problem::new(&robot, &free, &k6)?.memory(rayon::current_num_threads()).total() as f64;
+    ratios.push(Ratio::new(
+        "k = 6 propagation memory bound, default grid".into(),
+        m6,
+        "1 GiB".into(),
+        (1u64 << 30) as f64,
+        "bytes",
+        target(1.0),
+    ));
     let report = BenchReport {
         machine_threads: rayon::current_num_threads(),
         rows,
         propagation_vs_enumeration_k1: acc,
         self_collision_cost,
         scatter_limit,
+        ratios,
     };
     emit(&a.json, &report, || {
         let mut t = Table::new(&[
@@ -629,19 +731,41 @@ fn workspace(a: BenchArgs) -> Result<()> {
             x.target_ratio.map_or("-".into(), |t| format!("{t}x")),
             met_text(x.meets_target),
         ]);
+        let mut r =
+            Table::new(&["target", "value", "baseline", "baseline value", "ratio", "target", "met"]).left(&[0, 2]);
+        for x in &report.ratios {
+            let v = |v: f64| {
+                if x.unit == "bytes" {
+                    vine_model::units::bytes_text(v as u128)
+                } else {
+                    format!("{} {}", sig3(v), x.unit)
+                }
+            };
+            r.row(vec![
+                x.what.clone(),
+                v(x.value),
+                x.baseline.clone(),
+                v(x.baseline_value),
+                format!("{:.2}", x.ratio),
+                x.target_ratio.map_or("-".into(), |t| format!("{t}x")),
+                met_text(x.meets_target),
+            ]);
+        }
         format!(
             "workspace engines on {} threads ({} timed runs per enumeration case after a warm-up; propagation runs once)\n{}\n\
              propagation against enumeration at k = 1 (5 mm x 5 deg intermediate grid):\n{}\n\
              self-collision cost (medians of {} alternating runs each):\n{}\n\
              scatter limit (random bit writes into a bitset the size of the one-lock pose set, one per thread, \
-             as many as that case's samples) against the one-lock free-space rate without self-collision:\n{}",
+             as many as that case's samples) against the one-lock free-space rate without self-collision:\n{}\n\
+             targets stated as ratios to a baseline of this run:\n{}",
             report.machine_threads,
             runs,
             t.render(),
             a.render(),
             sc.runs,
             c.render(),
-            l.render()
+            l.render(),
+            r.render()
         )
     })
 }
