@@ -41,6 +41,125 @@ pub enum Command {
     Bench(BenchArgs),
     /// Plan the steer / grow / lock sequence that brings the tip to a pose.
     Plan(PlanArgs),
+    /// Execute a plan (`vine plan --json FILE`) on a robot: handshake, limits,
+    /// every step with progress, every frame to an MCAP log.
+    Run(RunArgs),
+    /// Serve the simulated robot (the firmware core on a simulated plant) on
+    /// a pseudo-terminal: prints its path, serves until Ctrl-C.
+    SimDevice(SimDeviceArgs),
+    /// The device's firmware, limits in force, reels, pressures and faults.
+    Status(DeviceArgs),
+    /// Move one actuator by a delta: a tendon, the main reel, a locking reel
+    /// or a pressure.
+    Jog(JogArgs),
+    /// Emergency stop (every motor off, both pressures vented); `--clear`
+    /// clears a latched stop or fault.
+    Estop(EstopArgs),
+    /// Telemetry logs (MCAP): summary, CSV export, replay on the simulator.
+    #[command(subcommand)]
+    Log(LogCommand),
+}
+
+/// Where the robot is.
+#[derive(Args, Debug, Clone)]
+pub struct DeviceArgs {
+    /// `sim` (the simulated robot, in this process) or `serial:PATH[@BAUD]`
+    /// (a board's USB serial port, or the path `vine sim-device --pty`
+    /// prints).
+    #[arg(long, default_value = "sim")]
+    pub device: String,
+    /// Robot: a preset name (ucsb2021) or a robot file (its limits configure
+    /// the device).
+    #[arg(long, default_value = "ucsb2021")]
+    pub robot: String,
+}
+
+/// `vine run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The plan document (`vine plan --json FILE`).
+    pub plan: std::path::PathBuf,
+    #[command(flatten)]
+    pub device: DeviceArgs,
+    /// MCAP log of every frame; default runs/<UTC time>.mcap.
+    #[arg(long)]
+    pub log: Option<std::path::PathBuf>,
+    /// The scene the plan was made in (its base pose places the logged
+    /// shapes); default the plan's own scene name.
+    #[arg(long)]
+    pub scene: Option<String>,
+    /// No progress lines.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// `vine sim-device`.
+#[derive(Args, Debug)]
+pub struct SimDeviceArgs {
+    /// Serve on a new pseudo-terminal (the only transport).
+    #[arg(long, required = true)]
+    pub pty: bool,
+    /// Robot the simulated plant is built for.
+    #[arg(long, default_value = "ucsb2021")]
+    pub robot: String,
+    /// Device time per wall time (1 = real time; at most 4, so that a host's
+    /// heartbeats keep inside the 100 ms watchdog).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+}
+
+/// `vine jog`.
+#[derive(Args, Debug)]
+pub struct JogArgs {
+    #[command(flatten)]
+    pub device: DeviceArgs,
+    /// What to move: tendon-a, tendon-b, main, locking-a, locking-b,
+    /// main-pressure or locking-pressure.
+    pub actuator: String,
+    /// By how much: a length (e.g. -2mm) for a reel, a pressure (e.g. 5kPa)
+    /// for a pressure.
+    #[arg(allow_hyphen_values = true)]
+    pub delta: String,
+}
+
+/// `vine estop`.
+#[derive(Args, Debug)]
+pub struct EstopArgs {
+    #[command(flatten)]
+    pub device: DeviceArgs,
+    /// Clear a latched emergency stop or fault instead.
+    #[arg(long)]
+    pub clear: bool,
+}
+
+/// `vine log`.
+#[derive(Subcommand, Debug)]
+pub enum LogCommand {
+    /// Messages per topic, time span and whether the file is complete.
+    Info {
+        /// The MCAP file.
+        file: std::path::PathBuf,
+    },
+    /// Write telemetry.csv, commands.csv and events.csv into a folder.
+    Export {
+        /// The MCAP file.
+        file: std::path::PathBuf,
+        /// The folder.
+        #[arg(long)]
+        csv: std::path::PathBuf,
+    },
+    /// Send the recorded commands to the simulated robot at their recorded
+    /// times and report where its telemetry differs from the recorded one.
+    Replay {
+        /// The MCAP file.
+        file: std::path::PathBuf,
+        /// Only `sim`.
+        #[arg(long, default_value = "sim")]
+        device: String,
+        /// Robot of the simulated plant.
+        #[arg(long, default_value = "ucsb2021")]
+        robot: String,
+    },
 }
 
 /// `vine plan`.
@@ -258,6 +377,9 @@ pub enum BenchWhat {
     Workspace,
     /// One-lock plans in free space and among ten obstacle segments.
     Plan,
+    /// The device stack: the simulated robot's speed against real time, and
+    /// the command round trip over a pseudo-terminal.
+    Device,
 }
 
 /// Where JSON goes: `--json` alone prints it instead of the table; `--json

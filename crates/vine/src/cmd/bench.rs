@@ -339,6 +339,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     match a.what {
         BenchWhat::Workspace => workspace(a),
         BenchWhat::Plan => plan(a),
+        BenchWhat::Device => device(a),
     }
 }
 
@@ -767,5 +768,124 @@ fn workspace(a: BenchArgs) -> Result<()> {
             l.render(),
             r.render()
         )
+    })
+}
+
+#[derive(Serialize)]
+struct DeviceReport {
+    plan: String,
+    device_time_s: f64,
+    wall_s: f64,
+    times_real_time: f64,
+    target_times_real_time: Option<f64>,
+    meets_target: Option<bool>,
+    round_trips: usize,
+    ack_median_ms: f64,
+    ack_p99_ms: f64,
+    telemetry_median_ms: f64,
+    telemetry_p99_ms: f64,
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+/// The simulated robot executing a one-lock plan in-process (host, firmware
+/// core and plant in lockstep) against the plan's device time; then command
+/// round trips over a pseudo-terminal served in real time: to the device's
+/// acknowledgement, and to the first telemetry frame that reports the
+/// command applied.
+fn device(a: BenchArgs) -> Result<()> {
+    use std::sync::atomic::AtomicBool;
+    use std::time::Duration;
+    use vine_host::link::{SerialLink, SimLink};
+    use vine_host::session::Session;
+    use vine_model::Pose;
+    let robot = RobotParams::ucsb2021();
+    let scene = Scene::built_in("overhead").expect("built-in");
+    let req = vine_plan::PlanRequest {
+        target: Pose::new(0.151, 0.272, 45f64.to_radians()),
+        tol_position: 0.002,
+        tol_heading: 2f64.to_radians(),
+        max_locks: 1,
+    };
+    let p = vine_plan::plan(&robot, &scene, &req, &vine_plan::PlanOptions::default())?;
+    let file = vine_host::plan_file::PlanFile::parse(&serde_json::to_string(&p)?, "bench plan")?;
+    let runs = if a.quick { 1 } else { a.runs.max(1) };
+    let stop = AtomicBool::new(false);
+    let (mut walls, mut device_s) = (Vec::new(), 0.0);
+    for _ in 0..runs {
+        let mut s = Session::new(SimLink::new(vine_sim::SimDevice::new(&robot)?), None);
+        let t = Instant::now();
+        let r = vine_host::run::run_plan(&mut s, &file, &robot, scene.base, &Default::default(), &stop, &mut |_| {})?;
+        walls.push(t.elapsed().as_secs_f64());
+        device_s = r.seconds;
+    }
+    let wall = median(&mut walls);
+    let speed = device_s / wall;
+    // Round trips over a pseudo-terminal.
+    let mut pty = vine_sim::pty::Pty::open()?;
+    let path = pty.path().to_string();
+    let serving = std::sync::Arc::new(AtomicBool::new(false));
+    let flag = serving.clone();
+    let r2 = robot.clone();
+    let server = std::thread::spawn(move || -> std::io::Result<()> {
+        let mut dev = vine_sim::SimDevice::new(&r2).map_err(std::io::Error::other)?;
+        vine_sim::pty::serve(&mut pty, &mut dev, 1.0, &flag)
+    });
+    let mut s = Session::new(SerialLink::open(&path, vine_host::link::DEFAULT_BAUD)?, None);
+    s.hello()?;
+    s.configure(vine_host::run::limits_of(&robot))?;
+    let n = if a.quick { 20 } else { 200 };
+    let (mut ack, mut tel) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for i in 0..n {
+        let delta = if i % 2 == 0 { 1e-4 } else { -1e-4 };
+        let t = Instant::now();
+        s.command(vine_protocol::HostMsg::Jog(vine_protocol::Jog { actuator: vine_protocol::Actuator::Main, delta }))?;
+        ack.push(t.elapsed().as_secs_f64() * 1e3);
+        let seq = s.last_seq();
+        while s.telemetry().is_none_or(|t| t.last_applied < seq) {
+            s.poll(Duration::from_millis(1))?;
+            if t.elapsed() > Duration::from_secs(1) {
+                anyhow::bail!("no telemetry reported command {seq} applied within 1 s");
+            }
+        }
+        tel.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    serving.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = server.join();
+    let target = (!a.quick).then_some(100.0);
+    let report = DeviceReport {
+        plan: format!("overhead, one lock, {} steps", file.steps.len()),
+        device_time_s: device_s,
+        wall_s: wall,
+        times_real_time: speed,
+        target_times_real_time: target,
+        meets_target: target.map(|t| speed >= t),
+        round_trips: n,
+        ack_median_ms: percentile(&mut ack.clone(), 0.5),
+        ack_p99_ms: percentile(&mut ack, 0.99),
+        telemetry_median_ms: percentile(&mut tel.clone(), 0.5),
+        telemetry_p99_ms: percentile(&mut tel, 0.99),
+    };
+    emit(&a.json, &report, || {
+        let mut t = Table::new(&["case", "device s", "wall s", "x real time", "target", "met"]).left(&[0]);
+        t.row(vec![
+            format!("simulated robot in-process: {}", report.plan),
+            sig3(report.device_time_s),
+            sig3(report.wall_s),
+            sig3(report.times_real_time),
+            report.target_times_real_time.map_or("-".into(), |t| format!(">= {t}x")),
+            met_text(report.meets_target),
+        ]);
+        let mut r = Table::new(&["round trip over a pseudo-terminal", "median ms", "p99 ms"]).left(&[0]);
+        r.row(vec!["command to its acknowledgement".into(), sig3(report.ack_median_ms), sig3(report.ack_p99_ms)]);
+        r.row(vec![
+            "command to the telemetry reporting it applied".into(),
+            sig3(report.telemetry_median_ms),
+            sig3(report.telemetry_p99_ms),
+        ]);
+        format!("device stack ({runs} runs of the plan; {n} round trips)\n{}\n{}", t.render(), r.render())
     })
 }

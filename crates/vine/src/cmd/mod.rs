@@ -3,6 +3,7 @@
 
 mod bench;
 mod demo;
+mod device;
 mod export;
 pub use export::Export;
 mod fk;
@@ -29,6 +30,12 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Plan(a) => plan::run(a),
+        Command::Run(a) => device::run(a),
+        Command::SimDevice(a) => device::sim_device(a),
+        Command::Status(a) => device::status(a),
+        Command::Jog(a) => device::jog(a),
+        Command::Estop(a) => device::estop(a),
+        Command::Log(c) => device::log(c),
     }
 }
 

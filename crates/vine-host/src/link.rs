@@ -1,0 +1,202 @@
+//! Byte links to a device: a serial port (a USB CDC board or a
+//! pseudo-terminal of `vine sim-device --pty`), or anything else that moves
+//! bytes both ways.
+
+use std::io::{self, Read, Write};
+use std::time::Duration;
+
+/// A byte link to a device.
+pub trait Link: Send {
+    /// Send all of `bytes`.
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()>;
+    /// Receive what arrives within `timeout` into `buf`: the count, 0 when
+    /// nothing came.
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize>;
+    /// The session's clock: time since the link opened. Wall time for a real
+    /// link; the device's own time for a simulated device stepped in
+    /// lockstep (so a host's timers and the device's watchdog agree however
+    /// fast the simulation runs).
+    fn now(&self) -> Duration;
+}
+
+/// Where a device is: `sim` (in-process) or `serial:PATH[@BAUD]`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum DeviceSpec {
+    /// The simulated robot, in this process.
+    Sim,
+    /// A serial port (or pseudo-terminal) at a baud rate.
+    Serial {
+        /// Its path, e.g. /dev/ttyACM0 or /dev/pts/3.
+        path: String,
+        /// Baud (a USB CDC port ignores it).
+        baud: u32,
+    },
+}
+
+/// The default baud rate.
+pub const DEFAULT_BAUD: u32 = 115_200;
+
+impl std::str::FromStr for DeviceSpec {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "sim" {
+            return Ok(DeviceSpec::Sim);
+        }
+        let Some(rest) = s.strip_prefix("serial:") else {
+            return Err(format!(
+                "device {s:?}: expected `sim` or `serial:PATH[@BAUD]`, e.g. serial:/dev/ttyACM0@115200"
+            ));
+        };
+        let (path, baud) = match rest.rsplit_once('@') {
+            Some((p, b)) => {
+                let baud = b
+                    .parse::<u32>()
+                    .ok()
+                    .filter(|&b| (300..=4_000_000).contains(&b))
+                    .ok_or_else(|| format!("device {s:?}: baud {b:?} is not a whole number from 300 to 4000000"))?;
+                (p, baud)
+            }
+            None => (rest, DEFAULT_BAUD),
+        };
+        if path.is_empty() {
+            return Err(format!("device {s:?}: the serial path is empty; expected serial:PATH[@BAUD]"));
+        }
+        Ok(DeviceSpec::Serial { path: path.to_string(), baud })
+    }
+}
+
+/// A serial port.
+pub struct SerialLink {
+    port: Box<dyn serialport::SerialPort>,
+    opened: std::time::Instant,
+}
+
+impl SerialLink {
+    /// Open `path` at `baud` (8N1, no flow control).
+    pub fn open(path: &str, baud: u32) -> io::Result<Self> {
+        let port = serialport::new(path, baud)
+            .timeout(Duration::from_millis(10))
+            .open()
+            .map_err(|e| io::Error::other(format!("serial port {path}: {e}")))?;
+        Ok(SerialLink { port, opened: std::time::Instant::now() })
+    }
+}
+
+impl Link for SerialLink {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.port.write_all(bytes)?;
+        self.port.flush()
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        self.port.set_timeout(timeout.max(Duration::from_millis(1))).map_err(io::Error::other)?;
+        match self.port.read(buf) {
+            Ok(n) => Ok(n),
+            Err(e) if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock => Ok(0),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn now(&self) -> Duration {
+        self.opened.elapsed()
+    }
+}
+
+/// The simulated robot in this process, stepped in lockstep with the host:
+/// waiting for bytes advances the device's time, so a run takes only the
+/// computer's time, and the device's clock is the session's.
+pub struct SimLink {
+    device: vine_sim::SimDevice,
+    pending: Vec<u8>,
+    /// Device time lost on the way: frames from the host are delivered this
+    /// long after they are sent (us).
+    pub latency_us: u64,
+    queue: Vec<(u64, Vec<u8>)>,
+}
+
+impl SimLink {
+    /// A link to `device`.
+    pub fn new(device: vine_sim::SimDevice) -> Self {
+        SimLink { device, pending: Vec::new(), latency_us: 0, queue: Vec::new() }
+    }
+
+    /// The device.
+    pub fn device(&self) -> &vine_sim::SimDevice {
+        &self.device
+    }
+
+    /// The device, to disturb it.
+    pub fn device_mut(&mut self) -> &mut vine_sim::SimDevice {
+        &mut self.device
+    }
+
+    fn deliver(&mut self) {
+        let now = self.device.time_us();
+        let mut i = 0;
+        while i < self.queue.len() {
+            if self.queue[i].0 <= now {
+                let (_, bytes) = self.queue.remove(i);
+                self.device.receive(&bytes);
+            } else {
+                i += 1;
+            }
+        }
+    }
+}
+
+impl Link for SimLink {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        if self.latency_us == 0 {
+            self.device.receive(bytes);
+        } else {
+            self.queue.push((self.device.time_us() + self.latency_us, bytes.to_vec()));
+        }
+        Ok(())
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        let end = self.device.time_us() + timeout.as_micros() as u64;
+        loop {
+            self.pending.extend(self.device.take_output());
+            if !self.pending.is_empty() {
+                let n = self.pending.len().min(buf.len());
+                buf[..n].copy_from_slice(&self.pending[..n]);
+                self.pending.drain(..n);
+                return Ok(n);
+            }
+            if self.device.time_us() >= end {
+                return Ok(0);
+            }
+            self.device.advance(vine_sim::device::STEP_US);
+            self.deliver();
+        }
+    }
+
+    fn now(&self) -> Duration {
+        Duration::from_micros(self.device.time_us())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn device_specs_parse_or_say_what_is_allowed() {
+        assert_eq!("sim".parse::<DeviceSpec>(), Ok(DeviceSpec::Sim));
+        assert_eq!(
+            "serial:/dev/pts/3".parse::<DeviceSpec>(),
+            Ok(DeviceSpec::Serial { path: "/dev/pts/3".into(), baud: DEFAULT_BAUD })
+        );
+        assert_eq!(
+            "serial:/dev/ttyACM0@921600".parse::<DeviceSpec>(),
+            Ok(DeviceSpec::Serial { path: "/dev/ttyACM0".into(), baud: 921_600 })
+        );
+        let e = "usb".parse::<DeviceSpec>().unwrap_err();
+        assert!(e.contains("serial:PATH[@BAUD]"), "{e}");
+        let e = "serial:/dev/x@fast".parse::<DeviceSpec>().unwrap_err();
+        assert!(e.contains("\"fast\"") && e.contains("300 to 4000000"), "{e}");
+        assert!("serial:".parse::<DeviceSpec>().unwrap_err().contains("empty"));
+    }
+}

@@ -1,0 +1,401 @@
+//! A session with a device: the handshake, numbered commands acknowledged
+//! or refused, heartbeats, telemetry, and the log of every frame.
+//!
+//! The host numbers its frames from 1 at `Hello`. A command is sent and
+//! waited for (`Ack` or `Nack` of its number); with no answer it is sent
+//! again under the same number, so the device applies it at most once
+//! (a `Nack Duplicate` of a repeated frame means the first copy was
+//! applied). Between commands, a heartbeat goes out whenever nothing was
+//! sent for [`HEARTBEAT_EVERY`], well inside the device's 100 ms watchdog.
+
+use std::time::Duration;
+
+use vine_protocol::frame::{FrameDecoder, MAX_FRAME, encode};
+use vine_protocol::{
+    DeviceMsg, DeviceState, Frame, HelloAck, HostMsg, Limits, NackReason, PROTOCOL_VERSION, SCHEMA_HASH, Telemetry,
+};
+
+use crate::link::Link;
+use crate::log::{Recorder, now_ns};
+
+/// Send a heartbeat when nothing was sent for this long.
+pub const HEARTBEAT_EVERY: Duration = Duration::from_millis(25);
+
+/// Wait this long for an answer before sending a command again. The copies
+/// keep the watchdog fed meanwhile: no heartbeat goes out while a command
+/// waits, since a heartbeat's higher number would make the device refuse
+/// a copy of the waiting command as stale before it was ever applied.
+pub const RESEND_AFTER: Duration = Duration::from_millis(40);
+
+/// Send a command at most this many times (400 ms in all).
+pub const MAX_SENDS: u32 = 10;
+
+/// Why a session stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum HostError {
+    /// The link failed.
+    #[error("device link: {0}")]
+    Io(#[from] std::io::Error),
+    /// The log failed.
+    #[error("{0}")]
+    Log(#[from] crate::log::LogError),
+    /// No answer.
+    #[error("the device did not answer {what} within {waited_ms} ms (is it connected and running vine firmware?)")]
+    NoAnswer {
+        /// What was asked.
+        what: String,
+        /// How long it was waited for.
+        waited_ms: u64,
+    },
+    /// Different message definitions.
+    #[error(
+        "the device speaks protocol {device_version} (schema {device_schema:08x}) and this host protocol {PROTOCOL_VERSION} (schema {SCHEMA_HASH:08x}): build the firmware and the host from the same vine"
+    )]
+    Mismatch {
+        /// The device's version.
+        device_version: u16,
+        /// The device's schema hash.
+        device_schema: u32,
+    },
+    /// A command refused.
+    #[error("the device refused {what}: {reason:?}")]
+    Refused {
+        /// The command.
+        what: String,
+        /// Why.
+        reason: NackReason,
+    },
+    /// A fault latched on the device.
+    #[error("the device latched a fault: {}", fault_text(*.0))]
+    Fault(u16),
+    /// The device restarted under the host.
+    #[error(
+        "the device restarted during the session (its clock went back from {before_us} us to {after_us} us); stopped"
+    )]
+    Reset {
+        /// Device time before.
+        before_us: u64,
+        /// Device time after.
+        after_us: u64,
+    },
+    /// Emergency-stopped.
+    #[error("the device is emergency-stopped; clear it with `vine estop --clear` once it is safe")]
+    EStopped,
+    /// Stopped by the user.
+    #[error("stopped by the user (Ctrl-C); the robot was told to stop")]
+    Interrupted,
+    /// The run diverged from the plan.
+    #[error("{0}")]
+    Diverged(String),
+}
+
+/// The fault flags in words.
+pub fn fault_text(flags: u16) -> String {
+    use vine_protocol::faults::*;
+    let names = [
+        (WATCHDOG, "watchdog (no frame from the host for 100 ms)"),
+        (OVERPRESSURE, "overpressure"),
+        (TRAVEL, "reel travel"),
+        (SIDE_ARC, "side-arc limit"),
+        (SENSOR, "sensor reading"),
+        (TRACKING, "a reel not following its command"),
+    ];
+    let v: Vec<&str> = names.iter().filter(|(f, _)| flags & f != 0).map(|(_, n)| *n).collect();
+    if v.is_empty() { format!("flags {flags:#06x}") } else { v.join(", ") }
+}
+
+/// A session over a link.
+pub struct Session<L: Link> {
+    link: L,
+    decoder: FrameDecoder<MAX_FRAME>,
+    seq: u32,
+    last_sent: Duration,
+    recorder: Option<Recorder>,
+    telemetry: Option<Telemetry>,
+    telemetry_frames: u64,
+    answers: Vec<(u32, Result<(), NackReason>)>,
+    hello: Option<HelloAck>,
+    faults: u16,
+    last_time_us: Option<u64>,
+    reset: Option<(u64, u64)>,
+    buf: Vec<u8>,
+    epoch_ns: u64,
+    waiting: bool,
+}
+
+impl<L: Link> Session<L> {
+    /// A session over `link`, recording to `recorder` when given.
+    pub fn new(link: L, recorder: Option<Recorder>) -> Self {
+        let epoch_ns = now_ns().saturating_sub(link_now_ns(&link));
+        Session {
+            link,
+            decoder: FrameDecoder::default(),
+            seq: 0,
+            last_sent: Duration::ZERO,
+            recorder,
+            telemetry: None,
+            telemetry_frames: 0,
+            answers: Vec::new(),
+            hello: None,
+            faults: 0,
+            last_time_us: None,
+            reset: None,
+            buf: vec![0; 4096],
+            epoch_ns,
+            waiting: false,
+        }
+    }
+
+    /// Log time now (ns since the Unix epoch): the session's clock from the
+    /// wall time the session started, so a simulated device stepped faster
+    /// than real time logs at its own pace.
+    pub fn log_time(&self) -> u64 {
+        self.epoch_ns + link_now_ns(&self.link)
+    }
+
+    /// The session's clock ([`Link::now`]).
+    pub fn now(&self) -> Duration {
+        self.link.now()
+    }
+
+    /// The link.
+    pub fn link(&self) -> &L {
+        &self.link
+    }
+
+    /// The link, mutable (to disturb a simulated one).
+    pub fn link_mut(&mut self) -> &mut L {
+        &mut self.link
+    }
+
+    /// The sequence number of the last frame sent.
+    pub fn last_seq(&self) -> u32 {
+        self.seq
+    }
+
+    /// The last telemetry received.
+    pub fn telemetry(&self) -> Option<&Telemetry> {
+        self.telemetry.as_ref()
+    }
+
+    /// Telemetry frames received so far.
+    pub fn telemetry_frames(&self) -> u64 {
+        self.telemetry_frames
+    }
+
+    /// The recorder, to add shapes and events.
+    pub fn recorder(&mut self) -> Option<&mut Recorder> {
+        self.recorder.as_mut()
+    }
+
+    /// Close the log (the summary is written).
+    pub fn finish(self) -> Result<(), HostError> {
+        if let Some(r) = self.recorder {
+            r.finish()?;
+        }
+        Ok(())
+    }
+
+    fn send_frame(&mut self, frame: &Frame<HostMsg>) -> Result<(), HostError> {
+        let mut out = [0u8; MAX_FRAME];
+        let bytes = encode(frame, &mut out).map_err(|e| std::io::Error::other(format!("encoding a frame: {e}")))?;
+        self.link.send(bytes)?;
+        self.last_sent = self.link.now();
+        if let Some(r) = &mut self.recorder {
+            r.command(self.epoch_ns + link_now_ns(&self.link), frame)?;
+        }
+        Ok(())
+    }
+
+    /// Read and handle what arrives within `timeout`; heartbeats go out
+    /// meanwhile. Errors on a device fault, restart or e-stop.
+    pub fn poll(&mut self, timeout: Duration) -> Result<(), HostError> {
+        let end = self.link.now() + timeout;
+        loop {
+            self.heartbeat_if_due()?;
+            let now = self.link.now();
+            let wait = end.saturating_sub(now).min(HEARTBEAT_EVERY / 2);
+            let mut buf = std::mem::take(&mut self.buf);
+            let n = self.link.recv(&mut buf, wait);
+            let n = match n {
+                Ok(n) => n,
+                Err(e) => {
+                    self.buf = buf;
+                    return Err(e.into());
+                }
+            };
+            let frames: Vec<_> = self.decoder.push::<DeviceMsg>(&buf[..n]).collect();
+            self.buf = buf;
+            // A corrupted frame is dropped; the decoder resynchronises.
+            for f in frames.into_iter().flatten() {
+                self.handle(f)?;
+            }
+            if let Some((before_us, after_us)) = self.reset {
+                return Err(HostError::Reset { before_us, after_us });
+            }
+            if self.link.now() >= end {
+                return Ok(());
+            }
+        }
+    }
+
+    fn handle(&mut self, f: Frame<DeviceMsg>) -> Result<(), HostError> {
+        let at = self.log_time();
+        if let Some(r) = &mut self.recorder {
+            r.device(at, &f)?;
+        }
+        match f.msg {
+            DeviceMsg::Telemetry(t) => {
+                if let Some(before) = self.last_time_us
+                    && t.time_us < before
+                {
+                    self.reset = Some((before, t.time_us));
+                }
+                self.last_time_us = Some(t.time_us);
+                self.faults = t.faults;
+                self.telemetry = Some(t);
+                self.telemetry_frames += 1;
+            }
+            DeviceMsg::Ack { seq } => self.answers.push((seq, Ok(()))),
+            DeviceMsg::Nack { seq, reason } => self.answers.push((seq, Err(reason))),
+            DeviceMsg::HelloAck(h) => {
+                if self.hello.is_some() && self.seq > 1 {
+                    // An answer to a Hello the host did not send again: the
+                    // device started over.
+                    self.reset = Some((self.last_time_us.unwrap_or(0), 0));
+                }
+                self.hello = Some(h);
+            }
+            DeviceMsg::Fault { flags } => self.faults |= flags,
+        }
+        Ok(())
+    }
+
+    fn heartbeat_if_due(&mut self) -> Result<(), HostError> {
+        if !self.waiting && self.hello.is_some() && self.seq >= 1 && self.link.now() >= self.last_sent + HEARTBEAT_EVERY
+        {
+            self.seq += 1;
+            let f = Frame { seq: self.seq, msg: HostMsg::Heartbeat };
+            self.send_frame(&f)?;
+        }
+        Ok(())
+    }
+
+    /// The handshake: the device's firmware and limits, or why not.
+    pub fn hello(&mut self) -> Result<HelloAck, HostError> {
+        self.seq = 1;
+        self.hello = None;
+        let frame = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } };
+        let start = self.link.now();
+        for _ in 0..MAX_SENDS {
+            self.answers.clear();
+            self.send_frame(&frame)?;
+            let t = self.link.now();
+            while self.link.now() < t + RESEND_AFTER * 2 {
+                self.poll(Duration::from_millis(5))?;
+                if let Some(h) = self.hello.clone() {
+                    if h.version != PROTOCOL_VERSION || h.schema != SCHEMA_HASH {
+                        return Err(HostError::Mismatch { device_version: h.version, device_schema: h.schema });
+                    }
+                    self.reset = None;
+                    return Ok(h);
+                }
+                if let Some(&(_, Err(reason))) = self.answers.iter().find(|a| a.0 == 1) {
+                    let what = match reason {
+                        NackReason::BadVersion | NackReason::BadSchema => {
+                            "the handshake: its protocol or schema differs from this host's; build the firmware and the host from the same vine"
+                        }
+                        _ => "the handshake",
+                    };
+                    return Err(HostError::Refused { what: what.into(), reason });
+                }
+            }
+        }
+        Err(HostError::NoAnswer {
+            what: "the handshake".into(),
+            waited_ms: (self.link.now() - start).as_millis() as u64,
+        })
+    }
+
+    /// Send `msg` and wait for its answer: `Ok` when applied.
+    pub fn command(&mut self, msg: HostMsg) -> Result<(), HostError> {
+        self.waiting = true;
+        let r = self.command_inner(msg);
+        self.waiting = false;
+        r
+    }
+
+    fn command_inner(&mut self, msg: HostMsg) -> Result<(), HostError> {
+        self.seq += 1;
+        let seq = self.seq;
+        let what = command_name(&msg);
+        let frame = Frame { seq, msg };
+        let start = self.link.now();
+        for attempt in 0..MAX_SENDS {
+            self.send_frame(&frame)?;
+            let t = self.link.now();
+            while self.link.now() < t + RESEND_AFTER {
+                self.poll(Duration::from_millis(2))?;
+                if let Some(pos) = self.answers.iter().position(|a| a.0 == seq) {
+                    let (_, answer) = self.answers.remove(pos);
+                    self.answers.retain(|a| a.0 > seq);
+                    return match answer {
+                        Ok(()) => Ok(()),
+                        // A copy of a frame already applied.
+                        Err(NackReason::Duplicate) if attempt > 0 => Ok(()),
+                        Err(NackReason::EStopped) => Err(HostError::EStopped),
+                        Err(reason) => Err(HostError::Refused { what: what.into(), reason }),
+                    };
+                }
+            }
+        }
+        Err(HostError::NoAnswer { what: what.into(), waited_ms: (self.link.now() - start).as_millis() as u64 })
+    }
+
+    /// Configure the device's limits.
+    pub fn configure(&mut self, limits: Limits) -> Result<(), HostError> {
+        self.command(HostMsg::Configure(limits))
+    }
+
+    /// Faults latched, per the last telemetry and fault frames.
+    pub fn faults(&self) -> u16 {
+        self.faults
+    }
+
+    /// Error if a fault or an emergency stop is latched.
+    pub fn check_healthy(&self) -> Result<(), HostError> {
+        if let Some(t) = &self.telemetry
+            && t.state == DeviceState::EStopped
+        {
+            return Err(HostError::EStopped);
+        }
+        if self.faults != 0 {
+            return Err(HostError::Fault(self.faults));
+        }
+        Ok(())
+    }
+
+    /// Tell the device to stop every reel (best effort: one frame, no wait).
+    pub fn stop_now(&mut self) -> Result<(), HostError> {
+        self.seq += 1;
+        let f = Frame { seq: self.seq, msg: HostMsg::Stop };
+        self.send_frame(&f)
+    }
+}
+
+fn link_now_ns<L: Link>(link: &L) -> u64 {
+    link.now().as_nanos() as u64
+}
+
+fn command_name(msg: &HostMsg) -> &'static str {
+    match msg {
+        HostMsg::Hello { .. } => "the handshake",
+        HostMsg::Configure(_) => "the limits (configure)",
+        HostMsg::SetTargets(_) => "the targets",
+        HostMsg::Jog(_) => "the jog",
+        HostMsg::Stop => "stop",
+        HostMsg::EStop => "the emergency stop",
+        HostMsg::ClearFault => "clearing the fault",
+        HostMsg::Heartbeat => "the heartbeat",
+    }
+}
