@@ -1,0 +1,191 @@
+//! The Pico as the core's [`Hardware`]: five H-bridge reels with PIO
+//! encoders, two ADC transducers, two PWM-commanded regulators with vent
+//! valves.
+//!
+//! The core's [`vine_firmware::Rig`] needs one encoder type for every reel
+//! and a sensor that owns its input; here the encoders are five state
+//! machine types and both transducers share the one ADC, so [`PicoBoard`]
+//! implements [`Hardware`] itself (as `Rig`'s docs allow), dispatching on
+//! [`ReelId`] the way `Rig` does. The motors still go through the core's
+//! [`HBridge`].
+
+use core::convert::Infallible;
+
+use embassy_rp::adc::{self, Adc, Blocking};
+use embassy_rp::gpio::Output;
+use embassy_rp::peripherals::{PIO0, PIO1};
+use embassy_rp::pwm::PwmOutput;
+use embedded_hal::digital::{ErrorType, OutputPin};
+use embedded_hal::pwm::SetDutyCycle;
+use vine_firmware::{Channel, Encoder, HBridge, Hardware, HwError, Motor, PressureRegulator, ReelId};
+
+use crate::calib;
+use crate::quadrature::Quadrature;
+
+/// The H-bridges' enable, which is not wired to the Pico: all 26 GPIOs are
+/// taken (see [`crate::pins`]), so each bridge's enable (or nSLEEP) is
+/// strapped on, or better, wired through the rig's hardware e-stop chain.
+/// Driving it does nothing and cannot fail. With it, "disabled" on this
+/// board means PWM duty 0 (the core's [`HBridge::disable`] sets that
+/// first); what duty 0 does (brake or coast) is the bridge's choice.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct StrappedEnable;
+
+impl ErrorType for StrappedEnable {
+    type Error = Infallible;
+}
+
+impl OutputPin for StrappedEnable {
+    fn set_low(&mut self) -> Result<(), Infallible> {
+        Ok(())
+    }
+    fn set_high(&mut self) -> Result<(), Infallible> {
+        Ok(())
+    }
+}
+
+/// One reel motor: PWM for speed, a GPIO for direction.
+pub type Bridge = HBridge<PwmOutput<'static>, Output<'static>, StrappedEnable>;
+
+/// Reels fitted, in the core's flat order.
+pub const REELS: usize = (calib::TENDONS + 1 + calib::LOCKING_BODIES) as usize;
+
+/// The flat index (tendons, main, locking) of a reel this board has.
+fn reel_index(reel: ReelId) -> Result<usize, HwError> {
+    let (nt, nl) = (calib::TENDONS, calib::LOCKING_BODIES);
+    match reel {
+        ReelId::Tendon(i) if i < nt => Ok(i as usize),
+        ReelId::Main => Ok(nt as usize),
+        ReelId::Locking(i) if i < nl => Ok((nt + 1 + i) as usize),
+        _ => Err(HwError::NoSuchDevice),
+    }
+}
+
+/// The five encoders, one field per state machine type.
+pub struct Encoders {
+    /// Tendon A: PIO0 SM0.
+    pub tendon_a: Quadrature<'static, PIO0, 0>,
+    /// Tendon B: PIO0 SM1.
+    pub tendon_b: Quadrature<'static, PIO0, 1>,
+    /// Main reel: PIO0 SM2.
+    pub main: Quadrature<'static, PIO0, 2>,
+    /// Locking A: PIO0 SM3.
+    pub locking_a: Quadrature<'static, PIO0, 3>,
+    /// Locking B: PIO1 SM0.
+    pub locking_b: Quadrature<'static, PIO1, 0>,
+}
+
+impl Encoders {
+    fn count(&mut self, index: usize) -> Result<i32, HwError> {
+        match index {
+            0 => self.tendon_a.count(),
+            1 => self.tendon_b.count(),
+            2 => self.main.count(),
+            3 => self.locking_a.count(),
+            4 => self.locking_b.count(),
+            _ => Err(HwError::NoSuchDevice),
+        }
+    }
+}
+
+/// A proportional regulator commanded by a filtered PWM duty, with a vent
+/// valve.
+pub struct Regulator {
+    /// The set point's PWM output.
+    pub setpoint: PwmOutput<'static>,
+    /// The vent valve (high = open).
+    pub vent: Output<'static>,
+}
+
+impl PressureRegulator for Regulator {
+    /// Close the vent and command `pa` (clamped to the regulator's range:
+    /// the core never asks for more than its caps, which are below it).
+    fn set_pa(&mut self, pa: f32) -> Result<(), HwError> {
+        let frac = if pa.is_finite() { (pa / calib::REGULATOR_FULL_SCALE_PA).clamp(0.0, 1.0) } else { 0.0 };
+        let max = self.setpoint.max_duty_cycle();
+        let steps = libm::roundf(frac * max as f32);
+        let steps = if steps >= max as f32 { max } else { steps as u16 };
+        self.vent.set_low();
+        self.setpoint.set_duty_cycle(steps).map_err(|_| HwError::Device)
+    }
+
+    /// Set point 0 and the vent open.
+    fn vent(&mut self) -> Result<(), HwError> {
+        let r = self.setpoint.set_duty_cycle_fully_off();
+        self.vent.set_high();
+        r.map_err(|_| HwError::Device)
+    }
+}
+
+/// The board.
+pub struct PicoBoard {
+    /// The reel motors, flat order (tendon A, tendon B, main, locking A,
+    /// locking B).
+    pub motors: [Bridge; REELS],
+    /// The reel encoders.
+    pub encoders: Encoders,
+    /// The ADC both transducers share.
+    pub adc: Adc<'static, Blocking>,
+    /// The transducers' ADC inputs: main, locking.
+    pub sensors: [adc::Channel<'static>; 2],
+    /// The regulators: main, locking.
+    pub regulators: [Regulator; 2],
+}
+
+/// Index of a pressure channel in the board's arrays.
+fn channel_index(channel: Channel) -> usize {
+    match channel {
+        Channel::Main => 0,
+        Channel::Locking => 1,
+    }
+}
+
+impl PicoBoard {
+    /// Every motor off and both channels vented: the state to start in,
+    /// before the core's first step.
+    pub fn safe_state(&mut self) {
+        for m in self.motors.iter_mut() {
+            // Infallible on this board (PWM duty 0 never fails).
+            let _ = m.disable();
+        }
+        for r in self.regulators.iter_mut() {
+            let _ = r.vent();
+        }
+    }
+}
+
+impl Hardware for PicoBoard {
+    fn read_encoder(&mut self, reel: ReelId) -> Result<i32, HwError> {
+        self.encoders.count(reel_index(reel)?)
+    }
+
+    fn drive_motor(&mut self, reel: ReelId, duty: f32) -> Result<(), HwError> {
+        let i = reel_index(reel)?;
+        self.motors.get_mut(i).ok_or(HwError::NoSuchDevice)?.drive(duty)
+    }
+
+    fn disable_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
+        let i = reel_index(reel)?;
+        self.motors.get_mut(i).ok_or(HwError::NoSuchDevice)?.disable()
+    }
+
+    /// The mean of [`calib::ADC_SAMPLES`] conversions, in Pa. A conversion
+    /// the ADC flags as an error is [`HwError::Device`]; range checks are
+    /// the core's (`SENSOR`).
+    fn read_pressure(&mut self, channel: Channel) -> Result<f32, HwError> {
+        let ch = &mut self.sensors[channel_index(channel)];
+        let mut sum = 0u32;
+        for _ in 0..calib::ADC_SAMPLES {
+            sum += u32::from(self.adc.blocking_read(ch).map_err(|_| HwError::Device)?);
+        }
+        Ok(calib::counts_to_pa(sum as f32 / calib::ADC_SAMPLES as f32))
+    }
+
+    fn set_pressure(&mut self, channel: Channel, pa: f32) -> Result<(), HwError> {
+        self.regulators[channel_index(channel)].set_pa(pa)
+    }
+
+    fn vent(&mut self, channel: Channel) -> Result<(), HwError> {
+        self.regulators[channel_index(channel)].vent()
+    }
+}
