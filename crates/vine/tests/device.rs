@@ -19,8 +19,13 @@ struct SimDevice {
 
 impl SimDevice {
     fn start() -> Self {
+        Self::start_at("1")
+    }
+
+    /// At `speed` times real time.
+    fn start_at(speed: &str) -> Self {
         let mut child = Command::new(vine())
-            .args(["sim-device", "--pty"])
+            .args(["sim-device", "--pty", "--speed", speed])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -34,6 +39,26 @@ impl SimDevice {
 
     fn device(&self) -> String {
         format!("serial:{}", self.path)
+    }
+}
+
+impl SimDevice {
+    /// Stop it and read the simulated body's final tip (x mm, y mm, phi
+    /// deg) from its last line.
+    fn stop(mut self) -> (f64, f64, f64) {
+        // SAFETY: as in drop.
+        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGINT) };
+        let mut err = String::new();
+        std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err).unwrap();
+        let _ = self.child.wait();
+        let num = |key: &str| -> f64 {
+            err.rsplit(key)
+                .next()
+                .and_then(|r| r.split_whitespace().next())
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(f64::NAN)
+        };
+        (num("x = "), num("y = "), num("phi = "))
     }
 }
 
@@ -73,6 +98,9 @@ fn a_plan_runs_over_a_pseudo_terminal_and_its_log_reads_back() {
     // (0, 60 mm).
     let y: f64 = out.split("y = ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
     assert!((y - 60.0).abs() < 2.0, "{out}");
+    // The simulated body itself: within 2 mm of the plan's tip.
+    let (sx, sy, _) = dev.stop();
+    assert!(sx.abs() < 2.0 && (sy - 60.0).abs() < 2.0, "simulated tip {sx} mm, {sy} mm");
     let info = run(&dir, &["log", "info", "run.mcap"]);
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(info.status.success() && text.contains("complete"), "{text}");
@@ -125,5 +153,36 @@ fn a_host_killed_mid_run_leaves_the_device_holding_and_a_readable_log() {
     // Cleared, it is idle again.
     let c = run(&dir, &["estop", "--clear", "--device", &dev.device()]);
     assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_locking_plan_in_the_overhead_scene_runs_over_a_pseudo_terminal() {
+    let dir = workdir("overhead");
+    let p = run(
+        &dir,
+        &[
+            "plan",
+            "-q",
+            "--scene",
+            "overhead",
+            "--target",
+            "151mm,272mm,45deg",
+            "--max-locks",
+            "1",
+            "--json",
+            "plan.json",
+        ],
+    );
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    // Three times real time: the plan's 36 s of device time in about 12 s.
+    let dev = SimDevice::start_at("3");
+    let o = run(&dir, &["run", "plan.json", "--device", &dev.device(), "--log", "run.mcap", "-q"]);
+    assert!(o.status.success(), "vine run failed: {}", String::from_utf8_lossy(&o.stderr));
+    let (x, y, phi) = dev.stop();
+    // The simulated body itself (not the host's estimate) ends within 5 mm
+    // and 1 deg of the plan's tip (151 mm, 272 mm, 45 deg).
+    let err = ((x - 151.0).powi(2) + (y - 272.0).powi(2)).sqrt();
+    assert!(err < 5.0 && (phi - 45.0).abs() < 1.0, "simulated tip {x} mm, {y} mm, {phi} deg");
     let _ = std::fs::remove_dir_all(&dir);
 }

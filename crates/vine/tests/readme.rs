@@ -6,7 +6,7 @@
 //!   `vine` first on PATH, and must exit 0. `vine bench` runs with `--quick`
 //!   (every case on small grids; the full benchmark takes minutes). The
 //!   `cargo test` and `cargo bench` lines are what CI itself runs, so they
-//!   are not run again from here.
+//!   are not run again from here. A command shown twice runs once.
 //! - `toml` blocks whose first line is `# NAME.toml` are the files the README
 //!   shows; they are written first, before any command runs.
 
@@ -67,6 +67,7 @@ fn every_readme_command_runs() {
         }
     }
     let mut ran = 0;
+    let mut seen = std::collections::HashSet::new();
     for (lang, lines) in &blocks {
         if lang != "sh" {
             continue;
@@ -88,6 +89,11 @@ fn every_readme_command_runs() {
             }
             if cmd.starts_with("vine bench") && !cmd.contains("--quick") {
                 cmd.push_str(" --quick");
+            }
+            // A command the README shows twice (or that becomes one already
+            // run, `vine bench` and `vine bench --quick`) runs once.
+            if !seen.insert(cmd.clone()) {
+                continue;
             }
             let o = Command::new("sh").arg("-c").arg(&cmd).current_dir(&dir).env("PATH", &path).output().unwrap();
             assert!(

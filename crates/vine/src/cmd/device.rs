@@ -170,7 +170,15 @@ pub fn sim_device(a: SimDeviceArgs) -> Result<()> {
         pty.path()
     );
     vine_sim::pty::serve(&mut pty, &mut device, a.speed, &STOP)?;
-    eprintln!("vine sim-device: stopped after {:.1} s of device time", device.time_us() as f64 * 1e-6);
+    let tip = vine_model::tip_pose(&device.plant().arcs());
+    eprintln!(
+        "vine sim-device: stopped after {:.1} s of device time; the simulated body's tip (robot frame): \
+         x = {:.2} mm, y = {:.2} mm, phi = {:.2} deg",
+        device.time_us() as f64 * 1e-6,
+        tip.x * 1e3,
+        tip.y * 1e3,
+        tip.phi.to_degrees()
+    );
     Ok(())
 }
 
