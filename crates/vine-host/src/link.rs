@@ -86,14 +86,27 @@ impl SerialLink {
 impl Link for SerialLink {
     fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
         self.port.write_all(bytes)?;
-        self.port.flush()
+        // A signal may interrupt the drain; the bytes are written by then.
+        match self.port.flush() {
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => self.port.flush(),
+            r => r,
+        }
     }
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         self.port.set_timeout(timeout.max(Duration::from_millis(1))).map_err(io::Error::other)?;
         match self.port.read(buf) {
             Ok(n) => Ok(n),
-            Err(e) if e.kind() == io::ErrorKind::TimedOut || e.kind() == io::ErrorKind::WouldBlock => Ok(0),
+            // A signal (Ctrl-C) interrupting the wait is nothing received:
+            // the caller looks at its stop flag and sends the stop.
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+                ) =>
+            {
+                Ok(0)
+            }
             Err(e) => Err(e),
         }
     }

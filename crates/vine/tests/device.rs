@@ -157,6 +157,39 @@ fn a_host_killed_mid_run_leaves_the_device_holding_and_a_readable_log() {
 }
 
 #[test]
+fn ctrl_c_stops_the_robot_before_vine_run_exits() {
+    let dir = workdir("interrupt");
+    let p = run(&dir, &["plan", "-q", "--target", "0mm,300mm,0deg", "--max-locks", "0", "--json", "plan.json"]);
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    let dev = SimDevice::start();
+    let host = Command::new(vine())
+        .args(["run", "plan.json", "--device", &dev.device(), "--log", "stopped.mcap", "-q"])
+        .current_dir(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    // SAFETY: kill with a valid pid and signal number has no memory
+    // preconditions; the child is ours and not yet reaped.
+    unsafe { libc::kill(host.id() as libc::pid_t, libc::SIGINT) };
+    let o = host.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "vine run ignored Ctrl-C");
+    assert!(err.contains("stopped by the user"), "{err}");
+    // The log was closed properly, and its last command is the stop.
+    let info = run(&dir, &["log", "info", "stopped.mcap"]);
+    assert!(String::from_utf8_lossy(&info.stdout).contains("complete"));
+    let e = run(&dir, &["log", "export", "stopped.mcap", "--csv", "csv"]);
+    assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
+    let commands = std::fs::read_to_string(dir.join("csv/commands.csv")).unwrap();
+    let last = commands.lines().last().unwrap_or("");
+    assert!(last.contains("Stop"), "the last command sent was {last:?}");
+    drop(dev);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn a_locking_plan_in_the_overhead_scene_runs_over_a_pseudo_terminal() {
     let dir = workdir("overhead");
     let p = run(
