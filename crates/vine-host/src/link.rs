@@ -19,6 +19,19 @@ pub trait Link: Send {
     fn now(&self) -> Duration;
 }
 
+/// A boxed link is a link, so a front can choose one at run time.
+impl<L: Link + ?Sized> Link for Box<L> {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        (**self).send(bytes)
+    }
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        (**self).recv(buf, timeout)
+    }
+    fn now(&self) -> Duration {
+        (**self).now()
+    }
+}
+
 /// Where a device is: `sim` (in-process) or `serial:PATH[@BAUD]`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum DeviceSpec {

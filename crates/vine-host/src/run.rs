@@ -132,6 +132,17 @@ fn reels_at(step: &PlanStep, t: &Telemetry, tol: &Tolerance) -> bool {
     reels.len() >= want.len() && want.iter().zip(&reels).all(|(w, r)| (w - r).abs() <= tol.reel_m)
 }
 
+/// One turn of every wait: stop the robot if asked to (Ctrl-C), read what
+/// arrives for 10 ms, and error on a fault or an emergency stop.
+fn tick<L: Link>(session: &mut Session<L>, stop: &AtomicBool) -> Result<(), HostError> {
+    if stop.load(Ordering::Relaxed) {
+        session.stop_now()?;
+        return Err(HostError::Interrupted);
+    }
+    session.poll(Duration::from_millis(10))?;
+    session.check_healthy()
+}
+
 /// Poll until `done` holds for the telemetry (or a fault, `stop`, or the
 /// step's time limit).
 fn wait_for<L: Link>(
@@ -144,12 +155,7 @@ fn wait_for<L: Link>(
     done: impl Fn(&Telemetry) -> bool,
 ) -> Result<(), HostError> {
     loop {
-        if stop.load(Ordering::Relaxed) {
-            session.stop_now()?;
-            return Err(HostError::Interrupted);
-        }
-        session.poll(Duration::from_millis(10))?;
-        session.check_healthy()?;
+        tick(session, stop)?;
         if session.telemetry().is_some_and(&done) {
             return Ok(());
         }
@@ -246,20 +252,14 @@ pub fn run_plan<L: Link>(
             })?;
             let settle = session.now();
             while session.now() < settle + GROW_SETTLE {
-                session.poll(Duration::from_millis(10))?;
-                session.check_healthy()?;
+                tick(session, stop)?;
             }
         }
         session.command(HostMsg::SetTargets(step.protocol_targets()))?;
         let mut last_shape = session.now();
         let mut slip_since: Option<Duration> = None;
         loop {
-            if stop.load(Ordering::Relaxed) {
-                session.stop_now()?;
-                return Err(HostError::Interrupted);
-            }
-            session.poll(Duration::from_millis(10))?;
-            session.check_healthy()?;
+            tick(session, stop)?;
             let Some(t) = session.telemetry().cloned() else { continue };
             let segs = implied_segments(&reel_positions(&t), &locked);
             let draw = session.now() >= last_shape + Duration::from_millis(100);
@@ -331,9 +331,10 @@ pub fn run_plan<L: Link>(
             }
         }
         if step.action == "lock" {
-            // What the plan locked is the record of the locked shape.
-            let segs = step.segments();
-            locked = segs[..plan_locked_count(step)].to_vec();
+            // What the plan locked is the record of the locked shape: all of
+            // a lock step's body (its free segment is empty until the next
+            // steer and grow).
+            locked = step.segments();
         }
     }
     let planned_tip = plan.steps.last().map_or(base, PlanStep::tip);
@@ -345,10 +346,4 @@ pub fn run_plan<L: Link>(
         seconds: (session.now() - started).as_secs_f64(),
         telemetry_frames: session.telemetry_frames(),
     })
-}
-
-/// Segments a lock step leaves locked: all of its shape (the free segment
-/// after a lock is empty until the next steer and grow).
-fn plan_locked_count(step: &PlanStep) -> usize {
-    step.shape.len()
 }

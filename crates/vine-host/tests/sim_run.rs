@@ -39,12 +39,9 @@ fn execute(file: &PlanFile, scene: &Scene) -> (vine_host::run::RunReport, Pose) 
     (report, tip)
 }
 
-#[test]
-fn a_free_space_plan_runs_on_the_simulated_robot() {
-    // The tip of one arc of 0.6 rad over 300 mm: a plan without a lock.
-    let t = tip_pose(&[vine_model::Arc::new(0.6, 0.3)]);
-    let (file, scene) = planned("free", t.x, t.y, t.phi.to_degrees(), 0);
-    let (report, tip) = execute(&file, &scene);
+/// Execute `file` and require the simulated tip within 5 mm of the plan's.
+fn ends_at_the_plan(file: &PlanFile, scene: &Scene) {
+    let (report, tip) = execute(file, scene);
     let want = report.planned_tip;
     let err = tip.position().distance(want.position());
     eprintln!(
@@ -58,18 +55,16 @@ fn a_free_space_plan_runs_on_the_simulated_robot() {
 }
 
 #[test]
+fn a_free_space_plan_runs_on_the_simulated_robot() {
+    // The tip of one arc of 0.6 rad over 300 mm: a plan without a lock.
+    let t = tip_pose(&[vine_model::Arc::new(0.6, 0.3)]);
+    let (file, scene) = planned("free", t.x, t.y, t.phi.to_degrees(), 0);
+    ends_at_the_plan(&file, &scene);
+}
+
+#[test]
 fn a_locking_plan_runs_in_the_overhead_scene() {
     let (file, scene) = planned("overhead", 0.151, 0.272, 45.0, 1);
     assert!(file.locks >= 1);
-    let (report, tip) = execute(&file, &scene);
-    let want = report.planned_tip;
-    let err = tip.position().distance(want.position());
-    eprintln!(
-        "tip error {:.3} mm, heading {:.3} deg, {} telemetry frames, {:.1} s device time",
-        err * 1e3,
-        (tip.phi - want.phi).to_degrees(),
-        report.telemetry_frames,
-        report.seconds
-    );
-    assert!(err < 0.005, "the simulated tip ends {:.2} mm from the plan's ({tip:?} against {want:?})", err * 1e3);
+    ends_at_the_plan(&file, &scene);
 }

@@ -38,6 +38,14 @@ const RADIUS_MARGIN: f64 = 1e-9;
 /// Padding of interval ends in arc length (m).
 const S_PAD: f64 = 1e-9;
 
+/// The squared distance from `p` to the box `lo`..`hi` (0 inside it).
+#[inline]
+fn box_gap2((lo, hi): (Point2, Point2), p: Point2) -> f64 {
+    let dx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
+    let dy = (lo.y - p.y).max(p.y - hi.y).max(0.0);
+    dx * dx + dy * dy
+}
+
 /// The point at arc length `s` of the arc with curvature `kappa` from
 /// `start`, as docs/MODEL.md computes it: the end point of (kappa s, s).
 #[inline]
@@ -207,9 +215,7 @@ impl ArcFrame {
         }
         let r = 1.0 / k.abs();
         let c = self.centre();
-        let dx = (lo.x - c.x).max(c.x - hi.x).max(0.0);
-        let dy = (lo.y - c.y).max(c.y - hi.y).max(0.0);
-        let near2 = dx * dx + dy * dy;
+        let near2 = box_gap2((lo, hi), c);
         let (fx, fy) = ((lo.x - c.x).abs().max((hi.x - c.x).abs()), (lo.y - c.y).abs().max((hi.y - c.y).abs()));
         let far2 = fx * fx + fy * fy;
         // Squared distances, with a relative margin far above their rounding.
@@ -330,10 +336,7 @@ pub fn forbidden_intervals_multi<'o, const N: usize>(
     let reach2 = reach * reach;
     let mut any = false;
     for o in obstacles.clone() {
-        let (lo, hi) = o.bounds();
-        let dx = (lo.x - mid.x).max(mid.x - hi.x).max(0.0);
-        let dy = (lo.y - mid.y).max(mid.y - hi.y).max(0.0);
-        if dx * dx + dy * dy > reach2 && !(o.is_filled() && o.distance_squared(mid) == 0.0) {
+        if box_gap2(o.bounds(), mid) > reach2 && !(o.is_filled() && o.distance_squared(mid) == 0.0) {
             continue;
         }
         any = true;
@@ -472,11 +475,9 @@ impl ArcScreen {
         let bounds = |i: u32| index.map_or_else(|| scene.obstacles[i as usize].bounds(), |ix| ix.bounds(i));
         near.retain(|&i| {
             let o = &scene.obstacles[i as usize];
-            let (lo, hi) = bounds(i);
-            let dx = (lo.x - mid.x).max(mid.x - hi.x).max(0.0);
-            let dy = (lo.y - mid.y).max(mid.y - hi.y).max(0.0);
-            (dx * dx + dy * dy <= reach * reach || (o.is_filled() && o.distance_squared(mid) == 0.0))
-                && !frame.circle_misses_box((lo, hi), outer)
+            let b = bounds(i);
+            (box_gap2(b, mid) <= reach * reach || (o.is_filled() && o.distance_squared(mid) == 0.0))
+                && !frame.circle_misses_box(b, outer)
         });
         self.near = near;
         // The obstacles nearest the start first: one whose bounding box is
@@ -489,12 +490,7 @@ impl ArcScreen {
         let from = world.position();
         let mut order = core::mem::take(&mut self.order);
         order.clear();
-        order.extend(self.near.iter().map(|&i| {
-            let (lo, hi) = bounds(i);
-            let dx = (lo.x - from.x).max(from.x - hi.x).max(0.0);
-            let dy = (lo.y - from.y).max(from.y - hi.y).max(0.0);
-            ((libm::sqrt(dx * dx + dy * dy) - outer).max(0.0), i)
-        }));
+        order.extend(self.near.iter().map(|&i| ((libm::sqrt(box_gap2(bounds(i), from)) - outer).max(0.0), i)));
         order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let (mut maybe, mut sure) = (core::mem::take(&mut self.maybe), core::mem::take(&mut self.sure));
         maybe.clear();

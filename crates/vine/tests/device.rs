@@ -46,7 +46,8 @@ impl SimDevice {
     /// Stop it and read the simulated body's final tip (x mm, y mm, phi
     /// deg) from its last line.
     fn stop(mut self) -> (f64, f64, f64) {
-        // SAFETY: as in drop.
+        // SAFETY: kill with a valid pid and signal number has no memory
+        // preconditions; the child is ours and not yet reaped (wait below).
         unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGINT) };
         let mut err = String::new();
         std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err).unwrap();

@@ -36,38 +36,12 @@ fn catch_interrupts() {
     }
 }
 
-/// A link to the device of `spec`.
-enum AnyLink {
-    Sim(Box<SimLink>),
-    Serial(SerialLink),
-}
-
-impl Link for AnyLink {
-    fn send(&mut self, bytes: &[u8]) -> std::io::Result<()> {
-        match self {
-            AnyLink::Sim(l) => l.send(bytes),
-            AnyLink::Serial(l) => l.send(bytes),
-        }
-    }
-    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
-        match self {
-            AnyLink::Sim(l) => l.recv(buf, timeout),
-            AnyLink::Serial(l) => l.recv(buf, timeout),
-        }
-    }
-    fn now(&self) -> Duration {
-        match self {
-            AnyLink::Sim(l) => l.now(),
-            AnyLink::Serial(l) => l.now(),
-        }
-    }
-}
-
-fn open_link(device: &str, robot: &RobotParams) -> Result<AnyLink> {
+/// The link to the device of `device` (`sim` or `serial:PATH[@BAUD]`).
+fn open_link(device: &str, robot: &RobotParams) -> Result<Box<dyn Link>> {
     let spec: DeviceSpec = device.parse().map_err(anyhow::Error::msg)?;
     Ok(match spec {
-        DeviceSpec::Sim => AnyLink::Sim(Box::new(SimLink::new(SimDevice::new(robot)?))),
-        DeviceSpec::Serial { path, baud } => AnyLink::Serial(SerialLink::open(&path, baud)?),
+        DeviceSpec::Sim => Box::new(SimLink::new(SimDevice::new(robot)?)),
+        DeviceSpec::Serial { path, baud } => Box::new(SerialLink::open(&path, baud)?),
     })
 }
 
@@ -182,7 +156,7 @@ pub fn sim_device(a: SimDeviceArgs) -> Result<()> {
     Ok(())
 }
 
-fn session_for(d: &DeviceArgs) -> Result<(Session<AnyLink>, RobotParams)> {
+fn session_for(d: &DeviceArgs) -> Result<(Session<Box<dyn Link>>, RobotParams)> {
     let (robot, _) = super::load_robot(&d.robot)?;
     let link = open_link(&d.device, &robot)?;
     Ok((Session::new(link, None), robot))
