@@ -31,11 +31,13 @@ impl Default for AutoGrid {
     }
 }
 
-/// The default sample budget of a converging run: 2e10 samples, about a
-/// minute of enumeration on two cores. No lock converges far below it
-/// (n_L 600, n_c 3201 is 1.9e6 samples); one lock in free space converges
-/// at n_L 240, n_c 321 (3e9 samples).
-pub const DEFAULT_MAX_SAMPLES: u128 = 20_000_000_000;
+/// The default sample budget of a converging run: 1e11 samples, about five
+/// minutes of enumeration among obstacles on two cores. No lock converges
+/// far below it (n_L 600, n_c 3201 is 1.9e6 samples); one lock in free
+/// space converges at n_L 240, n_c 321 (3e9 samples), and `wall_gap` with
+/// one lock, the slowest built-in map, at n_L 240, n_c 1281 (7.9e10 samples
+/// over its five grids, about 3.5 minutes).
+pub const DEFAULT_MAX_SAMPLES: u128 = 100_000_000_000;
 
 /// One grid of a converging run.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
