@@ -35,6 +35,7 @@ use std::path::Path;
 
 use vine_model::{Point2, Pose, Scene};
 
+pub mod calib;
 mod cells;
 mod colour;
 mod figures;

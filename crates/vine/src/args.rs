@@ -58,6 +58,109 @@ pub enum Command {
     /// Telemetry logs (MCAP): summary, CSV export, replay on the simulator.
     #[command(subcommand)]
     Log(LogCommand),
+    /// Calibration: fit the wrinkle, friction and growth models or a body's
+    /// shape to measurements (CSV with units in the header).
+    #[command(subcommand)]
+    Fit(FitCommand),
+    /// Sample data: `vine data synth KIND` generates measurements from the
+    /// models with stated noise, labelled synthetic.
+    #[command(subcommand)]
+    Data(DataCommand),
+}
+
+/// What every model fit takes.
+#[derive(Args, Debug)]
+pub struct FitCommon {
+    /// The measurements (CSV; units in the header, e.g. pressure_kPa).
+    pub data: PathBuf,
+    /// Robot whose other constants the fit uses and whose file
+    /// `--write-robot` starts from: a preset name or a robot file.
+    #[arg(long, default_value = "ucsb2021")]
+    pub robot: String,
+    /// Draw the data with the fitted model (the paper's figure), .svg or .png.
+    #[arg(long, value_name = "FIG")]
+    pub plot: Option<PathBuf>,
+    /// Draw the residuals, .svg or .png.
+    #[arg(long, value_name = "FIG")]
+    pub residuals: Option<PathBuf>,
+    /// Write the robot (`--robot`) with the fitted values to this robot file.
+    #[arg(long = "write-robot", value_name = "FILE")]
+    pub write_robot: Option<PathBuf>,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+/// `vine fit`.
+#[derive(Subcommand, Debug)]
+pub enum FitCommand {
+    /// Wrinkle offset K (and tendon offset r with --fit-r) of
+    /// T = pi r^2 P / 2 - K from pressure_kPa,angle_deg,tension_N; tests
+    /// whether tension depends on the bend angle.
+    Wrinkle {
+        #[command(flatten)]
+        common: FitCommon,
+        /// Fit the tendon offset r as well (needs two or more pressures).
+        #[arg(long = "fit-r")]
+        fit_r: bool,
+    },
+    /// Friction mu and C on straight guides and the curvature derating beta
+    /// from pressure_kPa,curvature_per_m,force_per_length_N_per_cm.
+    Friction {
+        #[command(flatten)]
+        common: FitCommon,
+    },
+    /// Growth threshold P_g and gain G of v = G (P - P_g) from
+    /// pressure_kPa,rate_mm_per_s.
+    Growth {
+        #[command(flatten)]
+        common: FitCommon,
+    },
+    /// Piecewise-constant-curvature segments fitted to tracked markers
+    /// (frame,x_mm,y_mm in the robot's base frame, base first); tip error
+    /// and RMS distance; with --plan, the tracked shape against the plan's.
+    Shape {
+        /// The markers (CSV).
+        data: PathBuf,
+        /// Segments to fit: a count, or `auto` (1 to --max-segments, by BIC).
+        #[arg(long, default_value = "auto")]
+        segments: String,
+        /// Most segments `--segments auto` tries.
+        #[arg(long = "max-segments", default_value_t = 4)]
+        max_segments: usize,
+        /// Compare with this plan's final shape (`vine plan --json FILE`).
+        #[arg(long)]
+        plan: Option<PathBuf>,
+        /// Robot of the plan (its tendon offset turns the plan's tendon
+        /// displacements into arcs).
+        #[arg(long, default_value = "ucsb2021")]
+        robot: String,
+        /// Draw the markers with the fit (and the plan), .svg or .png (the
+        /// last frame).
+        #[arg(long, value_name = "FIG")]
+        plot: Option<PathBuf>,
+        #[command(flatten)]
+        json: JsonArg,
+    },
+}
+
+/// `vine data`.
+#[derive(Subcommand, Debug)]
+pub enum DataCommand {
+    /// Generate synthetic measurements of a kind (wrinkle, friction, growth,
+    /// shape) from the models, with the noise stated in the file's header.
+    Synth {
+        /// wrinkle, friction, growth or shape.
+        kind: String,
+        /// Seed of the noise (the same seed gives the same file).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Robot whose constants are the true values.
+        #[arg(long, default_value = "ucsb2021")]
+        robot: String,
+        /// Write to this file instead of stdout.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 /// Where the robot is.
@@ -380,6 +483,9 @@ pub enum BenchWhat {
     /// The device stack: the simulated robot's speed against real time, and
     /// the command round trip over a pseudo-terminal.
     Device,
+    /// The calibration fits on the synthetic example data, against reading
+    /// the same file.
+    Fit,
 }
 
 /// Where JSON goes: `--json` alone prints it instead of the table; `--json

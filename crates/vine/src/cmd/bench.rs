@@ -340,6 +340,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         BenchWhat::Workspace => workspace(a),
         BenchWhat::Plan => plan(a),
         BenchWhat::Device => device(a),
+        BenchWhat::Fit => fit(a),
     }
 }
 
@@ -887,5 +888,89 @@ fn device(a: BenchArgs) -> Result<()> {
             sig3(report.telemetry_p99_ms),
         ]);
         format!("device stack ({runs} runs of the plan; {n} round trips)\n{}\n{}", t.render(), r.render())
+    })
+}
+
+#[derive(Serialize)]
+struct FitRow {
+    fit: String,
+    rows: usize,
+    repeats: usize,
+    median_us: f64,
+    read_median_us: f64,
+    fit_over_read: f64,
+}
+
+/// The calibration fits on `vine data synth KIND --seed 1` (the shipped
+/// examples), each timed as the median of `runs` batches; the baseline is
+/// parsing the same CSV text, the part every fit must do anyway.
+fn fit(a: BenchArgs) -> Result<()> {
+    use vine_calib::data::{Kind, parse};
+    use vine_calib::{friction, growth, shape, synth, wrinkle};
+    let robot = RobotParams::ucsb2021();
+    let runs = if a.quick { 1 } else { a.runs.max(1) };
+    let repeats = if a.quick { 2 } else { 50 };
+    let cases: Vec<(&str, Kind, String)> = vec![
+        ("wrinkle: K (r given)", Kind::Wrinkle, synth::wrinkle(&robot, 1).csv()),
+        ("wrinkle: K and r (--fit-r)", Kind::Wrinkle, synth::wrinkle(&robot, 1).csv()),
+        ("friction: mu, C; beta in two forms", Kind::Friction, synth::friction(&robot, 1).csv()),
+        ("growth: P_g and G", Kind::Growth, synth::growth(&robot, 1).csv()),
+        ("shape: 1 to 4 segments by BIC", Kind::Shape, synth::shape(1).csv()),
+    ];
+    let mut rows = Vec::new();
+    for (i, (name, kind, text)) in cases.iter().enumerate() {
+        let table = parse(text, "bench.csv", *kind)?;
+        let once = |t: &vine_calib::data::Table| -> Result<()> {
+            match i {
+                0 | 1 => drop(wrinkle::fit(&wrinkle::points(t), robot.tendon_offset, i == 1)?),
+                2 => drop(friction::fit(&friction::points(t), robot.locking_body_diameter)?),
+                3 => drop(growth::fit(&growth::points(t))?),
+                _ => {
+                    let m: Vec<vine_model::Point2> =
+                        t.rows.iter().map(|r| vine_model::Point2 { x: r.values[1], y: r.values[2] }).collect();
+                    drop(shape::fit_shape(&m, shape::Segments::Auto { max: 4 })?)
+                }
+            }
+            Ok(())
+        };
+        let (mut fits, mut reads) = (Vec::new(), Vec::new());
+        for _ in 0..runs {
+            let t = Instant::now();
+            for _ in 0..repeats {
+                std::hint::black_box(parse(std::hint::black_box(text), "bench.csv", *kind)?);
+            }
+            reads.push(t.elapsed().as_secs_f64() * 1e6 / repeats as f64);
+            let t = Instant::now();
+            for _ in 0..repeats {
+                once(std::hint::black_box(&table))?;
+            }
+            fits.push(t.elapsed().as_secs_f64() * 1e6 / repeats as f64);
+        }
+        let (f, r) = (median(&mut fits), median(&mut reads));
+        rows.push(FitRow {
+            fit: name.to_string(),
+            rows: table.rows.len(),
+            repeats,
+            median_us: f,
+            read_median_us: r,
+            fit_over_read: f / r,
+        });
+    }
+    emit(&a.json, &rows, || {
+        let mut t =
+            Table::new(&["fit (synthetic example, seed 1)", "rows", "fit us", "read us", "fit / read"]).left(&[0]);
+        for r in &rows {
+            t.row(vec![
+                r.fit.clone(),
+                r.rows.to_string(),
+                sig3(r.median_us),
+                sig3(r.read_median_us),
+                sig3(r.fit_over_read),
+            ]);
+        }
+        format!(
+            "calibration fits (median of {runs} batches of {repeats}; baseline: reading the same CSV text)\n{}",
+            t.render()
+        )
     })
 }

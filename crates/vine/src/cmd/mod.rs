@@ -5,6 +5,7 @@ mod bench;
 mod demo;
 mod device;
 mod export;
+mod fit;
 pub use export::Export;
 mod fk;
 mod hold;
@@ -36,6 +37,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Jog(a) => device::jog(a),
         Command::Estop(a) => device::estop(a),
         Command::Log(c) => device::log(c),
+        Command::Fit(c) => fit::run(c),
+        Command::Data(c) => fit::data(c),
     }
 }
 
@@ -61,4 +64,21 @@ pub fn load_scene(spec: &str) -> Result<(vine_model::Scene, vine_config::Source)
 /// Print a warning on stderr (one line, said once).
 pub fn warn(message: &str) {
     eprintln!("warning: {message}");
+}
+
+/// The UTC date and time now: (year, month, day, hour, minute, second).
+pub fn utc_now() -> (i64, i64, i64, u64, u64, u64) {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    (y, m, d, rem / 3600, rem % 3600 / 60, rem % 60)
 }

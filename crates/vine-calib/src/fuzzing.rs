@@ -1,0 +1,79 @@
+//! The measurement reader's and the fits' contract, as a check shared by
+//! the fuzz target (`fuzz/fuzz_targets/measurement_file.rs`) and the
+//! generated-corpus test (`tests/fuzz_corpus.rs`). Not part of the API.
+//!
+//! On any input: reading never panics; an error's `Display` is exactly one
+//! non-empty line; an accepted file has finite values only; and a fit of an
+//! accepted file never panics, fails with a one-line error, or gives finite
+//! estimates.
+
+use crate::data::{Kind, parse};
+use crate::{friction, growth, shape, wrinkle};
+
+/// The origin the checker passes to the reader.
+pub const ORIGIN: &str = "fuzz.csv";
+
+fn one_line(what: &str, msg: &str) {
+    assert!(!msg.is_empty(), "{what}: empty error");
+    assert!(!msg.contains('\n'), "{what}: multi-line error: {msg:?}");
+}
+
+fn finite(what: &str, v: f64) {
+    assert!(v.is_finite(), "{what}: non-finite value {v}");
+}
+
+/// Read `text` as the kind `selector % 4` picks, then fit it.
+pub fn measurement(selector: u8, text: &str) {
+    let kind = Kind::ALL[selector as usize % Kind::ALL.len()];
+    let table = match parse(text, ORIGIN, kind) {
+        Ok(t) => t,
+        Err(e) => return one_line("reader", &e.to_string()),
+    };
+    for r in &table.rows {
+        for v in &r.values {
+            finite("reader", *v);
+        }
+    }
+    // Fits are for small files here: a fuzzer's inputs are small, and the
+    // corpus test keeps them so.
+    match kind {
+        Kind::Wrinkle => match wrinkle::fit(&wrinkle::points(&table), 0.016, selector & 4 != 0) {
+            Ok(f) => {
+                finite("wrinkle K", f.offset.value);
+                finite("wrinkle K stderr", f.offset.stderr);
+            }
+            Err(e) => one_line("wrinkle fit", &e.to_string()),
+        },
+        Kind::Friction => match friction::fit(&friction::points(&table), 0.011) {
+            Ok(f) => {
+                finite("friction mu", f.mu.value);
+                finite("friction C", f.c.value);
+                for c in &f.curvature {
+                    finite("friction beta", c.beta.value);
+                }
+            }
+            Err(e) => one_line("friction fit", &e.to_string()),
+        },
+        Kind::Growth => match growth::fit(&growth::points(&table)) {
+            Ok(f) => {
+                finite("growth P_g", f.threshold.value);
+                finite("growth G", f.gain.value);
+            }
+            Err(e) => one_line("growth fit", &e.to_string()),
+        },
+        Kind::Shape => {
+            let markers: Vec<vine_model::Point2> =
+                table.rows.iter().map(|r| vine_model::Point2 { x: r.values[1], y: r.values[2] }).collect();
+            match shape::fit_shape(&markers, shape::Segments::Auto { max: 3 }) {
+                Ok(f) => {
+                    finite("shape rms", f.rms);
+                    for a in &f.arcs {
+                        finite("shape bend", a.bend);
+                        finite("shape length", a.length);
+                    }
+                }
+                Err(e) => one_line("shape fit", &e.to_string()),
+            }
+        }
+    }
+}

@@ -1,0 +1,60 @@
+//! Calibration: fit vine's models to a lab's own measurements.
+//!
+//! - [`wrinkle`]: the wrinkle offset K (and the tendon offset r) of
+//!   T = pi r^2 P / 2 - K, with a test of the paper's claim that tension
+//!   does not depend on the bend angle;
+//! - [`friction`]: mu and C of the locking friction on straight guides, and
+//!   the curvature derating g(kappa) (two forms, chosen by AIC);
+//! - [`growth`]: the threshold pressure P_g and gain G of the growth law;
+//! - [`shape`]: piecewise-constant-curvature segments fitted to tracked
+//!   markers, and the comparison of a tracked shape with a prediction;
+//! - [`data`]: the CSV files (units in the header) and [`synth`]: sample
+//!   data generated from the models with stated noise.
+//!
+//! Every fit gives estimates with standard errors and 95 % intervals
+//! ([`stats::Estimate`]), R^2 and residuals, and refuses data that cannot
+//! identify a parameter. Values are SI throughout; the files and the
+//! reports use people's units.
+
+pub mod data;
+pub mod friction;
+#[doc(hidden)]
+pub mod fuzzing;
+pub mod growth;
+pub mod shape;
+pub mod stats;
+pub mod synth;
+pub mod wrinkle;
+
+pub use stats::Estimate;
+
+/// Why a fit could not be made. Display is one line.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum FitError {
+    /// No more points than parameters: no error estimate is possible.
+    #[error("{points} data points cannot fit {parameters} parameters ({names}) with an error estimate; at least {} are needed", parameters + 1)]
+    TooFewPoints {
+        /// Points given.
+        points: usize,
+        /// Parameters fitted.
+        parameters: usize,
+        /// Their names.
+        names: String,
+    },
+    /// The data do not determine a parameter.
+    #[error("the data cannot identify {names}: {why}")]
+    NotIdentifiable {
+        /// The parameters involved.
+        names: String,
+        /// Why (one clause).
+        why: String,
+    },
+    /// The nonlinear solver did not converge.
+    #[error("the fit of {names} did not converge ({why})")]
+    NoConvergence {
+        /// The parameters fitted.
+        names: String,
+        /// The solver's reason.
+        why: String,
+    },
+}

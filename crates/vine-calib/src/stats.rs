@@ -1,0 +1,335 @@
+//! Least squares with honest uncertainty: linear fits by SVD, nonlinear fits
+//! by Levenberg-Marquardt, and for both the parameter covariance
+//! sigma^2 (J^T J)^-1 with sigma^2 = SSR / (n - p), standard errors and
+//! Student-t 95 % intervals.
+//!
+//! Identifiability is checked, not assumed: a design whose columns are
+//! (nearly) collinear after scaling each to unit length is refused with the
+//! names of the parameters involved, and a fit with no residual degrees of
+//! freedom is refused (it would have no error estimate).
+
+use nalgebra::{DMatrix, DVector, Dyn, Owned, U1, VecStorage};
+use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+use crate::FitError;
+
+/// Singular values below this fraction of the largest (columns scaled to
+/// unit length) mean the parameters cannot be told apart.
+pub const COLLINEAR: f64 = 1e-8;
+
+/// One fitted parameter: estimate, standard error and 95 % interval (SI).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Estimate {
+    /// The estimate.
+    pub value: f64,
+    /// Its standard error.
+    pub stderr: f64,
+    /// The two-sided 95 % interval, value -/+ t(0.975, dof) stderr.
+    pub ci95: [f64; 2],
+}
+
+impl Estimate {
+    /// An estimate with a Student-t interval on `dof` degrees of freedom.
+    pub fn new(value: f64, stderr: f64, dof: usize) -> Self {
+        let half = t975(dof) * stderr;
+        Estimate { value, stderr, ci95: [value - half, value + half] }
+    }
+
+    /// The same estimate scaled by `k` (a unit change; k may be negative).
+    pub fn scaled(self, k: f64) -> Self {
+        let [a, b] = self.ci95;
+        let (lo, hi) = if k >= 0.0 { (a * k, b * k) } else { (b * k, a * k) };
+        Estimate { value: self.value * k, stderr: self.stderr * k.abs(), ci95: [lo, hi] }
+    }
+
+    /// Whether `truth` lies in the 95 % interval.
+    pub fn covers(&self, truth: f64) -> bool {
+        self.ci95[0] <= truth && truth <= self.ci95[1]
+    }
+}
+
+/// The 97.5 % quantile of Student's t on `dof` degrees of freedom
+/// (infinite for none).
+pub fn t975(dof: usize) -> f64 {
+    t_quantile(0.975, dof)
+}
+
+/// The `p` quantile of Student's t on `dof` degrees of freedom.
+pub fn t_quantile(p: f64, dof: usize) -> f64 {
+    if dof == 0 {
+        return f64::INFINITY;
+    }
+    StudentsT::new(0.0, 1.0, dof as f64).map_or(f64::INFINITY, |t| t.inverse_cdf(p))
+}
+
+/// Two-sided p-value of a t statistic on `dof` degrees of freedom.
+pub fn t_p_value(t: f64, dof: usize) -> f64 {
+    if dof == 0 || !t.is_finite() {
+        return if t.is_finite() { 1.0 } else { 0.0 };
+    }
+    StudentsT::new(0.0, 1.0, dof as f64).map_or(1.0, |d| 2.0 * (1.0 - d.cdf(t.abs())))
+}
+
+/// A least-squares fit: coefficients, covariance and residuals.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Fit {
+    /// The fitted coefficients, in the order of the design's columns.
+    pub coef: Vec<f64>,
+    /// Their covariance sigma^2 (J^T J)^-1.
+    pub cov: DMatrix<f64>,
+    /// Residual variance SSR / dof.
+    pub sigma2: f64,
+    /// Residual degrees of freedom n - p.
+    pub dof: usize,
+    /// Residuals, observed minus fitted, in data order.
+    pub residuals: Vec<f64>,
+    /// Coefficient of determination 1 - SSR / SST (SST about the mean of
+    /// the observations).
+    pub r_squared: f64,
+}
+
+impl Fit {
+    /// Coefficient `i` as an estimate.
+    pub fn estimate(&self, i: usize) -> Estimate {
+        Estimate::new(self.coef[i], self.cov[(i, i)].max(0.0).sqrt(), self.dof)
+    }
+
+    /// Root-mean-square residual sqrt(SSR / n).
+    pub fn rms(&self) -> f64 {
+        rms(&self.residuals)
+    }
+}
+
+/// sqrt(mean(r^2)); 0 for none.
+pub fn rms(r: &[f64]) -> f64 {
+    if r.is_empty() { 0.0 } else { (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt() }
+}
+
+fn r_squared(y: &[f64], residuals: &[f64]) -> f64 {
+    let mean = y.iter().sum::<f64>() / y.len() as f64;
+    let sst: f64 = y.iter().map(|v| (v - mean) * (v - mean)).sum();
+    let ssr: f64 = residuals.iter().map(|r| r * r).sum();
+    if sst > 0.0 {
+        1.0 - ssr / sst
+    } else if ssr == 0.0 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// Checks shared by both fits: enough points, and columns that can be told
+/// apart. Returns (J^T J)^-1 computed from the SVD of the column-scaled J.
+fn inverse_normal(j: &DMatrix<f64>, names: &[&str]) -> Result<DMatrix<f64>, FitError> {
+    let (n, p) = j.shape();
+    if n <= p {
+        return Err(FitError::TooFewPoints { points: n, parameters: p, names: names.join(", ") });
+    }
+    let scale: Vec<f64> = (0..p).map(|c| j.column(c).norm()).collect();
+    if let Some(c) = scale.iter().position(|s| !s.is_finite() || *s <= 0.0) {
+        return Err(FitError::NotIdentifiable {
+            names: names[c].to_string(),
+            why: "the data do not depend on it (its column is zero)".into(),
+        });
+    }
+    let mut scaled = j.clone();
+    for (c, s) in scale.iter().enumerate() {
+        scaled.column_mut(c).scale_mut(1.0 / s);
+    }
+    let svd = scaled.svd(false, true);
+    let v_t = svd.v_t.as_ref().expect("V^T was asked for");
+    let smax = svd.singular_values.max();
+    let smin = svd.singular_values.min();
+    if smin.is_nan() || smin <= COLLINEAR * smax {
+        // The right singular vector of the smallest singular value names
+        // the parameters that move together.
+        let k = svd.singular_values.imin();
+        let row = v_t.row(k);
+        let involved: Vec<&str> = (0..p).filter(|&c| row[c].abs() > 0.1).map(|c| names[c]).collect();
+        return Err(FitError::NotIdentifiable {
+            names: involved.join(" and "),
+            why: format!(
+                "the data cannot tell them apart (columns collinear: condition number {:.1e})",
+                smax / smin.max(f64::MIN_POSITIVE)
+            ),
+        });
+    }
+    // (D^-1 S^T S D^-1)^-1 with J = U S V^T D: V S^-2 V^T, unscaled by D.
+    let mut inv = DMatrix::zeros(p, p);
+    for a in 0..p {
+        for b in 0..p {
+            let mut s = 0.0;
+            for k in 0..p {
+                s += v_t[(k, a)] * v_t[(k, b)] / (svd.singular_values[k] * svd.singular_values[k]);
+            }
+            inv[(a, b)] = s / (scale[a] * scale[b]);
+        }
+    }
+    Ok(inv)
+}
+
+fn finish(coef: Vec<f64>, j: &DMatrix<f64>, inv: DMatrix<f64>, y: &[f64], residuals: Vec<f64>) -> Fit {
+    let (n, p) = j.shape();
+    let dof = n - p;
+    let ssr: f64 = residuals.iter().map(|r| r * r).sum();
+    let sigma2 = ssr / dof as f64;
+    Fit { coef, cov: inv * sigma2, sigma2, dof, r_squared: r_squared(y, &residuals), residuals }
+}
+
+/// Ordinary least squares y ~ X b. `names` label the columns in errors.
+pub fn linear(x: &DMatrix<f64>, y: &[f64], names: &[&str]) -> Result<Fit, FitError> {
+    assert_eq!(x.nrows(), y.len(), "one observation per design row");
+    assert_eq!(x.ncols(), names.len(), "one name per column");
+    let inv = inverse_normal(x, names)?;
+    let yv = DVector::from_column_slice(y);
+    let b = &inv * (x.transpose() * &yv);
+    let fitted = x * &b;
+    let residuals: Vec<f64> = (0..y.len()).map(|i| y[i] - fitted[i]).collect();
+    Ok(finish(b.iter().copied().collect(), x, inv, y, residuals))
+}
+
+/// A nonlinear least-squares model: residuals observed - model(p) and
+/// their Jacobian with respect to the parameters (n x p; the derivative of
+/// the *model*, so of -residual).
+pub trait Model {
+    /// Parameter names, for messages.
+    fn names(&self) -> Vec<&'static str>;
+    /// Observations.
+    fn observed(&self) -> &[f64];
+    /// Model values at `p`.
+    fn predict(&self, p: &[f64]) -> Vec<f64>;
+    /// d predict / d p (n x p).
+    fn jacobian(&self, p: &[f64]) -> DMatrix<f64>;
+}
+
+struct Problem<'a, M: Model> {
+    model: &'a M,
+    p: DVector<f64>,
+}
+
+impl<M: Model> levenberg_marquardt::LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, M> {
+    type ResidualStorage = VecStorage<f64, Dyn, U1>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.p.copy_from(x);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.p.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let pred = self.model.predict(self.p.as_slice());
+        let r: Vec<f64> = self.model.observed().iter().zip(&pred).map(|(y, m)| m - y).collect();
+        r.iter().all(|v| v.is_finite()).then(|| DVector::from_vec(r))
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let j = self.model.jacobian(self.p.as_slice());
+        j.iter().all(|v| v.is_finite()).then_some(j)
+    }
+}
+
+/// Fit `model` from the start `p0` by Levenberg-Marquardt, then the
+/// covariance from the Jacobian at the solution.
+pub fn nonlinear<M: Model>(model: &M, p0: &[f64]) -> Result<Fit, FitError> {
+    let names = model.names();
+    let n = model.observed().len();
+    if n <= p0.len() {
+        return Err(FitError::TooFewPoints { points: n, parameters: p0.len(), names: names.join(", ") });
+    }
+    let problem = Problem { model, p: DVector::from_column_slice(p0) };
+    let (solved, report) = levenberg_marquardt::LevenbergMarquardt::new()
+        .with_xtol(1e-12)
+        .with_ftol(1e-14)
+        .with_gtol(1e-14)
+        .minimize(problem);
+    if !report.termination.was_successful() {
+        return Err(FitError::NoConvergence { names: names.join(", "), why: format!("{:?}", report.termination) });
+    }
+    let p: Vec<f64> = solved.p.iter().copied().collect();
+    let j = model.jacobian(&p);
+    let inv = inverse_normal(&j, &names)?;
+    let pred = model.predict(&p);
+    let y = model.observed();
+    let residuals: Vec<f64> = y.iter().zip(&pred).map(|(y, m)| y - m).collect();
+    Ok(finish(p, &j, inv, y, residuals))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn t_quantiles_match_tables() {
+        // Standard table values.
+        assert!((t975(1) - 12.706).abs() < 1e-3);
+        assert!((t975(10) - 2.228).abs() < 1e-3);
+        assert!((t975(1000) - 1.962).abs() < 1e-3);
+        assert!(t975(0).is_infinite());
+        assert!((t_p_value(2.228, 10) - 0.05).abs() < 1e-3);
+    }
+
+    /// y = 1 + 2x on x = 0, 1, 2, 3 with residuals +-0.1 worked by hand:
+    /// y = [1.1, 2.9, 5.1, 6.9]; xbar 1.5, ybar 4, Sxx 5, Sxy 9.8, so
+    /// slope 1.96, intercept 1.06; residuals [0.04, -0.12, 0.12, -0.04],
+    /// SSR 0.032, sigma^2 0.016, se(slope) = sqrt(0.016 / 5).
+    #[test]
+    fn hand_computed_line() {
+        let x = DMatrix::from_row_slice(4, 2, &[1.0, 0.0, 1.0, 1.0, 1.0, 2.0, 1.0, 3.0]);
+        let f = linear(&x, &[1.1, 2.9, 5.1, 6.9], &["a", "b"]).unwrap();
+        assert!((f.coef[0] - 1.06).abs() < 1e-12, "{:?}", f.coef);
+        assert!((f.coef[1] - 1.96).abs() < 1e-12);
+        assert!((f.sigma2 - 0.016).abs() < 1e-12);
+        assert!((f.estimate(1).stderr - (0.016f64 / 5.0).sqrt()).abs() < 1e-12);
+        // se(intercept)^2 = sigma^2 (1/n + xbar^2 / Sxx).
+        assert!((f.estimate(0).stderr - (0.016f64 * (0.25 + 2.25 / 5.0)).sqrt()).abs() < 1e-12);
+        assert_eq!(f.dof, 2);
+    }
+
+    #[test]
+    fn collinear_columns_are_named() {
+        let x = DMatrix::from_row_slice(3, 2, &[1.0, 2.0, 2.0, 4.0, 3.0, 6.0]);
+        let e = linear(&x, &[1.0, 2.0, 3.0], &["mu", "C"]).unwrap_err();
+        assert!(e.to_string().contains("mu and C"), "{e}");
+    }
+
+    #[test]
+    fn too_few_points_is_refused() {
+        let x = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 1.0, 1.0]);
+        assert!(matches!(linear(&x, &[1.0, 2.0], &["a", "b"]), Err(FitError::TooFewPoints { .. })));
+    }
+
+    struct Exp {
+        x: Vec<f64>,
+        y: Vec<f64>,
+    }
+    impl Model for Exp {
+        fn names(&self) -> Vec<&'static str> {
+            vec!["a", "k"]
+        }
+        fn observed(&self) -> &[f64] {
+            &self.y
+        }
+        fn predict(&self, p: &[f64]) -> Vec<f64> {
+            self.x.iter().map(|x| p[0] * (-p[1] * x).exp()).collect()
+        }
+        fn jacobian(&self, p: &[f64]) -> DMatrix<f64> {
+            DMatrix::from_fn(self.x.len(), 2, |i, c| {
+                let e = (-p[1] * self.x[i]).exp();
+                if c == 0 { e } else { -p[0] * self.x[i] * e }
+            })
+        }
+    }
+
+    #[test]
+    fn nonlinear_recovers_noise_free_parameters() {
+        let x: Vec<f64> = (0..10).map(|i| i as f64 * 0.3).collect();
+        let y = x.iter().map(|x| 2.5 * (-0.7 * x).exp()).collect();
+        let f = nonlinear(&Exp { x, y }, &[1.0, 0.1]).unwrap();
+        assert!((f.coef[0] - 2.5).abs() < 1e-9 && (f.coef[1] - 0.7).abs() < 1e-9, "{:?}", f.coef);
+    }
+}
