@@ -205,8 +205,10 @@ pub struct SimDeviceArgs {
     /// Robot the simulated plant is built for.
     #[arg(long, default_value = "ucsb2021")]
     pub robot: String,
-    /// Device time per wall time (1 = real time; at most 4, so that a host's
-    /// heartbeats keep inside the 100 ms watchdog).
+    /// Device time per wall time (1 = real time; at most 2, so that a host's
+    /// heartbeats (every 25 ms) and the resend of a waiting command (after
+    /// 40 ms) stay inside the 100 ms watchdog in device time: at 3x a resend
+    /// comes 120 ms of device time late and the watchdog latches).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
 }

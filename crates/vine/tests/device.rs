@@ -19,13 +19,8 @@ struct SimDevice {
 
 impl SimDevice {
     fn start() -> Self {
-        Self::start_at("1")
-    }
-
-    /// At `speed` times real time.
-    fn start_at(speed: &str) -> Self {
         let mut child = Command::new(vine())
-            .args(["sim-device", "--pty", "--speed", speed])
+            .args(["sim-device", "--pty", "--speed", "1"])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -209,8 +204,12 @@ fn a_locking_plan_in_the_overhead_scene_runs_over_a_pseudo_terminal() {
         ],
     );
     assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
-    // Three times real time: the plan's 36 s of device time in about 12 s.
-    let dev = SimDevice::start_at("3");
+    // Real time, as the firmware is built for: faster than real time, the
+    // device's 100 ms watchdog shrinks in wall time (33 ms at 3x) below the
+    // host's 40 ms resend of a waiting command, and a loaded machine
+    // latched a watchdog fault mid-plan. The plan's 36 s of device time
+    // take 36 s.
+    let dev = SimDevice::start();
     let o = run(&dir, &["run", "plan.json", "--device", &dev.device(), "--log", "run.mcap", "-q"]);
     assert!(o.status.success(), "vine run failed: {}", String::from_utf8_lossy(&o.stderr));
     let (x, y, phi) = dev.stop();

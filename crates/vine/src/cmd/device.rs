@@ -114,8 +114,8 @@ pub fn sim_device(a: SimDeviceArgs) -> Result<()> {
     if !a.pty {
         bail!("sim-device: --pty is the only transport");
     }
-    if !(a.speed.is_finite() && (0.01..=4.0).contains(&a.speed)) {
-        bail!("speed {}: allowed 0.01 to 4 (device time per wall time)", a.speed);
+    if !(a.speed.is_finite() && (0.01..=2.0).contains(&a.speed)) {
+        bail!("--speed {}: allowed 0.01 to 2 (device time per wall time)", a.speed);
     }
     catch_interrupts();
     let (robot, _) = super::load_robot(&a.robot)?;
