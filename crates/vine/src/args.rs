@@ -467,8 +467,10 @@ pub struct BenchArgs {
     /// Timed runs per case (the median is reported).
     #[arg(long, default_value_t = 7)]
     pub runs: usize,
-    /// Small grids and one run: checks that every case runs (the tests use
-    /// it); its figures are not comparable with the targets, which it omits.
+    /// Small grids and one run: checks that every case but the k = 3
+    /// propagation runs (the tests use it), with short plain-loop
+    /// baselines; its figures are not comparable with the targets, which it
+    /// omits.
     #[arg(long)]
     pub quick: bool,
     #[command(flatten)]

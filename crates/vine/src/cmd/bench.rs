@@ -265,8 +265,9 @@ fn median(v: &mut [f64]) -> f64 {
 /// first samples of the same case.
 fn baseline(p: &Problem) -> f64 {
     // The plain loop tests every obstacle at every point: fewer samples in
-    // cluttered scenes keep its timing short.
-    let limit = (300_000 / (p.scene.obstacles.len() as u64 / 4).max(1)).max(1000);
+    // cluttered scenes keep its timing short; --quick times a tenth.
+    let full = if QUICK.load(std::sync::atomic::Ordering::Relaxed) { 30_000 } else { 300_000 };
+    let limit = (full / (p.scene.obstacles.len() as u64 / 4).max(1)).max(1000);
     let t = Instant::now();
     let m = reference_run(p, limit);
     m.samples as f64 / t.elapsed().as_secs_f64()
@@ -577,7 +578,12 @@ fn refusals(robot: &RobotParams, opts: &vine_plan::PlanOptions, runs: usize, qui
     Ok(rows)
 }
 
+/// Whether `vine bench` runs `--quick` (its plain-loop baselines then time
+/// fewer samples).
+static QUICK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 fn workspace(a: BenchArgs) -> Result<()> {
+    QUICK.store(a.quick, std::sync::atomic::Ordering::Relaxed);
     let robot = RobotParams::ucsb2021();
     let (runs, q) = if a.quick { (1, 4) } else { (a.runs.max(1), 1) };
     // --quick: a quarter of each grid dimension and no targets.
@@ -615,14 +621,17 @@ fn workspace(a: BenchArgs) -> Result<()> {
                 cells_ratio: d.cells as f64 / ec as f64,
             });
         }
-        for k in [2, 3] {
-            let spec = WorkspaceSpec { locks: k, method: Method::Propagate, ..k1.clone() };
+        // --quick checks k = 2 only (k = 3 alone took most of a minute).
+        for k in if a.quick { &[2][..] } else { &[2, 3][..] } {
+            let spec = WorkspaceSpec { locks: *k, method: Method::Propagate, ..k1.clone() };
             rows.push(bench_case(&robot, scene, spec, 1, target(30.0))?);
         }
     }
     // The target: self-collision costs at most twice the time.
-    let self_collision_cost = self_cost(&robot, &k1, runs.max(3), target(2.0))?;
-    let scatter_limit = scatter(&robot, &k1, runs.max(3), &self_collision_cost, target(1.5))?;
+    // Ratios need a few alternating runs; --quick only checks they run.
+    let paired = if a.quick { 1 } else { runs.max(3) };
+    let self_collision_cost = self_cost(&robot, &k1, paired, target(2.0))?;
+    let scatter_limit = scatter(&robot, &k1, paired, &self_collision_cost, target(1.5))?;
     // The targets that are ratios to the free-space one-lock time.
     let row = |scene: &str| rows.iter().find(|r| r.scene == scene && r.locks == 1).map(|r| r.median_s);
     let free_label = format!("free k = 1, nl {}, nc {}", k1.nl, k1.nc);
@@ -636,7 +645,7 @@ fn workspace(a: BenchArgs) -> Result<()> {
         // "Roughly flat": no hard limit, the figure is reported.
         ratios.push(Ratio::new("clutter1000 k = 1 time".into(), a, "clutter10 k = 1".into(), b, "s", None));
     }
-    ratios.extend(fine_cells(&robot, &k1, runs.max(3), target(1.5))?);
+    ratios.extend(fine_cells(&robot, &k1, paired, target(1.5))?);
     // Memory of six locks on the default propagation grid (the estimate
     // checked before a run allocates), against 1 GiB.
     let k6 = WorkspaceSpec { locks: 6, method: Method::Propagate, ..Default::default() };

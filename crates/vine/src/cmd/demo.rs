@@ -31,7 +31,10 @@ struct Case {
 }
 
 fn run_one(robot: &RobotParams, robot_source: &str, scene: &Scene, locks: u32, auto: bool, bar: &Bar) -> Result<Case> {
-    let rep = !scene.obstacles.is_empty();
+    // The scene figures draw the non-locking run's representative; the
+    // locking body is chosen from both maps afterwards (`locking_body`), so
+    // the one-lock runs, the longest, keep no representative of their own.
+    let rep = !scene.obstacles.is_empty() && locks == 0;
     let opts = RunOptions { parallel: true, representative: rep, progress: Some(bar), ..Default::default() };
     let (computed, report) = run_case(
         Named { value: robot, source: robot_source.to_string() },

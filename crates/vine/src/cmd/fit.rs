@@ -600,10 +600,21 @@ fn fit_shape(
             None => frames.push((f, vec![p])),
         }
     }
+    // Frames are independent: fitted in parallel, reported in file order
+    // (the first failing frame's error, in that order, is the one shown).
+    let fits: Vec<Result<shape::ShapeFit>> = {
+        use rayon::prelude::*;
+        frames
+            .par_iter()
+            .map(|(frame, markers)| {
+                shape::fit_shape(markers, choice).with_context(|| format!("{} frame {frame}", t.origin))
+            })
+            .collect()
+    };
     let mut reports = Vec::new();
     let mut last_fit = None;
-    for (frame, markers) in &frames {
-        let fit = shape::fit_shape(markers, choice).with_context(|| format!("{} frame {frame}", t.origin))?;
+    for ((frame, markers), fit) in frames.iter().zip(fits) {
+        let fit = fit?;
         let cmp = predicted.as_ref().map(|arcs| shape::compare(markers, arcs));
         reports.push(FrameReport {
             frame: *frame,
