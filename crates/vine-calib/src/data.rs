@@ -215,7 +215,8 @@ struct Layout {
     width: usize,
 }
 
-fn layout(kind: Kind, header: &csv::StringRecord, origin: &str, line: u64) -> Result<Layout, DataError> {
+/// The header line: where each of the kind's columns is and its factor to SI.
+fn read_header(kind: Kind, header: &csv::StringRecord, origin: &str, line: u64) -> Result<Layout, DataError> {
     let specs = kind.columns();
     let at = |column: Option<String>, message: String| DataError::At { origin: origin.into(), line, column, message };
     let mut cols: Vec<Option<(usize, f64)>> = vec![None; specs.len()];
@@ -318,7 +319,7 @@ pub fn parse(text: &str, origin: &str, kind: Kind) -> Result<Table, DataError> {
         }
         let line = physical(record.position());
         let Some(lay) = layout.as_ref() else {
-            let l = layout_checked(kind, &record, origin, line)?;
+            let l = read_header(kind, &record, origin, line)?;
             headers = l.cols.iter().map(|c| c.map(|(i, _)| record[i].trim().to_string())).collect();
             layout = Some(l);
             continue;
@@ -380,10 +381,6 @@ pub fn parse(text: &str, origin: &str, kind: Kind) -> Result<Table, DataError> {
         return Err(DataError::File { origin: origin.into(), message: "has a header but no data rows".into() });
     }
     Ok(Table { kind, origin: origin.into(), headers, comments, rows })
-}
-
-fn layout_checked(kind: Kind, header: &csv::StringRecord, origin: &str, line: u64) -> Result<Layout, DataError> {
-    layout(kind, header, origin, line)
 }
 
 /// Write a table of `kind` in vine's own units (the kind's header), with

@@ -27,8 +27,7 @@
 use nalgebra::DMatrix;
 use serde::Serialize;
 
-use crate::stats::{Estimate, Fit, Model, linear, nonlinear};
-use crate::wrinkle::distinct;
+use crate::stats::{Estimate, Fit, Model, distinct, linear, nonlinear};
 use crate::{FitError, data};
 
 /// One measurement (SI): locking pressure (Pa), guide curvature (1/m),
@@ -215,8 +214,7 @@ pub fn fit(points: &[Point], body_diameter: f64) -> Result<FrictionFit, FitError
     let y: Vec<f64> = straight.iter().map(|(_, p)| p.force_per_length / area).collect();
     let f = linear(&x, &y, &["locking.friction_mu", "locking.friction_c"])?;
     // Back to N/m for residuals and R^2.
-    let straight_fit =
-        Fit { residuals: f.residuals.iter().map(|r| r * area).collect(), cov: f.cov.clone(), ..f.clone() };
+    let straight_fit = Fit { residuals: f.residuals.iter().map(|r| r * area).collect(), ..f.clone() };
     let mu = f.estimate(0);
     let c = f.estimate(1);
     if sp.len() == 2 {

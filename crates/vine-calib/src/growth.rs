@@ -13,8 +13,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::stats::{Estimate, Fit, Model, linear, nonlinear};
-use crate::wrinkle::distinct;
+use crate::stats::{Estimate, Fit, Model, distinct, linear, nonlinear};
 use crate::{FitError, data};
 
 /// One measurement (SI): body pressure (Pa), growth rate (m/s).

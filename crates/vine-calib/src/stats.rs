@@ -101,6 +101,14 @@ impl Fit {
     }
 }
 
+/// Distinct values (exactly equal values merge), ascending.
+pub fn distinct(v: impl IntoIterator<Item = f64>) -> Vec<f64> {
+    let mut out: Vec<f64> = v.into_iter().collect();
+    out.sort_by(f64::total_cmp);
+    out.dedup();
+    out
+}
+
 /// sqrt(mean(r^2)); 0 for none.
 pub fn rms(r: &[f64]) -> f64 {
     if r.is_empty() { 0.0 } else { (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt() }
@@ -155,17 +163,10 @@ fn inverse_normal(j: &DMatrix<f64>, names: &[&str]) -> Result<DMatrix<f64>, FitE
             ),
         });
     }
-    // (D^-1 S^T S D^-1)^-1 with J = U S V^T D: V S^-2 V^T, unscaled by D.
-    let mut inv = DMatrix::zeros(p, p);
-    for a in 0..p {
-        for b in 0..p {
-            let mut s = 0.0;
-            for k in 0..p {
-                s += v_t[(k, a)] * v_t[(k, b)] / (svd.singular_values[k] * svd.singular_values[k]);
-            }
-            inv[(a, b)] = s / (scale[a] * scale[b]);
-        }
-    }
+    // (J^T J)^-1 with J = U S V^T D (D the column scales): D^-1 V S^-2 V^T D^-1.
+    let s_inv2 = DMatrix::from_diagonal(&svd.singular_values.map(|s| 1.0 / (s * s)));
+    let d_inv = DMatrix::from_diagonal(&DVector::from_iterator(p, scale.iter().map(|s| 1.0 / s)));
+    let inv = &d_inv * (v_t.transpose() * s_inv2 * v_t) * &d_inv;
     Ok(inv)
 }
 

@@ -16,7 +16,7 @@
 use nalgebra::DMatrix;
 use serde::Serialize;
 
-use crate::stats::{Estimate, Fit, linear, t_p_value};
+use crate::stats::{Estimate, Fit, distinct, linear, t_p_value};
 use crate::{FitError, data};
 
 /// One measurement (SI): body pressure (Pa), bend angle (rad), tendon
@@ -76,14 +76,6 @@ impl WrinkleFit {
     pub fn tension(&self, p: f64) -> f64 {
         vine_model::statics::wrinkle_tension(self.r, p, self.offset.value)
     }
-}
-
-/// Distinct values (exactly equal values merge), ascending.
-pub fn distinct(v: impl IntoIterator<Item = f64>) -> Vec<f64> {
-    let mut out: Vec<f64> = v.into_iter().collect();
-    out.sort_by(f64::total_cmp);
-    out.dedup();
-    out
 }
 
 /// Fit K (and r when `fit_r`) to `points`; `r` is the tendon offset to use

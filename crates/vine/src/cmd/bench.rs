@@ -263,10 +263,10 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// Samples/s of the plain loop (the slow reference implementation) on the
 /// first samples of the same case.
-fn baseline(p: &Problem) -> f64 {
+fn baseline(p: &Problem, quick: bool) -> f64 {
     // The plain loop tests every obstacle at every point: fewer samples in
     // cluttered scenes keep its timing short; --quick times a tenth.
-    let full = if QUICK.load(std::sync::atomic::Ordering::Relaxed) { 30_000 } else { 300_000 };
+    let full = if quick { 30_000 } else { 300_000 };
     let limit = (full / (p.scene.obstacles.len() as u64 / 4).max(1)).max(1000);
     let t = Instant::now();
     let m = reference_run(p, limit);
@@ -279,9 +279,10 @@ fn bench_case(
     spec: WorkspaceSpec,
     runs: usize,
     target: Option<f64>,
+    quick: bool,
 ) -> Result<BenchRow> {
     let scene = Scene::built_in(scene_name).expect("built-in");
-    bench_scene(robot, &scene, spec, runs, target)
+    bench_scene(robot, &scene, spec, runs, target, quick)
 }
 
 /// [`bench_case`] on any scene.
@@ -291,6 +292,7 @@ fn bench_scene(
     spec: WorkspaceSpec,
     runs: usize,
     target: Option<f64>,
+    quick: bool,
 ) -> Result<BenchRow> {
     let scene_name = scene.name.as_str();
     let p = Problem::new(robot, scene, &spec)?;
@@ -309,7 +311,7 @@ fn bench_scene(
     }
     let c = last.expect("runs >= 1");
     let m = c.outcome.metrics;
-    let base = baseline(&p);
+    let base = baseline(&p, quick);
     let med = median(&mut times);
     let rate = m.samples as f64 / med;
     Ok(BenchRow {
@@ -578,12 +580,7 @@ fn refusals(robot: &RobotParams, opts: &vine_plan::PlanOptions, runs: usize, qui
     Ok(rows)
 }
 
-/// Whether `vine bench` runs `--quick` (its plain-loop baselines then time
-/// fewer samples).
-static QUICK: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
 fn workspace(a: BenchArgs) -> Result<()> {
-    QUICK.store(a.quick, std::sync::atomic::Ordering::Relaxed);
     let robot = RobotParams::ucsb2021();
     let (runs, q) = if a.quick { (1, 4) } else { (a.runs.max(1), 1) };
     // --quick: a quarter of each grid dimension and no targets.
@@ -591,10 +588,10 @@ fn workspace(a: BenchArgs) -> Result<()> {
     let k0 = WorkspaceSpec { locks: 0, nl: 600 / q, nc: 400 / q + 1, ..Default::default() };
     let k1 = WorkspaceSpec { locks: 1, nl: 120 / q, nc: 80 / q + 1, ..Default::default() };
     let mut rows = vec![
-        bench_case(&robot, "free", k0.clone(), runs, target(0.005))?,
-        bench_case(&robot, "free", k1.clone(), runs, target(0.05))?,
-        bench_case(&robot, "wall_gap", k1.clone(), runs, target(0.10))?,
-        bench_case(&robot, "overhead", k1.clone(), runs, target(0.10))?,
+        bench_case(&robot, "free", k0.clone(), runs, target(0.005), a.quick)?,
+        bench_case(&robot, "free", k1.clone(), runs, target(0.05), a.quick)?,
+        bench_case(&robot, "wall_gap", k1.clone(), runs, target(0.10), a.quick)?,
+        bench_case(&robot, "overhead", k1.clone(), runs, target(0.10), a.quick)?,
     ];
     // Clutter: the seeded bench scenes of 10, 160 and 1000 short segments
     // (`vine_model::scene::clutter`, seed 1); 160 has the target of three
@@ -603,13 +600,13 @@ fn workspace(a: BenchArgs) -> Result<()> {
     for (n, runs) in [(10, runs), (160, runs), (1000, 1)] {
         let scene = vine_model::scene::clutter(n, 1);
         let t = (n == 160).then_some(3.0 * free_k1).and_then(&target);
-        rows.push(bench_scene(&robot, &scene, k1.clone(), runs, t)?);
+        rows.push(bench_scene(&robot, &scene, k1.clone(), runs, t, a.quick)?);
     }
     let mut acc = Vec::new();
     for scene in Scene::BUILT_IN {
         let dp1 = WorkspaceSpec { method: Method::Propagate, ..k1.clone() };
         let e = rows.iter().find(|r| r.scene == *scene && r.locks == 1).map(|r| (r.pose_bins, r.cells));
-        let d = bench_case(&robot, scene, dp1, 1, None)?;
+        let d = bench_case(&robot, scene, dp1, 1, None, a.quick)?;
         if let Some((eb, ec)) = e {
             acc.push(Accuracy {
                 scene: scene.to_string(),
@@ -624,7 +621,7 @@ fn workspace(a: BenchArgs) -> Result<()> {
         // --quick checks k = 2 only (k = 3 alone took most of a minute).
         for k in if a.quick { &[2][..] } else { &[2, 3][..] } {
             let spec = WorkspaceSpec { locks: *k, method: Method::Propagate, ..k1.clone() };
-            rows.push(bench_case(&robot, scene, spec, 1, target(30.0))?);
+            rows.push(bench_case(&robot, scene, spec, 1, target(30.0), a.quick)?);
         }
     }
     // The target: self-collision costs at most twice the time.

@@ -138,7 +138,7 @@ fn plot_xy(plot: &XyPlot, path: &Path) -> Result<()> {
 /// ascending: (value, row indices).
 fn groups(t: &Table, col: usize) -> Vec<(f64, Vec<usize>)> {
     let mut out: Vec<(f64, Vec<usize>)> = Vec::new();
-    for v in wrinkle::distinct(t.rows.iter().map(|r| r.values[col])) {
+    for v in vine_calib::stats::distinct(t.rows.iter().map(|r| r.values[col])) {
         out.push((v, (0..t.rows.len()).filter(|&i| t.rows[i].values[col] == v).collect()));
     }
     out
@@ -577,28 +577,20 @@ fn fit_shape(
                 .steps
                 .last()
                 .with_context(|| format!("{}: the plan has no steps (reachable: {})", p.display(), file.reachable))?;
-            let segs: Vec<vine_model::Segment> = last
-                .shape
-                .iter()
-                .map(|s| {
-                    vine_model::Segment::new(
-                        s.material_length_m,
-                        vine_model::TendonDisplacement { a: s.tendon_a_m, b: s.tendon_b_m },
-                    )
-                })
-                .collect();
-            Some(vine_host::plan_file::arcs(&segs, params.tendon_offset))
+            Some(vine_host::plan_file::arcs(&last.segments(), params.tendon_offset))
         }
         None => None,
     };
+    // Frames in the order they first appear, markers in file order.
     let mut frames: Vec<(u64, Vec<Point2>)> = Vec::new();
+    let mut at: std::collections::HashMap<u64, usize> = std::collections::HashMap::new();
     for r in &t.rows {
         let f = r.values[0] as u64;
-        let p = Point2 { x: r.values[1], y: r.values[2] };
-        match frames.iter_mut().find(|(g, _)| *g == f) {
-            Some((_, v)) => v.push(p),
-            None => frames.push((f, vec![p])),
-        }
+        let i = *at.entry(f).or_insert_with(|| {
+            frames.push((f, Vec::new()));
+            frames.len() - 1
+        });
+        frames[i].1.push(Point2 { x: r.values[1], y: r.values[2] });
     }
     // Frames are independent: fitted in parallel, reported in file order
     // (the first failing frame's error, in that order, is the one shown).
@@ -637,11 +629,9 @@ fn fit_shape(
     let (markers, fit, cmp) = last_fit.expect("a table has rows, so a frame");
     if let Some(out) = plot {
         let polyline = |arcs: &[vine_model::Arc]| -> Vec<(f64, f64)> {
-            let total: f64 = arcs.iter().map(|a| a.length).sum();
-            let n = ((total / 0.002).ceil() as usize).clamp(2, 5000);
-            (0..=n)
-                .filter_map(|i| vine_model::body_pose(arcs, total * i as f64 / n as f64))
-                .map(|p| (p.x * 1e3, p.y * 1e3))
+            vine_host::log::body_points(vine_model::Pose::BASE, arcs)
+                .into_iter()
+                .map(|(x, y)| (x * 1e3, y * 1e3))
                 .collect()
         };
         let mut curves = vec![(format!("fit ({} segments)", fit.arcs.len()), polyline(&fit.arcs))];
