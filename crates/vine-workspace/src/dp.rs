@@ -38,7 +38,139 @@ use crate::engine::{Ctx, EngineError, Outcome, RunOptions, SelfRow, Worker};
 use crate::kernel::{KernelPose, padded};
 use crate::problem::{DpGrid, Problem};
 
-const EMPTY: u64 = u64::MAX;
+/// The pose map of a propagation layer: per key of the grid, the least
+/// packed state offered. Slots hold the packed value inverted, so that an
+/// empty slot is zero and the minimum is a maximum: the map is allocated
+/// zeroed, and the operating system maps zero pages lazily, so a layer
+/// that lands in few keys touches few pages. One bit per cache line of
+/// slots ([`LINE`] keys) marks the lines something landed in, so the
+/// decode reads only those, in key order, and a sparse layer costs its
+/// states, not the grid.
+pub(crate) struct StateMap {
+    /// `keys + 1` slots; the last is the trash of poses outside the grid.
+    slots: Box<[AtomicU64]>,
+    /// Bit `l % 64` of word `l / 64`: line `l` (slots `l * LINE ..`) holds a state.
+    lines: Box<[AtomicU64]>,
+    /// Every page of `slots` mapped ([`populate`]).
+    populated: bool,
+}
+
+/// Have Linux map every page of the map now, in one call, instead of one
+/// fault per 4 KiB page as the workers first touch them. A layer's states
+/// land all over the grid, so a sparse layer still touches most pages, and
+/// each fault taken by a worker interrupts the other threads to flush their
+/// TLBs: 14 thousand faults were half of a two-lock nearest-pose search.
+/// Advice only: where the kernel does not support it (before Linux 5.14)
+/// the pages fault in as before and nothing changes but the speed.
+fn populate(slots: &[AtomicU64]) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let (start, len) = (slots.as_ptr() as usize, std::mem::size_of_val(slots));
+        let from = start.next_multiple_of(PAGE);
+        let to = (start + len) / PAGE * PAGE;
+        if to > from {
+            // SAFETY: [from, to) lies inside the allocation of `slots` and is
+            // page-aligned; MADV_POPULATE_WRITE faults the pages in as a
+            // write would, leaving their contents (zero) unchanged.
+            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_POPULATE_WRITE) };
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = slots;
+}
+
+/// Slots per line of [`StateMap::lines`]: one 64-byte cache line.
+const LINE: usize = 8;
+
+impl StateMap {
+    /// Bytes of the map for `keys` keys (for the memory estimate).
+    pub(crate) fn bytes(keys: usize) -> u128 {
+        let slots = keys as u128 + 1;
+        slots * 8 + slots.div_ceil((LINE * 64) as u128) * 8
+    }
+
+    fn new(keys: usize) -> Self {
+        // Zeroed memory from the allocator (calloc: fresh pages are not
+        // written at all), not a loop storing zeros.
+        let zeroed = |n: usize| -> Box<[AtomicU64]> {
+            let n = n.max(1);
+            let layout = std::alloc::Layout::array::<AtomicU64>(n).expect("the memory estimate bounds the map");
+            // SAFETY: the layout has a non-zero size (n >= 1). The pointer is
+            // checked for null, is allocated with exactly the layout a
+            // Box<[AtomicU64]> of n elements frees with, and all-zero bytes
+            // are a valid AtomicU64 (it has the bit validity of a u64; zero
+            // is an empty slot and a clear line bit).
+            unsafe {
+                let ptr = std::alloc::alloc_zeroed(layout).cast::<AtomicU64>();
+                if ptr.is_null() {
+                    std::alloc::handle_alloc_error(layout);
+                }
+                Box::from_raw(std::ptr::slice_from_raw_parts_mut(ptr, n))
+            }
+        };
+        let slots = keys + 1;
+        StateMap { slots: zeroed(slots), lines: zeroed(slots.div_ceil(LINE * 64)), populated: false }
+    }
+
+    /// Before a layer of at most `offers` offers: when they could touch
+    /// most pages of the map, map them all at once ([`populate`]); a small
+    /// layer faults in only the pages it touches.
+    fn prepare(&mut self, offers: u128) {
+        let pages = (self.slots.len() as u128 * 8).div_ceil(4096);
+        if !self.populated && offers > pages {
+            populate(&self.slots);
+            self.populated = true;
+        }
+    }
+
+    /// Keep `v` at `key` if it is smaller than what is there: a plain load
+    /// first, since most candidates lose, and the atomic maximum (of the
+    /// inverted value) only for those that may win, so the result is the
+    /// minimum whatever the threads' order. The first state in a slot marks
+    /// its line.
+    #[inline(always)]
+    fn offer(&self, key: usize, v: u64) {
+        let (slot, inv) = (&self.slots[key], !v);
+        let (line, bit) = (&self.lines[key / LINE / 64], 1u64 << (key / LINE % 64));
+        if line.load(Ordering::Relaxed) & bit == 0 {
+            // Nothing in this line yet: write without reading first.
+            if slot.fetch_max(inv, Ordering::Relaxed) == 0 {
+                line.fetch_or(bit, Ordering::Relaxed);
+            }
+        } else if inv > slot.load(Ordering::Relaxed) && slot.fetch_max(inv, Ordering::Relaxed) == 0 {
+            line.fetch_or(bit, Ordering::Relaxed);
+        }
+    }
+
+    /// Every (key, least state) in key order, the trash slot left out,
+    /// leaving the map empty for the next layer. Called with no offer
+    /// running (after the workers have joined).
+    fn drain(&self, mut f: impl FnMut(u64)) {
+        let trash = self.slots.len() - 1;
+        for (w, word) in self.lines.iter().enumerate() {
+            let mut bits = word.load(Ordering::Relaxed);
+            if bits == 0 {
+                continue;
+            }
+            word.store(0, Ordering::Relaxed);
+            while bits != 0 {
+                let l = (w * 64 + bits.trailing_zeros() as usize) * LINE;
+                bits &= bits - 1;
+                for key in l..(l + LINE).min(self.slots.len()) {
+                    let slot = &self.slots[key];
+                    let inv = slot.load(Ordering::Relaxed);
+                    if inv != 0 {
+                        slot.store(0, Ordering::Relaxed);
+                        if key != trash {
+                            f(!inv);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
 
 /// used (10 bits) | parent (24 bits) | j (10 bits) | m (10 bits): the
 /// minimum is the least length, then the smallest parent, j, m.
@@ -161,9 +293,10 @@ fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Lay
     let mut layers = Layers::base();
     let mut evaluated = 0u64;
     // One map for every thread and layer (emptied by each decode).
-    let map: Vec<AtomicU64> = (0..=grid.keys).map(|_| AtomicU64::new(EMPTY)).collect();
+    let mut map = StateMap::new(grid.keys);
     for layer in 1..=depth {
-        let (next, n) = expand(ctx, grid, &layers, &map, opts, &format!("propagating layer {layer}/{depth}"));
+        let label = format!("propagating layer {layer}/{depth}");
+        let (next, n) = expand(ctx, grid, &layers, &mut map, opts, &label, None);
         evaluated += n;
         layers.push(next);
     }
@@ -176,29 +309,113 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
     opts.check(p)?;
     let ctx = Ctx::new(p, opts);
     let spec = p.spec;
-    let (layers, mut evaluated) = build_layers(&ctx, &grid, opts, spec.locks);
+    if ctx.nearest
+        && spec.locks >= 2
+        && let Some(done) = nearest_bounded(&ctx, &grid, opts)
+    {
+        return done;
+    }
+    let (layers, evaluated) = build_layers(&ctx, &grid, opts, spec.locks);
+    let acc = complete(&ctx, &layers, opts, f64::INFINITY);
+    finish(&ctx, &layers, acc, evaluated)
+}
+
+/// Nearest only, k >= 2: the same witnesses for a fraction of the work.
+///
+/// 1. Layers 1..k-1 as always, and their (k-1)-segment shapes completed
+///    (the last segment from layer k - 1): the `keep`-th nearest of those
+///    scores `bar` (distance plus 1 mm per degree).
+/// 2. Layer k, extending only the states of layer k - 1 that could still
+///    grow a tip scoring at most `bar + margin` ([`Bound`]); the last
+///    segments only from states that could score at most `bar`.
+/// 3. If `keep` witnesses scoring at most `bar` came out, they are the
+///    full run's: every sample scoring at most `bar` is the same in both
+///    runs. A state skipped in step 2 leaves its cells of layer k to other
+///    states, which the full run merged away; each of those shares a cell
+///    (within a cell diagonal and a heading bin) with a child of the skipped
+///    state and has no more length left, so its bound is at least the
+///    skipped state's minus the margin, over `bar`: the samples the pruning
+///    adds or removes all score over `bar`. Else `None`: the caller runs in
+///    full.
+fn nearest_bounded(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions) -> Option<Result<Propagation, EngineError>> {
+    let spec = ctx.p.spec;
+    let keep = opts.witnesses.max(1);
+    let (mut layers, mut evaluated) = build_layers(ctx, grid, opts, spec.locks - 1);
+    let shorter = complete(ctx, &layers, opts, f64::INFINITY);
+    let best = &shorter.witnesses.as_ref()?.best;
+    if best.len() < keep {
+        return None;
+    }
+    let bar = -best[keep - 1].0;
+    let bound = Bound::new(ctx, opts)?;
+    let margin = std::f64::consts::SQRT_2 * grid.cell + 1e-3 * spec.dp_bin_deg + 1e-9 * (1.0 + bar);
+    let mut map = StateMap::new(grid.keys);
+    let label = format!("propagating layer {}/{} (near the target)", spec.locks, spec.locks);
+    let (next, n) = expand(ctx, grid, &layers, &mut map, opts, &label, Some((&bound, bar + margin)));
+    evaluated += n;
+    layers.push(next);
+    let acc = complete(ctx, &layers, opts, bar);
+    let full = acc.witnesses.as_ref().is_some_and(|w| w.best.len() >= keep && -w.best[keep - 1].0 <= bar);
+    full.then(|| finish(ctx, &layers, acc, evaluated))
+}
+
+/// Nearest only: a lower bound of the score (distance plus 1 mm per degree
+/// of heading difference) of every tip grown from a state. A tip is within
+/// the material length left of the state's position and turned from its
+/// heading by at most the largest curvature times that length (neutral
+/// length never exceeds material length).
+struct Bound {
+    target: Pose,
+    step: f64,
+    nl: u32,
+    kappa: f64,
+    frame: vine_model::Pose,
+}
+
+impl Bound {
+    fn new(ctx: &Ctx, opts: &RunOptions) -> Option<Self> {
+        let p = ctx.p;
+        Some(Bound {
+            target: opts.target?,
+            step: p.params.max_length / p.spec.nl as f64,
+            nl: p.spec.nl,
+            kappa: p.params.max_curvature(),
+            frame: p.scene.base,
+        })
+    }
+
+    fn of(&self, st: &State) -> f64 {
+        let reach = (self.nl - st.used) as f64 * self.step * (1.0 + 1e-9) + 1e-9;
+        let tip = self.frame.compose(st.pose);
+        let distance = (tip.position().distance(self.target.position()) - reach).max(0.0);
+        let turn = vine_model::math::wrap_radians(tip.phi - self.target.phi).abs() - self.kappa * reach - 1e-9;
+        distance + 1e-3 * turn.max(0.0).to_degrees()
+    }
+}
+
+/// The last segment from every state of the last layer, into the workers'
+/// sets (and witnesses). Nearest only: the states nearest the target
+/// first ([`Bound`]), each skipped when it cannot score at most `limit` or
+/// beat the witnesses kept.
+fn complete(ctx: &Ctx, layers: &Layers, opts: &RunOptions, limit: f64) -> Worker {
+    let spec = ctx.p.spec;
     let last = &layers.last;
-    // Nearest only: the states in order of how near the target any of their
-    // tips can be (a tip is within the material length left of the state's
-    // pose), each skipped when that cannot beat the witnesses kept.
-    let step = p.params.max_length / spec.nl as f64;
-    let bound = |st: &State| -> f64 {
-        let target = opts.target.expect("nearest_only has a target");
-        let reach = (spec.nl - st.used) as f64 * step * (1.0 + 1e-9) + 1e-9;
-        (ctx.world(st.pose).position().distance(target.position()) - reach).max(0.0)
+    let bound = if ctx.nearest { Bound::new(ctx, opts) } else { None };
+    let order: Vec<(f64, usize)> = match &bound {
+        Some(b) => {
+            let mut o: Vec<(f64, usize)> = last.iter().enumerate().map(|(i, st)| (b.of(st), i)).collect();
+            // The indices are distinct, so the order is total and the
+            // unstable sort deterministic.
+            o.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            o
+        }
+        None => Vec::new(),
     };
-    let prune = opts.nearest_only && opts.representative && opts.target.is_some();
-    let order: Vec<(f64, usize)> = if prune {
-        let mut o: Vec<(f64, usize)> = last.iter().enumerate().map(|(i, st)| (bound(st), i)).collect();
-        o.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        o
-    } else {
-        Vec::new()
-    };
-    let acc = ctx.drive("last segment", last.len(), opts, |wk: &mut Worker, i| {
+    let prune = bound.is_some();
+    ctx.drive("last segment", last.len(), opts, |wk: &mut Worker, i| {
         let i = if prune {
             let (near, i) = order[i];
-            if wk.witnesses.as_ref().is_some_and(|w| !w.may_keep_at(near)) {
+            if near > limit || wk.witnesses.as_ref().is_some_and(|w| !w.may_keep_at(near)) {
                 return;
             }
             i
@@ -213,13 +430,19 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
             wk.path.clear();
             layers.path_to(i, &mut wk.path);
         }
-        load_body(&ctx, wk, &layers, i, (spec.nl - st.used) as usize);
+        load_body(ctx, wk, layers, i, (spec.nl - st.used) as usize);
         ctx.final_segment(wk, st.pose, st.used, 1);
-    });
+    })
+}
+
+/// The metrics of a completed propagation.
+fn finish(ctx: &Ctx, layers: &Layers, acc: Worker, mut evaluated: u64) -> Result<Propagation, EngineError> {
+    let spec = ctx.p.spec;
     // The last segments, counted as `final_segment` counts what it keeps:
     // every (j, m) left, and the empty segment n_c times (its duplicates, as
     // docs/MODEL.md counts them), so `kept <= samples` always.
-    evaluated += last.iter().map(|s| ((spec.nl - s.used) as u64 + (s.used > 0) as u64) * spec.nc as u64).sum::<u64>();
+    evaluated +=
+        layers.last.iter().map(|s| ((spec.nl - s.used) as u64 + (s.used > 0) as u64) * spec.nc as u64).sum::<u64>();
     let layer_sizes = layers.sizes();
     let outcome = ctx.finish(acc, evaluated)?;
     Ok(Propagation { outcome, layer_sizes, evaluated })
@@ -269,16 +492,6 @@ fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &Layers, i: usize, jmax: usize)
     wk.steps = steps;
 }
 
-/// Keep `v` at `slot` if it is smaller: a plain load first, since most
-/// candidates lose to what is there, and the atomic minimum only for those
-/// that may win (the result is the minimum whatever the threads' order).
-#[inline(always)]
-fn offer(slot: &AtomicU64, v: u64) {
-    if v < slot.load(Ordering::Relaxed) {
-        slot.fetch_min(v, Ordering::Relaxed);
-    }
-}
-
 /// Extend every state of the last layer by one segment into a new layer,
 /// through `map` (every slot empty on entry, and again on return): each
 /// pose cell keeps its least state, whichever thread offers it.
@@ -286,9 +499,10 @@ fn expand(
     ctx: &Ctx,
     grid: &DpGrid,
     layers: &Layers,
-    map: &[AtomicU64],
+    map: &mut StateMap,
     opts: &RunOptions,
     label: &str,
+    limit: Option<(&Bound, f64)>,
 ) -> (Vec<State>, u64) {
     let prev = &layers.last;
     let p = ctx.p;
@@ -296,16 +510,44 @@ fn expand(
     let nl = spec.nl;
     let chunk = 16usize;
     let items = prev.len().div_ceil(chunk);
+    // With a limit, only the states that could grow a tip scoring within it
+    // are extended, and along each arc only the children that still could
+    // (a child's bound is at least its parent's, so the lengths of one
+    // fraction that may are the first few: found by bisection).
+    let skip = |st: &State| limit.is_some_and(|(b, lim)| b.of(st) > lim);
+    let cut = |st: &State, s: f64, c: f64, m: u32, jmax: u32| -> u32 {
+        let Some((b, lim)) = limit else { return jmax };
+        let within = |j: u32| {
+            let pose = ctx.child(st.pose, s, c, ctx.t.row(m) + j as usize);
+            b.of(&State { pose, used: st.used + j, parent: 0, step: (j, m) }) <= lim
+        };
+        // The answer is in lo..=hi; lo = 0 is the state itself.
+        let (mut lo, mut hi) = (0u32, jmax);
+        while lo < hi {
+            let mid = (lo + hi).div_ceil(2);
+            if within(mid) {
+                lo = mid;
+            } else {
+                hi = mid - 1;
+            }
+        }
+        lo
+    };
+    map.prepare(prev.iter().filter(|st| !skip(st)).map(|st| 1 + (nl - st.used) as u128 * spec.nc as u128).sum());
+    let map = &*map;
     // One map shared by the workers: memory does not grow with threads.
     let acc = ctx.drive(label, items, opts, |wk: &mut Worker, item| {
         let mut idx = std::mem::take(&mut wk.idx);
         let mut n = 0u64;
         let from = item * chunk;
         for (si, &st) in prev.iter().enumerate().skip(from).take(chunk) {
+            if skip(&st) {
+                continue;
+            }
             // The empty segment carries the state along.
             let at0 = KernelPose { start: st.pose, s: 0.0, c: 1.0, base: None, region: None };
             ctx.row_tips(&grid.bins, &at0, &ctx.t, 0, 0, 1, &mut idx);
-            offer(&map[idx[0] as usize], pack(st.used, si as u32, 0, 0));
+            map.offer(idx[0] as usize, pack(st.used, si as u32, 0, 0));
             if st.used == nl || !ctx.start_clear(st.pose) {
                 continue;
             }
@@ -316,6 +558,10 @@ fn expand(
             let mut sscreen = std::mem::take(&mut wk.sscreens[0]);
             ctx.self_prepare(&mut sscreen, &wk.body, &ctx.t, st.pose, jmax);
             for m in 0..spec.nc {
+                let jcut = cut(&st, s, c, m, jmax as u32);
+                if jcut == 0 {
+                    continue;
+                }
                 ctx.row_tips(&grid.bins, &at, &ctx.t, m, 1, padded(jmax), &mut idx);
                 n += jmax as u64;
                 let len = ctx.t.ell[ctx.t.row(m) + jmax];
@@ -323,8 +569,8 @@ fn expand(
                 ctx.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &ctx.t, m, st.pose, len);
                 let obstacles = ctx.obstacles(&screen);
                 let mut srow = SelfRow::ready(&mut sscreen);
-                for j in ctx.clear_arcs(&ctx.t, m, m, (0, jmax as u32), obstacles, &mut srow, 0, |_| true) {
-                    offer(&map[idx[j as usize - 1] as usize], pack(st.used + j, si as u32, j, m));
+                for j in ctx.clear_arcs(&ctx.t, m, m, (0, jcut), obstacles, &mut srow, 0, |_| true) {
+                    map.offer(idx[j as usize - 1] as usize, pack(st.used + j, si as u32, j, m));
                 }
                 wk.screen = screen;
             }
@@ -346,12 +592,7 @@ fn expand(
     // Decode in key order (deterministic), emptying the map for the next
     // layer; the last slot is the trash of poses outside the grid.
     let mut next = Vec::new();
-    map[grid.keys].store(EMPTY, Ordering::Relaxed);
-    for slot in &map[..grid.keys] {
-        let v = slot.swap(EMPTY, Ordering::Relaxed);
-        if v == EMPTY {
-            continue;
-        }
+    map.drain(|v| {
         let (used, parent, j, m) = unpack(v);
         let from = prev[parent as usize];
         let (s, c) = if j == 0 { (0.0, 1.0) } else { sin_cos(from.pose.phi) };
@@ -359,6 +600,6 @@ fn expand(
         if can_reach(pose, used) {
             next.push(State { pose, used, parent, step: (j, m) });
         }
-    }
+    });
     (next, evaluated)
 }

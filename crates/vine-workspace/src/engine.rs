@@ -432,6 +432,11 @@ pub(crate) struct Worker {
     pub(crate) steps: Vec<(u32, u32)>,
     /// k = 0: the row of the fraction being enumerated.
     row: Option<Tables>,
+    /// Nearest only: per fraction, whether a tip of the last segment from
+    /// `rows_for` (pose, lengths 1..=jmax) may be kept
+    /// ([`Ctx::wanted_rows`]); made once per pose.
+    rows: Vec<bool>,
+    rows_for: Option<(Pose, usize)>,
 }
 
 /// Run the enumeration.
@@ -525,6 +530,8 @@ impl<'a> Ctx<'a> {
             sscreens: vec![SelfScreen::default(); spec.locks as usize + 1],
             steps: Vec::new(),
             row: None,
+            rows: vec![false; spec.nc as usize],
+            rows_for: None,
         }
     }
 
@@ -1060,10 +1067,9 @@ impl<'a> Ctx<'a> {
         let sc = pose.map(|q| sin_cos(q.phi));
         let sc_image = image.map(|q| sin_cos(q.phi));
         if self.nearest {
-            let none = |q: Option<Pose>, sc: Option<(f64, f64)>| {
-                q.zip(sc).is_none_or(|(q, sc)| self.rows_cannot_improve(wk, q, sc, jmax))
-            };
-            if none(pose, sc) && none(image, sc_image) {
+            let mine = pose.zip(sc).is_some_and(|(q, sc)| self.wanted_rows(wk, q, sc, jmax));
+            let theirs = image.zip(sc_image).is_some_and(|(q, sc)| !self.rows_cannot_improve(wk, q, sc, jmax));
+            if !mine && !theirs {
                 return; // not worth preparing the self screen
             }
         }
@@ -1075,12 +1081,13 @@ impl<'a> Ctx<'a> {
             let mi = spec.nc - 1 - m;
             // Rows that cannot reach the region are not screened at all.
             // Nor are rows none of whose tips could be kept as witnesses.
-            let wanted = |trow: u32, q: Pose, sc: (f64, f64)| {
-                !self.row_misses_region(&self.t, trow, q, sc, jmax)
-                    && !self.row_cannot_improve(wk, &self.t, trow, q, sc, jmax)
-            };
-            let first = pose.zip(sc).filter(|&(q, sc)| wanted(m, q, sc));
-            let second = image.zip(sc_image).filter(|&(q, sc)| wanted(mi, q, sc));
+            let first = pose.zip(sc).filter(|&(q, sc)| {
+                !self.row_misses_region(&self.t, m, q, sc, jmax) && (!self.nearest || wk.rows[m as usize])
+            });
+            let second = image.zip(sc_image).filter(|&(q, sc)| {
+                !self.row_misses_region(&self.t, mi, q, sc, jmax)
+                    && !self.row_cannot_improve(wk, &self.t, mi, q, sc, jmax)
+            });
             if first.is_none() && second.is_none() {
                 continue;
             }
@@ -1243,6 +1250,16 @@ impl<'a> Ctx<'a> {
         let Some((target, far)) = wk.witnesses.as_ref().and_then(Witnesses::far) else { return false };
         let (row, kappa) = (t.row(trow), t.kappa[trow as usize]);
         let i = row + jmax;
+        // The heading term first: it needs no transform, and far from the
+        // target's heading it alone refuses the row.
+        let (a, b) = (t.th[row + 1], t.th[i]);
+        let span = (b - a).abs();
+        let tau = core::f64::consts::TAU;
+        let u = (self.world(pose).phi + a.min(b) - target.phi).rem_euclid(tau);
+        let heading = 1e-3 * (if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) }.to_degrees() - 1e-9);
+        if heading > far {
+            return true;
+        }
         let local = |x: f64, y: f64| {
             let q = pose.transform_point_sc(sc.0, sc.1, Point2::new(x, y));
             self.world(Pose::new(q.x, q.y, 0.0)).position()
@@ -1256,12 +1273,7 @@ impl<'a> Ctx<'a> {
             let to_centre = goal.distance(local(1.0 / kappa, 0.0));
             distance = distance.max((to_centre - radius).abs() - 1e-9 * (1.0 + to_centre + radius));
         }
-        let (a, b) = (t.th[row + 1], t.th[i]);
-        let span = (b - a).abs();
-        let tau = core::f64::consts::TAU;
-        let u = (self.world(pose).phi + a.min(b) - target.phi).rem_euclid(tau);
-        let heading = if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) };
-        distance.max(0.0) + 1e-3 * (heading.to_degrees() - 1e-9) > far
+        distance.max(0.0) + heading > far
     }
 
     /// Nearest only: whether no last segment from `pose` (lengths 1..=jmax,
@@ -1270,10 +1282,26 @@ impl<'a> Ctx<'a> {
         (0..self.p.spec.nc).all(|m| self.row_cannot_improve(wk, &self.t, m, pose, sc, jmax))
     }
 
+    /// Nearest only: mark in `wk.rows` the fractions of the last segment
+    /// from `pose` (lengths 1..=jmax) a tip of which the worker's witnesses
+    /// may keep, once per pose (the marks stand while the witnesses only
+    /// get better: a row refused stays refused); whether any is marked.
+    fn wanted_rows(&self, wk: &mut Worker, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
+        if wk.rows_for != Some((pose, jmax)) {
+            let mut rows = std::mem::take(&mut wk.rows);
+            for (m, r) in rows.iter_mut().enumerate() {
+                *r = !self.row_cannot_improve(wk, &self.t, m as u32, pose, sc, jmax);
+            }
+            wk.rows = rows;
+            wk.rows_for = Some((pose, jmax));
+        }
+        wk.rows.iter().any(|&r| r)
+    }
+
     /// Nearest only: whether nothing grown from `pose` after `used` length
     /// steps (the empty last segment or any other) can be kept by the
     /// worker's witnesses, so the state need not even load its body.
-    pub(crate) fn nothing_to_keep(&self, wk: &Worker, pose: Pose, used: u32) -> bool {
+    pub(crate) fn nothing_to_keep(&self, wk: &mut Worker, pose: Pose, used: u32) -> bool {
         if !self.nearest {
             return false;
         }
@@ -1286,7 +1314,7 @@ impl<'a> Ctx<'a> {
             }
         }
         let jmax = (self.p.spec.nl - used) as usize;
-        jmax == 0 || self.rows_cannot_improve(wk, pose, sin_cos(pose.phi), jmax)
+        jmax == 0 || !self.wanted_rows(wk, pose, sin_cos(pose.phi), jmax)
     }
 
     /// Final segments of fraction `m` from `pose`, lengths `j_from + 1

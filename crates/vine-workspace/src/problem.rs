@@ -174,7 +174,7 @@ impl<'a> Problem<'a> {
             let (state, link) =
                 (std::mem::size_of::<crate::dp::State>() as u128, std::mem::size_of::<crate::dp::Link>() as u128);
             let full = spec.locks.min(2) as u128 * state;
-            layers = (keys + 1) * 8 + keys * (full + spec.locks.saturating_sub(1) as u128 * link);
+            layers = crate::dp::StateMap::bytes(dp.keys) + keys * (full + spec.locks.saturating_sub(1) as u128 * link);
         }
         Memory { tables, per_thread, threads: threads.max(1), layers, propagation: self.dp.is_some() }
     }

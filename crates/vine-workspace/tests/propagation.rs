@@ -124,25 +124,43 @@ fn propagation_memory_does_not_grow_with_threads() {
 fn nearest_only_keeps_exactly_the_full_runs_witnesses() {
     use vine_model::Pose;
     let robot = RobotParams::ucsb2021();
+    // k = 2 and 3 (the last layer extended only from the states of the one
+    // before that could beat the shorter shapes' witnesses), and the
+    // refusal targets of the planner.
+    let cases = [(2, 15, 11, 16), (3, 10, 7, 16), (2, 24, 15, 32)];
+    let targets = [
+        Pose::new(0.7, 0.0, 0.0),
+        Pose::new(-0.1, 0.35, 1.2),
+        Pose::new(0.05, -0.1, 3.0),
+        Pose::new(-0.4, -0.3, 90f64.to_radians()),
+        Pose::new(0.0, 0.4, 180f64.to_radians()),
+    ];
     for name in Scene::BUILT_IN {
         let scene = Scene { region: vine_model::Region::All, ..Scene::built_in(name).unwrap() };
-        let s = spec(2, 15, 11);
-        let p = Problem::new(&robot, &scene, &s).unwrap();
-        for target in [Pose::new(0.7, 0.0, 0.0), Pose::new(-0.1, 0.35, 1.2), Pose::new(0.05, -0.1, 3.0)] {
-            let full = RunOptions {
-                parallel: true,
-                representative: true,
-                target: Some(target),
-                witnesses: 16,
-                ..Default::default()
-            };
-            let a = dp::run(&p, &full).unwrap().outcome;
-            let b = dp::run(&p, &RunOptions { nearest_only: true, ..full }).unwrap().outcome;
-            assert_eq!(a.witnesses.len(), 16, "{name} {target:?}");
-            assert_eq!(a.witnesses, b.witnesses, "{name} {target:?}");
-            if target.x > 0.6 {
-                // Beyond the reach: most states are skipped.
-                assert!(b.metrics.kept * 2 < a.metrics.kept, "{name}: {} of {}", b.metrics.kept, a.metrics.kept);
+        for (locks, nl, nc, keep) in cases {
+            let s = spec(locks, nl, nc);
+            let p = Problem::new(&robot, &scene, &s).unwrap();
+            for target in targets {
+                let full = RunOptions {
+                    parallel: true,
+                    representative: true,
+                    target: Some(target),
+                    witnesses: keep,
+                    ..Default::default()
+                };
+                let a = dp::run(&p, &full).unwrap();
+                let b = dp::run(&p, &RunOptions { nearest_only: true, ..full }).unwrap();
+                let at = format!("{name} k {locks} {nl} x {nc} {target:?}");
+                assert_eq!(a.outcome.witnesses.len(), keep, "{at}");
+                assert_eq!(a.outcome.witnesses, b.outcome.witnesses, "{at}");
+                if target.x > 0.6 {
+                    // Beyond the reach: most states are skipped, and the
+                    // last layer grows from fewer states.
+                    let (ka, kb) = (a.outcome.metrics.kept, b.outcome.metrics.kept);
+                    assert!(kb * 2 < ka, "{at}: {kb} of {ka}");
+                    let (la, lb) = (a.layer_sizes[locks as usize], b.layer_sizes[locks as usize]);
+                    assert!(lb < la, "{at}: last layer {lb} of {la}");
+                }
             }
         }
     }
