@@ -129,6 +129,19 @@ impl Link for SerialLink {
     }
 }
 
+/// The device's output since the last call, and what `buf` could not take
+/// before: as much as fits into `buf` (its length), or `None` if nothing.
+fn deliver_output(device: &mut vine_sim::SimDevice, pending: &mut Vec<u8>, buf: &mut [u8]) -> Option<usize> {
+    pending.extend(device.take_output());
+    if pending.is_empty() {
+        return None;
+    }
+    let n = pending.len().min(buf.len());
+    buf[..n].copy_from_slice(&pending[..n]);
+    pending.drain(..n);
+    Some(n)
+}
+
 /// The simulated robot in this process, stepped in lockstep with the host:
 /// waiting for bytes advances the device's time, so a run takes only the
 /// computer's time, and the device's clock is the session's.
@@ -184,11 +197,7 @@ impl Link for SimLink {
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         let end = self.device.time_us() + timeout.as_micros() as u64;
         loop {
-            self.pending.extend(self.device.take_output());
-            if !self.pending.is_empty() {
-                let n = self.pending.len().min(buf.len());
-                buf[..n].copy_from_slice(&self.pending[..n]);
-                self.pending.drain(..n);
+            if let Some(n) = deliver_output(&mut self.device, &mut self.pending, buf) {
                 return Ok(n);
             }
             if self.device.time_us() >= end {
@@ -196,6 +205,95 @@ impl Link for SimLink {
             }
             self.device.advance(vine_sim::device::STEP_US);
             self.deliver();
+        }
+    }
+
+    fn now(&self) -> Duration {
+        Duration::from_micros(self.device.time_us())
+    }
+}
+
+/// The simulated robot in this process at `speed` times real time (1: real
+/// time), for people driving it (the control terminal): the device is
+/// stepped at 1 kHz to keep up with the wall clock, and its clock is the
+/// session's, so the host's timers and the device's watchdog agree at any
+/// speed.
+pub struct PacedSimLink {
+    device: vine_sim::SimDevice,
+    pending: Vec<u8>,
+    speed: f64,
+    start: std::time::Instant,
+    /// Device time at `start` (us).
+    offset_us: u64,
+}
+
+/// The fastest a [`PacedSimLink`] runs: a host polling every few
+/// milliseconds of wall time must keep ahead of the 100 ms watchdog.
+pub const MAX_PACED_SPEED: f64 = 4.0;
+
+impl PacedSimLink {
+    /// A link to `device` at `speed` (0 < speed <= [`MAX_PACED_SPEED`]).
+    pub fn new(device: vine_sim::SimDevice, speed: f64) -> Result<Self, String> {
+        if !(speed > 0.0 && speed <= MAX_PACED_SPEED) {
+            return Err(format!(
+                "sim speed {speed}: expected more than 0 and at most {MAX_PACED_SPEED} (times real time)"
+            ));
+        }
+        let offset_us = device.time_us();
+        Ok(PacedSimLink { device, pending: Vec::new(), speed, start: std::time::Instant::now(), offset_us })
+    }
+
+    /// The device.
+    pub fn device(&self) -> &vine_sim::SimDevice {
+        &self.device
+    }
+
+    /// The device, to disturb it.
+    pub fn device_mut(&mut self) -> &mut vine_sim::SimDevice {
+        &mut self.device
+    }
+
+    /// A new simulated robot at the base in place of this one (the plant
+    /// too, not only the firmware: nothing everted, nothing locked), its
+    /// clock from zero, paced from now; what the old one had sent and not
+    /// yet delivered is dropped.
+    pub fn reset(&mut self, params: &vine_model::RobotParams) -> Result<(), vine_sim::SimError> {
+        self.device = vine_sim::SimDevice::new(params)?;
+        self.pending.clear();
+        self.start = std::time::Instant::now();
+        self.offset_us = self.device.time_us();
+        Ok(())
+    }
+
+    /// Step the device up to the wall clock.
+    fn catch_up(&mut self) {
+        let due = self.offset_us + (self.start.elapsed().as_secs_f64() * self.speed * 1e6) as u64;
+        while self.device.time_us() + vine_sim::device::STEP_US <= due {
+            self.device.advance(vine_sim::device::STEP_US);
+            self.pending.extend(self.device.take_output());
+        }
+    }
+}
+
+impl Link for PacedSimLink {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.catch_up();
+        self.device.receive(bytes);
+        Ok(())
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        let wall_end = std::time::Instant::now() + timeout.div_f64(self.speed);
+        loop {
+            self.catch_up();
+            if let Some(n) = deliver_output(&mut self.device, &mut self.pending, buf) {
+                return Ok(n);
+            }
+            let now = std::time::Instant::now();
+            if now >= wall_end {
+                return Ok(0);
+            }
+            std::thread::sleep((wall_end - now).min(Duration::from_micros(500)));
         }
     }
 

@@ -71,6 +71,16 @@ pub enum Progress {
         /// How long it took (s).
         seconds: f64,
     },
+    /// Held before a step ([`run_plan_paused`]).
+    Paused {
+        /// The step that waits.
+        before: usize,
+    },
+    /// Going on.
+    Resumed {
+        /// The step that starts now.
+        before: usize,
+    },
 }
 
 /// What a finished run measured.
@@ -223,6 +233,22 @@ pub fn run_plan<L: Link>(
     stop: &AtomicBool,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunReport, HostError> {
+    run_plan_paused(session, plan, params, base, tol, stop, None, progress)
+}
+
+/// [`run_plan`], holding between steps while `pause` is set (the session
+/// keeps polling and sending heartbeats; `stop` still ends the run).
+#[allow(clippy::too_many_arguments)]
+pub fn run_plan_paused<L: Link>(
+    session: &mut Session<L>,
+    plan: &PlanFile,
+    params: &RobotParams,
+    base: Pose,
+    tol: &Tolerance,
+    stop: &AtomicBool,
+    pause: Option<&AtomicBool>,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RunReport, HostError> {
     let started = session.now();
     session.hello()?;
     session.configure(limits_of(params))?;
@@ -233,6 +259,15 @@ pub fn run_plan<L: Link>(
     let mut final_tip = base;
     let n = plan.steps.len();
     for step in &plan.steps {
+        if let Some(pause) = pause
+            && pause.load(Ordering::Relaxed)
+        {
+            progress(&Progress::Paused { before: step.index });
+            while pause.load(Ordering::Relaxed) {
+                tick(session, stop)?;
+            }
+            progress(&Progress::Resumed { before: step.index });
+        }
         progress(&Progress::Step { index: step.index, of: n, note: step.note.clone() });
         let at = session.log_time();
         if let Some(rec) = session.recorder() {

@@ -121,7 +121,12 @@ pub struct Session<L: Link> {
     buf: Vec<u8>,
     epoch_ns: u64,
     waiting: bool,
+    observer: Option<Observer>,
 }
+
+/// Called with every telemetry frame as it arrives (see
+/// [`Session::set_observer`]).
+pub type Observer = Box<dyn FnMut(&Telemetry) + Send>;
 
 impl<L: Link> Session<L> {
     /// A session over `link`, recording to `recorder` when given.
@@ -143,7 +148,24 @@ impl<L: Link> Session<L> {
             buf: vec![0; 4096],
             epoch_ns,
             waiting: false,
+            observer: None,
         }
+    }
+
+    /// The device was restarted on purpose (a simulated robot reset by its
+    /// operator): its clock starting again from zero is not a fault. Shake
+    /// hands again after this.
+    pub fn device_restarted(&mut self) {
+        self.last_time_us = None;
+        self.reset = None;
+        self.hello = None;
+        self.telemetry = None;
+    }
+
+    /// Have `f` see every telemetry frame as it arrives, whatever is
+    /// driving the session (a plan run included): a display's feed.
+    pub fn set_observer(&mut self, f: Option<Observer>) {
+        self.observer = f;
     }
 
     /// Log time now (ns since the Unix epoch): the session's clock from the
@@ -253,6 +275,9 @@ impl<L: Link> Session<L> {
                 }
                 self.last_time_us = Some(t.time_us);
                 self.faults = t.faults;
+                if let Some(f) = &mut self.observer {
+                    f(&t);
+                }
                 self.telemetry = Some(t);
                 self.telemetry_frames += 1;
             }

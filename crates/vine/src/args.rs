@@ -55,6 +55,10 @@ pub enum Command {
     /// Emergency stop (every motor off, both pressures vented); `--clear`
     /// clears a latched stop or fault.
     Estop(EstopArgs),
+    /// The control terminal: a touch web page, served to any tablet or
+    /// laptop on the network, that drives the robot (real or simulated):
+    /// live body, gauges, hold-to-jog, lock, e-stop, plan mode.
+    Terminal(TerminalArgs),
     /// Telemetry logs (MCAP): summary, CSV export, replay on the simulator.
     #[command(subcommand)]
     Log(LogCommand),
@@ -211,6 +215,36 @@ pub struct SimDeviceArgs {
     /// comes 120 ms of device time late and the watchdog latches).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
+}
+
+/// `vine terminal`.
+#[derive(Args, Debug)]
+pub struct TerminalArgs {
+    #[command(flatten)]
+    pub device: DeviceArgs,
+    /// The scene plans are made in and drawn: a built-in name or a scene
+    /// file.
+    #[arg(long, default_value = "free")]
+    pub scene: String,
+    /// Where to listen, IP:PORT. A loopback address needs no token; any
+    /// other (e.g. 0.0.0.0:8080, for tablets on the network) requires the
+    /// token printed at start on the page and the socket.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub listen: String,
+    /// The token off loopback (16 to 128 of A-Z a-z 0-9 - _); default: a
+    /// fresh random one, printed.
+    #[arg(long)]
+    pub token: Option<String>,
+    /// Clients without the token may connect and watch (never command).
+    #[arg(long)]
+    pub allow_watch: bool,
+    /// MCAP log of every frame; default runs/<UTC time>.mcap.
+    #[arg(long)]
+    pub log: Option<std::path::PathBuf>,
+    /// The simulated robot's speed, times real time (more than 0, at most
+    /// 4; `--device sim` only).
+    #[arg(long, default_value_t = 1.0)]
+    pub sim_speed: f64,
 }
 
 /// `vine jog`.
@@ -490,6 +524,10 @@ pub enum BenchWhat {
     /// The calibration fits on the synthetic example data, against reading
     /// the same file.
     Fit,
+    /// The control terminal: a command to the telemetry showing it applied,
+    /// through the WebSocket and the simulated robot in real time, against
+    /// the same command through the host session alone.
+    Terminal,
 }
 
 /// Where JSON goes: `--json` alone prints it instead of the table; `--json

@@ -436,3 +436,27 @@ fn exports_hold_the_metrics() {
     assert_eq!(p.lines().count() as u64 - 1, v["pose_bins"].as_u64().unwrap());
     fails(&["workspace", "--export", "map.csv"]);
 }
+
+#[test]
+fn terminal_arguments_are_checked_before_anything_opens() {
+    let e = fails(&["terminal", "--listen", "localhost"]);
+    assert!(e.contains("listen \"localhost\": expected IP:PORT, e.g. 127.0.0.1:8080"), "{e}");
+    let e = fails(&["terminal", "--listen", "0.0.0.0:0", "--token", "short"]);
+    assert!(e.contains("token: 5 characters; expected 16 to 128 of A-Z a-z 0-9 - _"), "{e}");
+    let e = fails(&["terminal", "--token", "0123456789abcdef/"]);
+    assert!(e.contains("token: 17 characters; expected 16 to 128"), "{e}");
+    let e = fails(&["terminal", "--sim-speed", "9"]);
+    assert!(e.contains("sim-speed 9: expected more than 0 and at most 4"), "{e}");
+    let e = fails(&["terminal", "--device", "serial:/dev/vine-none", "--sim-speed", "2"]);
+    assert!(e.contains("only the simulated robot"), "{e}");
+    let e = fails(&["terminal", "--device", "usb"]);
+    assert!(e.contains("expected `sim` or `serial:PATH[@BAUD]`"), "{e}");
+    let log = temp_file("terminal-unused.mcap", "");
+    let e = fails(&["terminal", "--device", "serial:/dev/vine-none", "--log", &log]);
+    assert!(e.contains("serial:/dev/vine-none"), "{e}");
+    // A port already taken: said in one line, after the device let go.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let e = fails(&["terminal", "--listen", &addr, "--log", &log]);
+    assert!(e.contains(&format!("listen {addr}:")), "{e}");
+}

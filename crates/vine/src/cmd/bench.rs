@@ -344,7 +344,145 @@ pub fn run(a: BenchArgs) -> Result<()> {
         BenchWhat::Plan => plan(a),
         BenchWhat::Device => device(a),
         BenchWhat::Fit => fit(a),
+        BenchWhat::Terminal => terminal(a),
     }
+}
+
+#[derive(Serialize)]
+struct TerminalReport {
+    round_trips: usize,
+    ws_ack_median_ms: f64,
+    ws_ack_p99_ms: f64,
+    ws_telemetry_median_ms: f64,
+    ws_telemetry_p99_ms: f64,
+    session_ack_median_ms: f64,
+    session_ack_p99_ms: f64,
+    session_telemetry_median_ms: f64,
+    session_telemetry_p99_ms: f64,
+}
+
+/// Command to telemetry through `vine terminal`'s WebSocket and the
+/// simulated robot in real time (the page's path), against the same
+/// command through a host session on the same simulated link.
+fn terminal(a: BenchArgs) -> Result<()> {
+    use futures_util::{SinkExt, StreamExt};
+    use std::time::Duration;
+    use tokio_tungstenite::tungstenite::Message;
+    let robot = RobotParams::ucsb2021();
+    let n = if a.quick { 20 } else { 200 };
+    let kpa = |i: usize| if i.is_multiple_of(2) { 27.0 } else { 28.0 };
+    // Baseline: the host session alone over the same paced simulated link.
+    let (mut s_ack, mut s_tel) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    {
+        let link =
+            vine_host::link::PacedSimLink::new(vine_sim::SimDevice::new(&robot)?, 1.0).map_err(anyhow::Error::msg)?;
+        let mut s = vine_host::session::Session::new(link, None);
+        s.hello()?;
+        s.configure(vine_host::run::limits_of(&robot))?;
+        for i in 0..n {
+            let t = Instant::now();
+            // The message the terminal sends for a pressure set point.
+            let msg = vine_protocol::HostMsg::SetTargets(vine_protocol::Targets {
+                tendons_m: [0.0, 0.0].as_slice().try_into().unwrap_or_default(),
+                main_reel_m: 0.0,
+                locking_reels_m: [0.0, 0.0].as_slice().try_into().unwrap_or_default(),
+                main_pressure_pa: (kpa(i) * 1e3) as f32,
+                locking_pressure_pa: 0.0,
+                grow: false,
+            });
+            s.command(msg)?;
+            s_ack.push(t.elapsed().as_secs_f64() * 1e3);
+            let seq = s.last_seq();
+            while s.telemetry().is_none_or(|t| t.last_applied < seq) {
+                s.poll(Duration::from_millis(1))?;
+                if t.elapsed() > Duration::from_secs(1) {
+                    anyhow::bail!("no telemetry reported command {seq} applied within 1 s");
+                }
+            }
+            s_tel.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let (mut w_ack, mut w_tel) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    rt.block_on(async {
+        let t = vine_terminal::Terminal::start(vine_terminal::Options {
+            robot: robot.clone(),
+            scene: Scene::built_in("free").expect("built-in"),
+            scene_name: "free".into(),
+            device: vine_host::link::DeviceSpec::Sim,
+            listen: "127.0.0.1:0".parse().expect("an address"),
+            token: None,
+            allow_watch: false,
+            log: None,
+            sim_speed: 1.0,
+        })
+        .await?;
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{}/ws", t.addr)).await?;
+        let send = |v: serde_json::Value| Message::Text(v.to_string().into());
+        ws.send(send(serde_json::json!({"type": "take_control", "id": -1}))).await?;
+        for i in 0..n {
+            let t0 = Instant::now();
+            let id = i as f64;
+            ws.send(send(serde_json::json!({"type": "set_pressure", "which": "main", "kpa": kpa(i), "id": id})))
+                .await?;
+            let (mut acked, mut shown) = (false, false);
+            while !(acked && shown) {
+                let m = tokio::time::timeout(Duration::from_secs(2), ws.next())
+                    .await
+                    .map_err(|_| anyhow::anyhow!("no answer to command {i} within 2 s"))?;
+                let Some(Ok(Message::Text(text))) = m else { anyhow::bail!("the terminal closed the socket") };
+                let v: serde_json::Value = serde_json::from_str(text.as_str())?;
+                match v["type"].as_str() {
+                    Some("error") if v["id"] == serde_json::json!(id) => anyhow::bail!("command {i}: {}", v["message"]),
+                    Some("ack") if v["id"] == serde_json::json!(id) => {
+                        acked = true;
+                        w_ack.push(t0.elapsed().as_secs_f64() * 1e3);
+                    }
+                    Some("telemetry") if !shown && v["applied"].as_f64().is_some_and(|a| a >= id) => {
+                        shown = true;
+                        w_tel.push(t0.elapsed().as_secs_f64() * 1e3);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        drop(ws);
+        t.stop().await?;
+        anyhow::Ok(())
+    })?;
+    let p = |v: &Vec<f64>, q: f64| percentile(&mut v.clone(), q);
+    let report = TerminalReport {
+        round_trips: n,
+        ws_ack_median_ms: p(&w_ack, 0.5),
+        ws_ack_p99_ms: p(&w_ack, 0.99),
+        ws_telemetry_median_ms: p(&w_tel, 0.5),
+        ws_telemetry_p99_ms: p(&w_tel, 0.99),
+        session_ack_median_ms: p(&s_ack, 0.5),
+        session_ack_p99_ms: p(&s_ack, 0.99),
+        session_telemetry_median_ms: p(&s_tel, 0.5),
+        session_telemetry_p99_ms: p(&s_tel, 0.99),
+    };
+    emit(&a.json, &report, || {
+        let mut t = Table::new(&["path (simulated robot in real time)", "median ms", "p99 ms"]).left(&[0]);
+        let r = &report;
+        t.row(vec!["WebSocket: command to its ack".into(), sig3(r.ws_ack_median_ms), sig3(r.ws_ack_p99_ms)]);
+        t.row(vec![
+            "WebSocket: command to the telemetry showing it applied".into(),
+            sig3(r.ws_telemetry_median_ms),
+            sig3(r.ws_telemetry_p99_ms),
+        ]);
+        t.row(vec![
+            "baseline, host session: command to its ack".into(),
+            sig3(r.session_ack_median_ms),
+            sig3(r.session_ack_p99_ms),
+        ]);
+        t.row(vec![
+            "baseline, host session: command to the telemetry reporting it".into(),
+            sig3(r.session_telemetry_median_ms),
+            sig3(r.session_telemetry_p99_ms),
+        ]);
+        format!("control terminal ({n} round trips, set points alternating 27 / 28 kPa)\n{}", t.render())
+    })
 }
 
 #[derive(Serialize)]

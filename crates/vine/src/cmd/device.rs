@@ -19,14 +19,14 @@ use vine_sim::SimDevice;
 use crate::args::{DeviceArgs, EstopArgs, JogArgs, LogCommand, RunArgs, SimDeviceArgs};
 
 /// Set by Ctrl-C: motion stops before vine exits.
-static STOP: AtomicBool = AtomicBool::new(false);
+pub(crate) static STOP: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_interrupt(_: libc::c_int) {
     STOP.store(true, Ordering::Relaxed);
 }
 
 /// Make Ctrl-C (SIGINT) and SIGTERM set [`STOP`] instead of killing vine.
-fn catch_interrupts() {
+pub(crate) fn catch_interrupts() {
     // SAFETY: the handler only stores to an atomic, which is
     // async-signal-safe; `signal` with a valid function pointer has no
     // other precondition.
@@ -46,7 +46,7 @@ fn open_link(device: &str, robot: &RobotParams) -> Result<Box<dyn Link>> {
 }
 
 /// `runs/<UTC date and time>.mcap`.
-fn default_log_path() -> PathBuf {
+pub(crate) fn default_log_path() -> PathBuf {
     let (y, m, d, hh, mm, ss) = super::utc_now();
     PathBuf::from(format!("runs/{y:04}{m:02}{d:02}-{hh:02}{mm:02}{ss:02}Z.mcap"))
 }
@@ -80,6 +80,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                 tip_error_m * 1e3,
                 heading_error_rad.to_degrees()
             ),
+            Progress::Paused { .. } | Progress::Resumed { .. } => {}
         }
     };
     let result = run_plan(&mut session, &plan, &robot, base, &Tolerance::default(), &STOP, &mut progress);

@@ -12,6 +12,7 @@ mod hold;
 mod plan;
 mod robot;
 mod scene;
+mod terminal;
 mod workspace;
 
 use anyhow::Result;
@@ -36,6 +37,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Status(a) => device::status(a),
         Command::Jog(a) => device::jog(a),
         Command::Estop(a) => device::estop(a),
+        Command::Terminal(a) => terminal::run(a),
         Command::Log(c) => device::log(c),
         Command::Fit(c) => fit::run(c),
         Command::Data(c) => fit::data(c),

@@ -1,0 +1,747 @@
+//! The device thread: the one owner of the host session. Commands from the
+//! WebSocket clients arrive on a channel and are turned into protocol
+//! messages (the device's own safety checks every one of them); every
+//! telemetry frame becomes a [`View`] for the displays, during a plan run
+//! too (through the session's observer).
+
+use std::collections::VecDeque;
+use std::io;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::{Duration, Instant};
+
+use tokio::sync::{broadcast, oneshot, watch};
+use vine_host::link::{Link, PacedSimLink, SerialLink};
+use vine_host::log::{Recorder, ShapeKind, body_points};
+use vine_host::plan_file::{PlanFile, arcs, implied_segments};
+use vine_host::run::{Progress, Tolerance, limits_of, reel_positions, run_plan_paused};
+use vine_host::session::{HostError, Session, fault_text};
+use vine_model::{Pose, RobotParams, Segment, tip_pose};
+use vine_protocol::{Actuator, DeviceState, HostMsg, Jog, Limits, Targets, Telemetry};
+
+use crate::protocol::{JogWhat, PointMm, PoseMm, Which};
+
+/// How long one jog message moves (s): the page repeats it this often.
+pub const JOG_S: f64 = 0.1;
+
+/// A jog stream that goes quiet this long is ended by a stop.
+pub const JOG_DEADMAN: Duration = Duration::from_millis(300);
+
+/// Steering jogs move at this fraction of the device's tendon rate limit
+/// (twice the planning speed): the planning speed.
+const JOG_RATE: f64 = 0.5;
+
+/// The link the terminal drives: the simulated robot in real time (or
+/// faster), or a serial port.
+pub enum TermLink {
+    /// In this process (boxed: the simulated robot is large).
+    Sim(Box<PacedSimLink>),
+    /// A board or `vine sim-device --pty`.
+    Serial(SerialLink),
+}
+
+impl Link for TermLink {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        match self {
+            TermLink::Sim(l) => l.send(bytes),
+            TermLink::Serial(l) => l.send(bytes),
+        }
+    }
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        match self {
+            TermLink::Sim(l) => l.recv(buf, timeout),
+            TermLink::Serial(l) => l.recv(buf, timeout),
+        }
+    }
+    fn now(&self) -> Duration {
+        match self {
+            TermLink::Sim(l) => l.now(),
+            TermLink::Serial(l) => l.now(),
+        }
+    }
+}
+
+/// What a client asks the device for.
+#[derive(Debug)]
+pub enum DevCmd {
+    /// One jog step.
+    Jog(JogWhat),
+    /// Every reel stops, growth off.
+    Stop,
+    /// Emergency stop.
+    EStop,
+    /// Clear a latched fault.
+    ClearFault,
+    /// Lock the body as it stands.
+    Lock,
+    /// Release it.
+    Unlock,
+    /// A pressure set point (Pa).
+    SetPressure(Which, f64),
+    /// Run a plan.
+    Execute(Box<PlanFile>),
+    /// The simulated robot back at the base.
+    ResetSim,
+    /// The controller went away: stop (no reply wanted).
+    ControllerLost,
+    /// The terminal is closing: stop the robot, finish the log, end the
+    /// thread.
+    Shutdown,
+}
+
+/// A command with who sent it and where the answer goes.
+pub struct Request {
+    /// The command.
+    pub cmd: DevCmd,
+    /// Who sent it (for the log).
+    pub client: u64,
+    /// The message id, reported back in telemetry as `applied` once the
+    /// device has applied it.
+    pub id: Option<f64>,
+    /// Ok (what was done) or a one-line reason.
+    pub reply: Option<oneshot::Sender<Result<String, String>>>,
+}
+
+/// Flags the server sets while the device thread is busy with a run.
+#[derive(Default)]
+pub struct Flags {
+    /// A plan is running.
+    pub running: AtomicBool,
+    /// Stop the run now.
+    pub abort: AtomicBool,
+    /// Hold before the next step.
+    pub pause: AtomicBool,
+}
+
+/// A plan run's progress, as drawn.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RunView {
+    /// The step (0-based).
+    pub step: usize,
+    /// Steps in all.
+    pub of: usize,
+    /// What it does.
+    pub note: String,
+    /// Held before the next step.
+    pub paused: bool,
+}
+
+/// The robot as the displays draw it (people's units).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct View {
+    /// When it was made (not sent).
+    #[serde(skip)]
+    pub at: Option<Instant>,
+    /// Device time (s).
+    pub t_s: f64,
+    /// Device state.
+    pub state: &'static str,
+    /// Latched faults, or "none".
+    pub faults: String,
+    /// Reel positions (mm): tendons, main, locking.
+    pub reels_mm: Vec<f64>,
+    /// Measured main pressure (kPa).
+    pub main_kpa: f64,
+    /// Measured locking pressure (kPa).
+    pub locking_kpa: f64,
+    /// Everted length (mm).
+    pub length_mm: f64,
+    /// The whole body (mm, world).
+    pub body: Vec<PointMm>,
+    /// Its locked part.
+    pub locked: Vec<PointMm>,
+    /// Where locked and free parts meet.
+    pub lock_points: Vec<PointMm>,
+    /// How far each locking body reaches along the body (mm).
+    pub locking_mm: Vec<f64>,
+    /// The tip.
+    pub tip: PoseMm,
+    /// The last command message id the device applied.
+    pub applied: Option<f64>,
+    /// A plan run's progress.
+    pub run: Option<RunView>,
+}
+
+impl View {
+    /// Before any telemetry.
+    pub fn offline() -> Self {
+        View {
+            at: None,
+            t_s: 0.0,
+            state: "offline",
+            faults: "none".into(),
+            reels_mm: Vec::new(),
+            main_kpa: 0.0,
+            locking_kpa: 0.0,
+            length_mm: 0.0,
+            body: Vec::new(),
+            locked: Vec::new(),
+            lock_points: Vec::new(),
+            locking_mm: Vec::new(),
+            tip: PoseMm { x_mm: 0.0, y_mm: 0.0, phi_deg: 0.0 },
+            applied: None,
+            run: None,
+        }
+    }
+}
+
+/// What the observer needs beside a telemetry frame: shared by the device
+/// loop (which changes it) and the session's observer (which reads it).
+#[derive(Default)]
+struct Shared {
+    locked: Vec<Segment>,
+    run: Option<RunView>,
+    /// (device sequence number, message id), oldest first.
+    pending: VecDeque<(u32, f64)>,
+    applied: Option<f64>,
+}
+
+fn state_name(s: DeviceState) -> &'static str {
+    match s {
+        DeviceState::Idle => "idle",
+        DeviceState::Running => "running",
+        DeviceState::Holding => "holding",
+        DeviceState::Fault => "fault",
+        DeviceState::EStopped => "estopped",
+    }
+}
+
+fn mm(points: Vec<(f64, f64)>) -> Vec<PointMm> {
+    points.into_iter().map(|(x, y)| [x * 1e3, y * 1e3]).collect()
+}
+
+/// The view of one telemetry frame.
+fn view_of(params: &RobotParams, base: Pose, t: &Telemetry, shared: &mut Shared) -> View {
+    while let Some(&(seq, id)) = shared.pending.front() {
+        if seq > t.last_applied {
+            break;
+        }
+        shared.applied = Some(id);
+        shared.pending.pop_front();
+    }
+    let reels = reel_positions(t);
+    let r = params.tendon_offset;
+    let segs = implied_segments(&reels, &shared.locked);
+    let all = arcs(&segs, r);
+    let locked_arcs = arcs(&shared.locked, r);
+    let length: f64 = segs.iter().map(|s| s.length).sum();
+    let lock_points = if shared.locked.iter().any(|s| s.length > 0.0) {
+        let p = base.compose(tip_pose(&locked_arcs));
+        vec![[p.x * 1e3, p.y * 1e3]]
+    } else {
+        Vec::new()
+    };
+    let tip = base.compose(tip_pose(&all));
+    View {
+        at: Some(Instant::now()),
+        t_s: t.time_us as f64 * 1e-6,
+        state: state_name(t.state),
+        faults: if t.faults == 0 { "none".into() } else { fault_text(t.faults) },
+        reels_mm: reels.iter().map(|x| x * 1e3).collect(),
+        main_kpa: t.main_pressure_pa as f64 / 1e3,
+        locking_kpa: t.locking_pressure_pa as f64 / 1e3,
+        length_mm: length * 1e3,
+        body: mm(body_points(base, &all)),
+        locked: if locked_arcs.iter().any(|a| a.length > 0.0) {
+            mm(body_points(base, &locked_arcs))
+        } else {
+            Vec::new()
+        },
+        lock_points,
+        // A locking body advances half its payout, like the main body.
+        locking_mm: reels.iter().skip(3).map(|x| (x / 2.0 * 1e3).min(length * 1e3).max(0.0)).collect(),
+        tip: PoseMm::of(tip),
+        applied: shared.applied,
+        run: shared.run.clone(),
+    }
+}
+
+/// Start of the device thread: open, handshake, configure, and the targets
+/// a robot waits with (the main body at its hold pressure).
+pub struct Device {
+    session: Session<TermLink>,
+    params: RobotParams,
+    base: Pose,
+    limits: Limits,
+    shared: Arc<Mutex<Shared>>,
+    flags: Arc<Flags>,
+    events: broadcast::Sender<String>,
+    /// Set points the terminal last chose (Pa).
+    main_pa: f64,
+    locking_pa: f64,
+    growing: bool,
+    last_jog: Option<Duration>,
+    last_shape: Duration,
+}
+
+/// The JSON of a run event.
+fn event(fields: serde_json::Value) -> String {
+    let mut v = serde_json::json!({"type": "run"});
+    if let (Some(o), Some(f)) = (v.as_object_mut(), fields.as_object()) {
+        o.extend(f.clone());
+    }
+    v.to_string()
+}
+
+impl Device {
+    /// Open `link`, shake hands, configure the robot's limits, and hold the
+    /// main body at its hold pressure. `log` records every frame (MCAP).
+    pub fn open(
+        link: TermLink,
+        params: RobotParams,
+        base: Pose,
+        log: Option<Recorder>,
+        flags: Arc<Flags>,
+        events: broadcast::Sender<String>,
+        view: watch::Sender<Arc<View>>,
+    ) -> Result<Self, HostError> {
+        let mut session = Session::new(link, log);
+        let shared = Arc::new(Mutex::new(Shared::default()));
+        let (p, b, sh) = (params.clone(), base, shared.clone());
+        session.set_observer(Some(Box::new(move |t: &Telemetry| {
+            let v = match sh.lock() {
+                Ok(mut s) => view_of(&p, b, t, &mut s),
+                Err(_) => return,
+            };
+            view.send_replace(Arc::new(v));
+        })));
+        let limits = limits_of(&params);
+        let mut d = Device {
+            session,
+            main_pa: params.hold_pressure,
+            locking_pa: 0.0,
+            params,
+            base,
+            limits,
+            shared,
+            flags,
+            events,
+            growing: false,
+            last_jog: None,
+            last_shape: Duration::ZERO,
+        };
+        d.start()?;
+        Ok(d)
+    }
+
+    /// Handshake, limits, hold pressure.
+    fn start(&mut self) -> Result<(), HostError> {
+        self.session.hello()?;
+        self.session.configure(self.limits)?;
+        self.session.poll(Duration::from_millis(30))?;
+        self.main_pa = self.params.hold_pressure;
+        self.locking_pa = 0.0;
+        self.growing = false;
+        self.lock_shared().locked.clear();
+        let t = self.targets(None);
+        self.session.command(HostMsg::SetTargets(t))
+    }
+
+    fn lock_shared(&self) -> std::sync::MutexGuard<'_, Shared> {
+        // A panic while holding it cannot leave it inconsistent (plain data).
+        self.shared.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The reels as measured (m): tendons A, B, main, locking A, B.
+    fn positions(&self) -> [f64; 5] {
+        let mut p = [0.0; 5];
+        if let Some(t) = self.session.telemetry() {
+            for (o, r) in p.iter_mut().zip(reel_positions(t)) {
+                *o = r;
+            }
+        }
+        p
+    }
+
+    /// Targets holding the reels where they are (or at `reels`), at the
+    /// terminal's pressures.
+    fn targets(&self, reels: Option<[f64; 5]>) -> Targets {
+        let r = reels.unwrap_or_else(|| self.positions());
+        let mut tendons = heapless::Vec::new();
+        let mut locking = heapless::Vec::new();
+        // Two tendons and two locking bodies fit the protocol's capacity.
+        let _ = tendons.push(r[0].min(0.0) as f32);
+        let _ = tendons.push(r[1].min(0.0) as f32);
+        let main = r[2].max(0.0);
+        let _ = locking.push(r[3].clamp(0.0, main) as f32);
+        let _ = locking.push(r[4].clamp(0.0, main) as f32);
+        Targets {
+            tendons_m: tendons,
+            main_reel_m: main as f32,
+            locking_reels_m: locking,
+            main_pressure_pa: self.main_pa as f32,
+            locking_pressure_pa: self.locking_pa as f32,
+            grow: self.growing,
+        }
+    }
+
+    fn command(&mut self, msg: HostMsg, id: Option<f64>) -> Result<(), String> {
+        let r = self.session.command(msg).map_err(|e| e.to_string());
+        if r.is_ok()
+            && let Some(id) = id
+        {
+            let seq = self.session.last_seq();
+            let mut s = self.lock_shared();
+            s.pending.push_back((seq, id));
+            while s.pending.len() > 64 {
+                s.pending.pop_front();
+            }
+        }
+        r
+    }
+
+    fn log_event(&mut self, text: &str) {
+        let at = self.session.log_time();
+        if let Some(rec) = self.session.recorder() {
+            // A log write failing is reported by the next command's log.
+            let _ = rec.event(at, text);
+        }
+    }
+
+    /// Growth off: the main pressure back to the hold pressure.
+    fn end_growth(&mut self) -> Result<(), String> {
+        if !self.growing {
+            return Ok(());
+        }
+        self.growing = false;
+        self.main_pa = self.main_pa.min(self.params.hold_pressure);
+        let t = self.targets(None);
+        self.command(HostMsg::SetTargets(t), None)
+    }
+
+    fn stop(&mut self, id: Option<f64>) -> Result<String, String> {
+        self.last_jog = None;
+        self.command(HostMsg::Stop, id)?;
+        self.end_growth()?;
+        Ok("stopped".into())
+    }
+
+    fn jog(&mut self, what: JogWhat, id: Option<f64>) -> Result<String, String> {
+        let l = self.limits;
+        let p = self.positions();
+        let (actuator, delta) = match what {
+            JogWhat::Grow => {
+                if !self.growing {
+                    self.growing = true;
+                    self.main_pa = self.params.grow_pressure;
+                    let t = self.targets(None);
+                    if let Err(e) = self.command(HostMsg::SetTargets(t), None) {
+                        self.growing = false;
+                        self.main_pa = self.params.hold_pressure;
+                        return Err(e);
+                    }
+                }
+                // The payout keeps pace with eversion at the grow pressure
+                // (the device's main rate limit is that rate).
+                (Actuator::Main, l.main_rate_max_m_s as f64 * JOG_S)
+            }
+            JogWhat::Retract => {
+                self.end_growth()?;
+                let room = p[2] - p[3].max(p[4]).max(0.0);
+                if room <= 1e-4 {
+                    return Err(
+                        "retract: the main reel is at its locking bodies (or at 0 mm): nothing to take in".into()
+                    );
+                }
+                (Actuator::Main, -(JOG_RATE * l.main_rate_max_m_s as f64 * JOG_S).min(room))
+            }
+            JogWhat::Left | JogWhat::Right => {
+                // Left bends toward -x: pull tendon A, or first give tendon
+                // B back (docs/MODEL.md: dB < 0 bends toward +x).
+                let (pull, give) = if what == JogWhat::Left { (0u8, 1u8) } else { (1, 0) };
+                let step = JOG_RATE * l.tendon_rate_max_m_s as f64 * JOG_S;
+                if p[give as usize] < -1e-5 {
+                    (Actuator::Tendon(give), step.min(-p[give as usize]))
+                } else {
+                    (Actuator::Tendon(pull), -step)
+                }
+            }
+        };
+        self.last_jog = Some(self.session.now());
+        self.command(HostMsg::Jog(Jog { actuator, delta: delta as f32 }), id).map_err(|e| {
+            if e.contains("Unsafe") {
+                format!("jog {}: the device refused it as unsafe (a reel travel, the side-arc limit or a pressure cap); nothing moved", jog_name(what))
+            } else {
+                e
+            }
+        })?;
+        Ok(format!("jog {}", jog_name(what)))
+    }
+
+    fn lock(&mut self, id: Option<f64>) -> Result<String, String> {
+        let p = self.positions();
+        let segs: Vec<Segment> =
+            implied_segments(&p, &self.lock_shared().locked).into_iter().filter(|s| s.length > 1e-6).collect();
+        if segs.is_empty() {
+            return Err("lock: nothing is everted yet; grow first".into());
+        }
+        self.end_growth()?;
+        self.locking_pa = self.params.max_locking_pressure;
+        let mut reels = p;
+        reels[3] = p[2];
+        reels[4] = p[2];
+        let t = self.targets(Some(reels));
+        self.command(HostMsg::SetTargets(t), id)?;
+        let n = segs.len();
+        self.lock_shared().locked = segs;
+        Ok(format!("locked ({n} segment(s))"))
+    }
+
+    fn unlock(&mut self, id: Option<f64>) -> Result<String, String> {
+        self.locking_pa = 0.0;
+        let mut reels = self.positions();
+        reels[3] = 0.0;
+        reels[4] = 0.0;
+        let t = self.targets(Some(reels));
+        self.command(HostMsg::SetTargets(t), id)?;
+        self.lock_shared().locked.clear();
+        Ok("unlocked".into())
+    }
+
+    fn set_pressure(&mut self, which: Which, pa: f64, id: Option<f64>) -> Result<String, String> {
+        let l = self.limits;
+        match which {
+            Which::Main => {
+                let cap = if self.growing { l.main_pressure_max_pa as f64 } else { l.growth_threshold_pa as f64 };
+                if !(0.0..=cap).contains(&pa) {
+                    return Err(format!(
+                        "set_pressure main = {:.1} kPa: expected 0 to {:.1} kPa (the growth threshold; only growing goes above it)",
+                        pa / 1e3,
+                        cap / 1e3
+                    ));
+                }
+                let old = self.main_pa;
+                self.main_pa = pa;
+                let t = self.targets(None);
+                self.command(HostMsg::SetTargets(t), id).inspect_err(|_| self.main_pa = old)?;
+            }
+            Which::Locking => {
+                let cap = l.locking_pressure_max_pa as f64;
+                if !(0.0..=cap).contains(&pa) {
+                    return Err(format!(
+                        "set_pressure locking = {:.1} kPa: expected 0 to {:.1} kPa (the locking cap)",
+                        pa / 1e3,
+                        cap / 1e3
+                    ));
+                }
+                let old = self.locking_pa;
+                self.locking_pa = pa;
+                let t = self.targets(None);
+                self.command(HostMsg::SetTargets(t), id).inspect_err(|_| self.locking_pa = old)?;
+            }
+        }
+        Ok("pressure set".into())
+    }
+
+    fn estop(&mut self, id: Option<f64>) -> Result<String, String> {
+        self.last_jog = None;
+        self.growing = false;
+        self.command(HostMsg::EStop, id)?;
+        // Both pressures are vented: nothing stays locked.
+        self.main_pa = 0.0;
+        self.locking_pa = 0.0;
+        self.lock_shared().locked.clear();
+        Ok("emergency stop: every motor off, both pressures vented; clear the fault to go on".into())
+    }
+
+    fn clear_fault(&mut self, id: Option<f64>) -> Result<String, String> {
+        self.command(HostMsg::ClearFault, id)?;
+        self.start().map_err(|e| e.to_string())?;
+        Ok("cleared: the device holds the body at the hold pressure".into())
+    }
+
+    fn reset_sim(&mut self) -> Result<String, String> {
+        match self.session.link_mut() {
+            TermLink::Sim(l) => l.reset(&self.params).map_err(|e| e.to_string())?,
+            TermLink::Serial(_) => return Err("reset_sim: the device is a serial port, not the simulated robot".into()),
+        }
+        self.session.device_restarted();
+        self.start().map_err(|e| e.to_string())?;
+        Ok("the simulated robot is back at the base".into())
+    }
+
+    fn execute(&mut self, plan: &PlanFile) -> Result<String, String> {
+        let p = self.positions();
+        if p[2] > 1e-3 {
+            return Err(format!(
+                "execute: a plan starts at the base and the main reel is at {:.1} mm; retract to 0 mm first{}",
+                p[2] * 1e3,
+                if matches!(self.session.link(), TermLink::Sim(_)) { " (or reset the simulated robot)" } else { "" }
+            ));
+        }
+        let f = self.flags.clone();
+        f.abort.store(false, Ordering::Relaxed);
+        f.pause.store(false, Ordering::Relaxed);
+        f.running.store(true, Ordering::Relaxed);
+        self.last_jog = None;
+        self.log_event("terminal: plan run starts");
+        let (shared, events, n) = (self.shared.clone(), self.events.clone(), plan.steps.len());
+        let steps = plan.steps.clone();
+        let set_run = |f: &dyn Fn(&mut Shared)| {
+            let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
+            f(&mut s);
+        };
+        set_run(&|s| {
+            s.locked.clear();
+            s.run = Some(RunView { step: 0, of: n, note: String::new(), paused: false });
+        });
+        let mut progress = |p: &Progress| match p {
+            Progress::Step { index, of, note } => {
+                set_run(&|s| s.run = Some(RunView { step: *index, of: *of, note: note.clone(), paused: false }));
+                let _ = events.send(event(serde_json::json!({"event": "step", "step": index, "of": of, "note": note})));
+            }
+            Progress::Reached { index, tip_error_m, heading_error_rad, .. } => {
+                if let Some(st) = steps.get(*index)
+                    && st.action == "lock"
+                {
+                    let segs = st.segments();
+                    set_run(&|s| s.locked = segs.clone());
+                }
+                let _ = events.send(event(serde_json::json!({
+                    "event": "reached", "step": index, "of": n,
+                    "tip_error_mm": tip_error_m * 1e3, "heading_error_deg": heading_error_rad.to_degrees()
+                })));
+            }
+            Progress::Paused { .. } => {
+                set_run(&|s| {
+                    if let Some(r) = &mut s.run {
+                        r.paused = true;
+                    }
+                });
+                let _ = events.send(event(serde_json::json!({"event": "paused"})));
+            }
+            Progress::Resumed { .. } => {
+                set_run(&|s| {
+                    if let Some(r) = &mut s.run {
+                        r.paused = false;
+                    }
+                });
+                let _ = events.send(event(serde_json::json!({"event": "resumed"})));
+            }
+        };
+        let r = run_plan_paused(
+            &mut self.session,
+            plan,
+            &self.params,
+            self.base,
+            &Tolerance::default(),
+            &f.abort,
+            Some(&f.pause),
+            &mut progress,
+        );
+        f.running.store(false, Ordering::Relaxed);
+        set_run(&|s| s.run = None);
+        // What the device holds now: the last step's targets.
+        self.growing = false;
+        self.main_pa = plan.pressures.hold_kpa * 1e3;
+        self.locking_pa = if self.lock_shared().locked.is_empty() { 0.0 } else { plan.pressures.locking_kpa * 1e3 };
+        match r {
+            Ok(rep) => {
+                let msg = format!(
+                    "done: {} steps in {:.1} s; the body the telemetry implies ends {:.2} mm from the plan's tip",
+                    rep.steps,
+                    rep.seconds,
+                    rep.max_tip_error_m * 1e3
+                );
+                self.log_event(&format!("terminal: {msg}"));
+                let _ = self.events.send(event(serde_json::json!({
+                    "event": "done", "tip_error_mm": rep.max_tip_error_m * 1e3, "seconds": rep.seconds,
+                    "final_tip": PoseMm::of(rep.final_tip), "planned_tip": PoseMm::of(rep.planned_tip)
+                })));
+                Ok(msg)
+            }
+            Err(HostError::Interrupted) => {
+                let msg = "aborted: the robot was told to stop".to_string();
+                self.log_event(&format!("terminal: {msg}"));
+                let _ = self.events.send(event(serde_json::json!({"event": "aborted", "message": msg})));
+                Err(msg)
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                self.log_event(&format!("terminal: run failed: {msg}"));
+                let _ = self.events.send(event(serde_json::json!({"event": "failed", "message": msg})));
+                Err(msg)
+            }
+        }
+    }
+
+    fn handle(&mut self, req: Request) {
+        let Request { cmd, client, id, reply } = req;
+        let what = format!("client {client}: {cmd:?}");
+        let text = what.split('(').next().unwrap_or(&what).to_string();
+        self.log_event(&text);
+        let r = match cmd {
+            DevCmd::Jog(w) => self.jog(w, id),
+            DevCmd::Stop => self.stop(id),
+            DevCmd::EStop => self.estop(id),
+            DevCmd::ClearFault => self.clear_fault(id),
+            DevCmd::Lock => self.lock(id),
+            DevCmd::Unlock => self.unlock(id),
+            DevCmd::SetPressure(w, pa) => self.set_pressure(w, pa, id),
+            DevCmd::Execute(plan) => self.execute(&plan),
+            DevCmd::ResetSim => self.reset_sim(),
+            DevCmd::ControllerLost | DevCmd::Shutdown => self.stop(None),
+        };
+        if let Some(tx) = reply {
+            let _ = tx.send(r);
+        }
+    }
+
+    /// Serve requests until every sender is gone: poll the device (its
+    /// telemetry feeds the views), end a quiet jog stream, draw the
+    /// measured body into the log ten times a second.
+    /// When every sender is gone (the server stopped), the robot is told to
+    /// stop and the log is finished.
+    pub fn serve(mut self, rx: mpsc::Receiver<Request>) -> Result<(), HostError> {
+        loop {
+            loop {
+                match rx.try_recv() {
+                    Ok(Request { cmd: DevCmd::Shutdown, .. }) => {
+                        let _ = self.stop(None);
+                        let _ = self.session.poll(Duration::from_millis(20));
+                        self.log_event("terminal: closed");
+                        return self.session.finish();
+                    }
+                    Ok(req) => self.handle(req),
+                    Err(mpsc::TryRecvError::Empty) => break,
+                    Err(mpsc::TryRecvError::Disconnected) => {
+                        let _ = self.stop(None);
+                        let _ = self.session.poll(Duration::from_millis(20));
+                        self.log_event("terminal: closed");
+                        return self.session.finish();
+                    }
+                }
+            }
+            if let Err(e) = self.session.poll(Duration::from_millis(2)) {
+                if let HostError::Reset { .. } = e {
+                    let _ = self.events.send(event(serde_json::json!({"event": "failed", "message": e.to_string()})));
+                    let _ = self.start();
+                } else {
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+            }
+            let now = self.session.now();
+            if self.last_jog.is_some_and(|t| now > t + JOG_DEADMAN) {
+                let _ = self.stop(None);
+            }
+            if now >= self.last_shape + Duration::from_millis(100) {
+                self.last_shape = now;
+                let segs = implied_segments(&self.positions(), &self.lock_shared().locked);
+                let (at, base, r, w) =
+                    (self.session.log_time(), self.base, self.params.tendon_offset, self.params.body_diameter);
+                if let Some(rec) = self.session.recorder() {
+                    let _ = rec.shape(at, ShapeKind::Measured, base, &arcs(&segs, r), w);
+                }
+            }
+        }
+    }
+}
+
+fn jog_name(w: JogWhat) -> &'static str {
+    match w {
+        JogWhat::Grow => "grow",
+        JogWhat::Retract => "retract",
+        JogWhat::Left => "left",
+        JogWhat::Right => "right",
+    }
+}

@@ -1,0 +1,382 @@
+//! The terminal's WebSocket messages: JSON text, one object per message,
+//! told apart by `"type"`. People's units throughout (mm, deg, kPa, ms, s);
+//! the server converts to SI at this boundary.
+//!
+//! ## Client to server ([`ClientMsg`])
+//!
+//! | type | fields | who | what |
+//! |---|---|---|---|
+//! | `heartbeat` | `t` (client ms, echoed) | everyone, every 250 ms | proof of life; answered by `heartbeat_ack` |
+//! | `take_control` | | authenticated | free: granted now; held by a live client: that client gets `control_request` |
+//! | `release_control` | | controller | control is free |
+//! | `answer_request` | `allow` (bool) | controller | grant or refuse a pending `control_request` |
+//! | `jog` | `what`: `grow`, `retract`, `left`, `right` | controller | one step (0.1 s at the jog rate); repeat every 100 ms while held; 300 ms without one stops the robot |
+//! | `stop` | | controller | every reel stops where it is, growth off |
+//! | `estop` | | any authenticated client | emergency stop: motors off, pressures vented, latched |
+//! | `clear_fault` | | controller | clear a latched fault or e-stop |
+//! | `lock` / `unlock` | | controller | lock the body as it stands / release it |
+//! | `set_pressure` | `which`: `main` or `locking`, `kpa` | controller | a pressure set point within the limits |
+//! | `plan` | `x_mm`, `y_mm`, `phi_deg`, `max_locks` (0..=2) | authenticated | plan to a target (world frame); answered by `plan` to the asker |
+//! | `execute` | | controller | run the asker's last plan |
+//! | `pause` / `resume` / `abort` | | controller | pause holds after the current step; abort stops now |
+//! | `reset_sim` | | controller, `--device sim` | the simulated robot back at the base |
+//!
+//! Any message may carry `id` (a number); replies to it carry the same.
+//!
+//! ## Server to client ([`ServerMsg`])
+//!
+//! | type | when |
+//! |---|---|
+//! | `welcome` | on connect: the client's id and role, the robot, the scene, the limits, the timing |
+//! | `telemetry` | 20 times a second: device state, reels, pressures, the body as drawn, link state, controller, run progress |
+//! | `control` | whenever the controller changes (to everyone) |
+//! | `control_request` | to the controller: another client asks for control |
+//! | `ack` / `error` | the answer to a message: done, or why not (one line) |
+//! | `heartbeat_ack` | the answer to a heartbeat (its `t`), for the page's latency |
+//! | `plan` | the answer to `plan`: the steps and shapes, or the reason and the nearest reachable pose |
+//! | `run` | a plan run's events (to everyone) |
+
+use serde::{Deserialize, Serialize};
+
+/// The largest message the server reads (bytes); longer ones get an error
+/// reply and change nothing. The WebSocket layer drops the connection past
+/// [`HARD_LIMIT`].
+pub const MAX_MESSAGE: usize = 16 * 1024;
+
+/// Past this a message is not even buffered: the connection is closed.
+pub const HARD_LIMIT: usize = 1 << 20;
+
+/// A message from the page.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ClientMsg {
+    /// Proof of life.
+    Heartbeat {
+        /// The client's clock (ms), echoed.
+        #[serde(default)]
+        t: f64,
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Ask for control.
+    TakeControl {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Give control up.
+    ReleaseControl {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// The holder's answer to a request.
+    AnswerRequest {
+        /// Grant (true) or refuse.
+        allow: bool,
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// One jog step.
+    Jog {
+        /// What to jog.
+        what: JogWhat,
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Stop every reel.
+    Stop {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Emergency stop.
+    Estop {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Clear a latched fault.
+    ClearFault {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Lock the body as it stands.
+    Lock {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Release the lock.
+    Unlock {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// A pressure set point.
+    SetPressure {
+        /// Which pressure.
+        which: Which,
+        /// The set point (kPa).
+        kpa: f64,
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Plan to a target (world frame).
+    Plan {
+        /// Target x (mm).
+        x_mm: f64,
+        /// Target y (mm).
+        y_mm: f64,
+        /// Approach angle (deg, clockwise from +y).
+        phi_deg: f64,
+        /// Most lock events (0..=2).
+        #[serde(default = "default_locks")]
+        max_locks: u32,
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Run the last plan.
+    Execute {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Hold after the current step.
+    Pause {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Go on after a pause.
+    Resume {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// Stop the run now.
+    Abort {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+    /// The simulated robot back at the base.
+    ResetSim {
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
+}
+
+fn default_locks() -> u32 {
+    1
+}
+
+/// What a jog moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JogWhat {
+    /// Pay the main reel out at the grow pressure.
+    Grow,
+    /// Take the main reel in below the growth threshold.
+    Retract,
+    /// Bend toward -x (pull tendon A, or release B).
+    Left,
+    /// Bend toward +x (pull tendon B, or release A).
+    Right,
+}
+
+/// Which pressure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Which {
+    /// The main body's.
+    Main,
+    /// The locking bodies'.
+    Locking,
+}
+
+impl ClientMsg {
+    /// The reply id, if any.
+    pub fn id(&self) -> Option<f64> {
+        use ClientMsg::*;
+        match self {
+            Heartbeat { id, .. }
+            | TakeControl { id }
+            | ReleaseControl { id }
+            | AnswerRequest { id, .. }
+            | Jog { id, .. }
+            | Stop { id }
+            | Estop { id }
+            | ClearFault { id }
+            | Lock { id }
+            | Unlock { id }
+            | SetPressure { id, .. }
+            | Plan { id, .. }
+            | Execute { id }
+            | Pause { id }
+            | Resume { id }
+            | Abort { id }
+            | ResetSim { id } => *id,
+        }
+    }
+
+    /// The message's name, as in `"type"`.
+    pub fn name(&self) -> &'static str {
+        use ClientMsg::*;
+        match self {
+            Heartbeat { .. } => "heartbeat",
+            TakeControl { .. } => "take_control",
+            ReleaseControl { .. } => "release_control",
+            AnswerRequest { .. } => "answer_request",
+            Jog { .. } => "jog",
+            Stop { .. } => "stop",
+            Estop { .. } => "estop",
+            ClearFault { .. } => "clear_fault",
+            Lock { .. } => "lock",
+            Unlock { .. } => "unlock",
+            SetPressure { .. } => "set_pressure",
+            Plan { .. } => "plan",
+            Execute { .. } => "execute",
+            Pause { .. } => "pause",
+            Resume { .. } => "resume",
+            Abort { .. } => "abort",
+            ResetSim { .. } => "reset_sim",
+        }
+    }
+
+    /// Whether only the controller may send it.
+    pub fn needs_control(&self) -> bool {
+        use ClientMsg::*;
+        matches!(
+            self,
+            Jog { .. }
+                | Stop { .. }
+                | ClearFault { .. }
+                | Lock { .. }
+                | Unlock { .. }
+                | SetPressure { .. }
+                | Execute { .. }
+                | Pause { .. }
+                | Resume { .. }
+                | Abort { .. }
+                | ResetSim { .. }
+                | ReleaseControl { .. }
+                | AnswerRequest { .. }
+        )
+    }
+}
+
+/// Parse one message: the value, or a one-line reason naming the field.
+pub fn parse(text: &str) -> Result<ClientMsg, String> {
+    if text.len() > MAX_MESSAGE {
+        return Err(format!("message of {} bytes is over the {MAX_MESSAGE}-byte limit; nothing was done", text.len()));
+    }
+    let msg: ClientMsg = serde_json::from_str(text).map_err(|e| {
+        let what = e.to_string();
+        let what = what.split(" at line").next().unwrap_or(&what).to_string();
+        format!("malformed message: {what}; nothing was done")
+    })?;
+    check(&msg)?;
+    Ok(msg)
+}
+
+/// Values a message's fields must take (beyond their types).
+fn check(msg: &ClientMsg) -> Result<(), String> {
+    let finite = |field: &str, v: f64, allowed: &str, ok: bool| {
+        if v.is_finite() && ok { Ok(()) } else { Err(format!("{field} = {v}: expected {allowed}; nothing was done")) }
+    };
+    match *msg {
+        ClientMsg::SetPressure { kpa, .. } => finite("kpa", kpa, "a pressure from 0 kPa to the cap", kpa >= 0.0),
+        ClientMsg::Plan { x_mm, y_mm, phi_deg, max_locks, .. } => {
+            finite("x_mm", x_mm, "a coordinate within 1 km (in mm)", x_mm.abs() <= 1e6)?;
+            finite("y_mm", y_mm, "a coordinate within 1 km (in mm)", y_mm.abs() <= 1e6)?;
+            finite("phi_deg", phi_deg, "an angle within +-3600 deg", phi_deg.abs() <= 3600.0)?;
+            if max_locks > 2 {
+                return Err(format!("max_locks = {max_locks}: expected 0, 1 or 2; nothing was done"));
+            }
+            Ok(())
+        }
+        ClientMsg::Heartbeat { t, .. } => finite("t", t, "a finite number (ms)", true),
+        _ => Ok(()),
+    }
+}
+
+/// A point of a drawn body (mm, world frame).
+pub type PointMm = [f64; 2];
+
+/// A pose in people's units.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PoseMm {
+    /// x (mm).
+    pub x_mm: f64,
+    /// y (mm).
+    pub y_mm: f64,
+    /// Heading (deg, clockwise from +y).
+    pub phi_deg: f64,
+}
+
+impl PoseMm {
+    /// From SI.
+    pub fn of(p: vine_model::Pose) -> Self {
+        PoseMm { x_mm: p.x * 1e3, y_mm: p.y * 1e3, phi_deg: p.phi.to_degrees() }
+    }
+}
+
+/// The reader's contract, for the fuzz target (`fuzz/fuzz_targets/terminal_message.rs`)
+/// and the corpus test: any text gives a message whose numbers are finite
+/// and in range, or a one-line error that says nothing was done; never a
+/// panic.
+pub fn fuzz_check(text: &str) {
+    match parse(text) {
+        Ok(m) => {
+            if let ClientMsg::SetPressure { kpa, .. } = m {
+                assert!(kpa.is_finite() && kpa >= 0.0);
+            }
+            if let ClientMsg::Plan { x_mm, y_mm, phi_deg, max_locks, .. } = m {
+                assert!(x_mm.is_finite() && y_mm.is_finite() && phi_deg.is_finite() && max_locks <= 2);
+            }
+            assert!(!m.name().is_empty());
+        }
+        Err(e) => {
+            assert!(!e.is_empty() && !e.contains('\n'), "one line: {e:?}");
+            assert!(e.contains("nothing was done"), "{e:?}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_message_of_the_api_document_parses() {
+        let doc = include_str!("../../../docs/terminal.md");
+        let block = doc.split("## Client to server").nth(1).and_then(|s| s.split("```json").nth(1)).unwrap();
+        let block = block.split("```").next().unwrap();
+        let mut n = 0;
+        for line in block.lines().filter(|l| l.starts_with('{')) {
+            let m = parse(line).unwrap_or_else(|e| panic!("{line}: {e}"));
+            assert!(line.contains(&format!("\"{}\"", m.name())), "{line}");
+            n += 1;
+        }
+        assert_eq!(n, 17, "every client message type is shown once");
+    }
+
+    #[test]
+    fn bad_values_are_named_with_what_is_allowed() {
+        let e = parse(r#"{"type":"set_pressure","which":"main","kpa":-3}"#).unwrap_err();
+        assert_eq!(e, "kpa = -3: expected a pressure from 0 kPa to the cap; nothing was done");
+        let e = parse(r#"{"type":"plan","x_mm":0,"y_mm":0,"phi_deg":0,"max_locks":3}"#).unwrap_err();
+        assert_eq!(e, "max_locks = 3: expected 0, 1 or 2; nothing was done");
+        let e = parse(r#"{"type":"jog"}"#).unwrap_err();
+        assert!(e.starts_with("malformed message: missing field `what`"), "{e}");
+        assert!(parse(&" ".repeat(MAX_MESSAGE + 1)).unwrap_err().contains("over the 16384-byte limit"));
+    }
+}

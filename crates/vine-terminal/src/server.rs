@@ -1,0 +1,603 @@
+//! The HTTP and WebSocket server: the page, the roles, the checks, and the
+//! fan-out of telemetry and run events (docs/terminal.md).
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, mpsc as std_mpsc};
+use std::time::{Duration, Instant};
+
+use axum::Router;
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Query, State};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use futures_util::{SinkExt, StreamExt};
+use serde_json::json;
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+use vine_host::log::body_points;
+use vine_host::plan_file::{PlanFile, arcs};
+use vine_model::{Pose, RobotParams, Scene, Segment, TendonDisplacement};
+
+use crate::device::{DevCmd, Flags, Request, View};
+use crate::protocol::{self, ClientMsg, HARD_LIMIT, PoseMm};
+
+/// The page and its assets, in the binary.
+const INDEX: &str = include_str!("../assets/index.html");
+const APP_JS: &str = include_str!("../assets/app.js");
+const STYLE: &str = include_str!("../assets/style.css");
+
+/// Every client sends a heartbeat this often (ms).
+pub const HEARTBEAT_MS: u64 = 250;
+/// A controller silent this long loses control and the robot stops.
+pub const CONTROL_TIMEOUT: Duration = Duration::from_millis(1000);
+/// An unanswered request for control lapses (refused) after this.
+pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(10);
+/// Telemetry goes out this often.
+pub const TELEMETRY_EVERY: Duration = Duration::from_millis(50);
+/// No telemetry from the device for this long: "offline".
+pub const OFFLINE_AFTER: Duration = Duration::from_millis(500);
+/// Messages queued for one client before telemetry to it is dropped (a
+/// slow client never holds the others up or grows memory).
+const QUEUE: usize = 64;
+
+/// What the server needs to know.
+pub struct Config {
+    /// The robot.
+    pub robot: RobotParams,
+    /// The scene (obstacles, base) plans are made in.
+    pub scene: Scene,
+    /// Its name.
+    pub scene_name: String,
+    /// `sim` or `serial:PATH`.
+    pub device: String,
+    /// The token every client must give; `None` on a loopback listener.
+    pub token: Option<String>,
+    /// Clients without the token may watch.
+    pub allow_watch: bool,
+}
+
+struct Client {
+    tx: mpsc::Sender<String>,
+    authed: bool,
+    last_seen: Instant,
+}
+
+#[derive(Default)]
+struct Roles {
+    clients: HashMap<u64, Client>,
+    controller: Option<u64>,
+    /// (who asks, since when).
+    request: Option<(u64, Instant)>,
+}
+
+/// The server's state.
+pub struct App {
+    cfg: Config,
+    roles: Mutex<Roles>,
+    dev: Mutex<std_mpsc::Sender<Request>>,
+    flags: Arc<Flags>,
+    view: watch::Receiver<Arc<View>>,
+    events: broadcast::Sender<String>,
+    next_id: AtomicU64,
+    plans: Mutex<HashMap<u64, PlanFile>>,
+    /// Set when the terminal closes: the background duties end.
+    pub closed: std::sync::atomic::AtomicBool,
+}
+
+impl App {
+    /// The state for `cfg`, sending device requests to `dev`.
+    pub fn new(
+        cfg: Config,
+        dev: std_mpsc::Sender<Request>,
+        flags: Arc<Flags>,
+        view: watch::Receiver<Arc<View>>,
+        events: broadcast::Sender<String>,
+    ) -> Arc<Self> {
+        Arc::new(App {
+            cfg,
+            roles: Mutex::new(Roles::default()),
+            dev: Mutex::new(dev),
+            flags,
+            view,
+            events,
+            next_id: AtomicU64::new(1),
+            plans: Mutex::new(HashMap::new()),
+            closed: std::sync::atomic::AtomicBool::new(false),
+        })
+    }
+
+    fn roles(&self) -> std::sync::MutexGuard<'_, Roles> {
+        self.roles.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn token_ok(&self, q: &HashMap<String, String>) -> bool {
+        match &self.cfg.token {
+            None => true,
+            Some(t) => q.get("token").is_some_and(|given| same(given.as_bytes(), t.as_bytes())),
+        }
+    }
+
+    /// Send `text` to one client (dropped if its queue is full).
+    fn send_to(&self, id: u64, text: String) {
+        if let Some(c) = self.roles().clients.get(&id) {
+            let _ = c.tx.try_send(text);
+        }
+    }
+
+    fn broadcast(&self, text: &str) {
+        for c in self.roles().clients.values() {
+            let _ = c.tx.try_send(text.to_string());
+        }
+    }
+
+    fn broadcast_control(&self) {
+        let r = self.roles();
+        for (&id, c) in &r.clients {
+            let you = if r.controller == Some(id) { "controller" } else { "watcher" };
+            let _ = c.tx.try_send(json!({"type": "control", "controller": r.controller, "you": you}).to_string());
+        }
+    }
+
+    /// Ask the device thread; the answer, or why not.
+    async fn ask(&self, client: u64, cmd: DevCmd, id: Option<f64>) -> Result<String, String> {
+        let (tx, rx) = oneshot::channel();
+        let req = Request { cmd, client, id, reply: Some(tx) };
+        self.dev
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .send(req)
+            .map_err(|_| "the device thread has stopped".to_string())?;
+        rx.await.map_err(|_| "the device thread has stopped".to_string())?
+    }
+
+    fn tell(&self, client: u64, cmd: DevCmd) {
+        let req = Request { cmd, client, id: None, reply: None };
+        let _ = self.dev.lock().unwrap_or_else(|e| e.into_inner()).send(req);
+    }
+
+    /// Control is free (the holder left or went quiet): the robot stops.
+    fn free_control(&self, holder: u64, why: &str) {
+        {
+            let mut r = self.roles();
+            if r.controller != Some(holder) {
+                return;
+            }
+            r.controller = None;
+            r.request = None;
+        }
+        if self.flags.running.load(Ordering::Relaxed) {
+            self.flags.abort.store(true, Ordering::Relaxed);
+        }
+        self.tell(holder, DevCmd::ControllerLost);
+        self.broadcast(&json!({"type": "error", "id": null, "message": format!("client {holder} {why}: control is free and the robot was told to stop")}).to_string());
+        self.broadcast_control();
+    }
+}
+
+/// Constant-time equality of two byte strings (a token check that does not
+/// say how much of a guess was right by how long it took).
+fn same(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// A fresh token: 128 random bits, hex.
+pub fn new_token() -> Result<String, String> {
+    let mut b = [0u8; 16];
+    getrandom::fill(&mut b).map_err(|e| format!("no randomness for a token: {e}"))?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+/// The routes.
+pub fn router(app: Arc<App>) -> Router {
+    Router::new()
+        .route("/", get(index))
+        .route("/app.js", get(|| async { ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], APP_JS) }))
+        .route("/style.css", get(|| async { ([(header::CONTENT_TYPE, "text/css; charset=utf-8")], STYLE) }))
+        .route("/ws", get(ws))
+        .with_state(app)
+}
+
+async fn index(State(app): State<Arc<App>>, Query(q): Query<HashMap<String, String>>) -> Response {
+    if !app.token_ok(&q) && !app.cfg.allow_watch {
+        return (
+            StatusCode::UNAUTHORIZED,
+            "token required: open the address vine terminal printed (it ends in ?token=...)\n",
+        )
+            .into_response();
+    }
+    ([(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-store")], INDEX).into_response()
+}
+
+async fn ws(State(app): State<Arc<App>>, Query(q): Query<HashMap<String, String>>, up: WebSocketUpgrade) -> Response {
+    let authed = app.token_ok(&q);
+    if !authed && !app.cfg.allow_watch {
+        return (StatusCode::UNAUTHORIZED, "token required\n").into_response();
+    }
+    up.max_message_size(HARD_LIMIT)
+        .max_frame_size(HARD_LIMIT)
+        .on_upgrade(move |s| client(app, s, authed))
+        .into_response()
+}
+
+fn welcome(app: &App, id: u64, authed: bool) -> String {
+    let c = &app.cfg;
+    let p = &c.robot;
+    let l = vine_host::run::limits_of(p);
+    // Polylines in mm: a segment's two ends, a closed outline otherwise.
+    let obstacles: Vec<Vec<[f64; 2]>> = c
+        .scene
+        .obstacles
+        .iter()
+        .map(|o| {
+            let edges = o.edges();
+            let mut pts: Vec<[f64; 2]> = edges.iter().map(|(a, _)| [a.x * 1e3, a.y * 1e3]).collect();
+            if let Some((_, b)) = edges.last() {
+                pts.push([b.x * 1e3, b.y * 1e3]);
+            }
+            pts
+        })
+        .collect();
+    let r = app.roles();
+    json!({
+        "type": "welcome", "client": id,
+        "role": if r.controller == Some(id) { "controller" } else { "watcher" },
+        "can_control": authed, "controller": r.controller, "device": c.device,
+        "robot": {"name": p.name, "max_length_mm": p.max_length * 1e3, "diameter_mm": p.body_diameter * 1e3},
+        "scene": {"name": c.scene_name, "base": PoseMm::of(c.scene.base), "obstacles": obstacles},
+        "limits": {
+            "main_max_kpa": l.main_pressure_max_pa as f64 / 1e3,
+            "locking_max_kpa": l.locking_pressure_max_pa as f64 / 1e3,
+            "growth_threshold_kpa": l.growth_threshold_pa as f64 / 1e3,
+            "grow_kpa": p.grow_pressure / 1e3, "hold_kpa": p.hold_pressure / 1e3,
+            "locking_kpa": p.max_locking_pressure / 1e3,
+        },
+        "heartbeat_ms": HEARTBEAT_MS, "control_timeout_ms": CONTROL_TIMEOUT.as_millis() as u64,
+        "jog_ms": (crate::device::JOG_S * 1e3) as u64,
+    })
+    .to_string()
+}
+
+async fn client(app: Arc<App>, socket: WebSocket, authed: bool) {
+    let id = app.next_id.fetch_add(1, Ordering::Relaxed);
+    let (tx, mut rx) = mpsc::channel::<String>(QUEUE);
+    app.roles().clients.insert(id, Client { tx: tx.clone(), authed, last_seen: Instant::now() });
+    let _ = tx.try_send(welcome(&app, id, authed));
+    let (mut sink, mut stream) = socket.split();
+    let writer = tokio::spawn(async move {
+        while let Some(text) = rx.recv().await {
+            if sink.send(Message::Text(text.into())).await.is_err() {
+                break;
+            }
+        }
+        let _ = sink.close().await;
+    });
+    while let Some(Ok(msg)) = stream.next().await {
+        if let Some(c) = app.roles().clients.get_mut(&id) {
+            c.last_seen = Instant::now();
+        }
+        match msg {
+            Message::Text(t) => on_text(&app, id, authed, t.as_str()).await,
+            Message::Binary(b) => app.send_to(
+                id,
+                json!({"type": "error", "id": null, "message": format!("a binary message of {} bytes: this API takes JSON text; nothing was done", b.len())}).to_string(),
+            ),
+            Message::Close(_) => break,
+            Message::Ping(_) | Message::Pong(_) => {}
+        }
+    }
+    app.roles().clients.remove(&id);
+    app.free_control(id, "disconnected");
+    writer.abort();
+}
+
+fn reply(app: &App, id: u64, mid: Option<f64>, r: Result<String, String>) {
+    let text = match r {
+        Ok(what) => json!({"type": "ack", "id": mid, "what": what}),
+        Err(message) => json!({"type": "error", "id": mid, "message": message}),
+    };
+    app.send_to(id, text.to_string());
+}
+
+async fn on_text(app: &Arc<App>, id: u64, authed: bool, text: &str) {
+    let msg = match protocol::parse(text) {
+        Ok(m) => m,
+        Err(e) => return reply(app, id, None, Err(e)),
+    };
+    let mid = msg.id();
+    let name = msg.name();
+    if !authed && !matches!(msg, ClientMsg::Heartbeat { .. }) {
+        return reply(app, id, mid, Err(format!("{name}: this connection has no token, so it may only watch")));
+    }
+    if msg.needs_control() && app.roles().controller != Some(id) {
+        return reply(
+            app,
+            id,
+            mid,
+            Err(format!("{name}: only the controller may command the robot; take control first")),
+        );
+    }
+    let running = app.flags.running.load(Ordering::Relaxed);
+    let busy = || Err(format!("{name}: a plan is running; pause or abort it first"));
+    let r: Result<String, String> = match msg {
+        ClientMsg::Heartbeat { t, .. } => {
+            return app.send_to(id, json!({"type": "heartbeat_ack", "t": t}).to_string());
+        }
+        ClientMsg::TakeControl { .. } => return take_control(app, id, mid),
+        ClientMsg::ReleaseControl { .. } => {
+            app.free_control(id, "released control");
+            Ok("released".into())
+        }
+        ClientMsg::AnswerRequest { allow, .. } => answer(app, id, allow),
+        ClientMsg::Estop { .. } => {
+            // Anyone may stop the robot; a run ends first.
+            if running {
+                app.flags.abort.store(true, Ordering::Relaxed);
+            }
+            app.ask(id, DevCmd::EStop, mid).await
+        }
+        ClientMsg::Stop { .. } if running => {
+            app.flags.abort.store(true, Ordering::Relaxed);
+            Ok("the run is stopping".into())
+        }
+        ClientMsg::Jog { .. }
+        | ClientMsg::ClearFault { .. }
+        | ClientMsg::Lock { .. }
+        | ClientMsg::Unlock { .. }
+        | ClientMsg::SetPressure { .. }
+        | ClientMsg::ResetSim { .. }
+        | ClientMsg::Execute { .. }
+            if running =>
+        {
+            busy()
+        }
+        ClientMsg::Jog { what, .. } => app.ask(id, DevCmd::Jog(what), mid).await,
+        ClientMsg::Stop { .. } => app.ask(id, DevCmd::Stop, mid).await,
+        ClientMsg::ClearFault { .. } => app.ask(id, DevCmd::ClearFault, mid).await,
+        ClientMsg::Lock { .. } => app.ask(id, DevCmd::Lock, mid).await,
+        ClientMsg::Unlock { .. } => app.ask(id, DevCmd::Unlock, mid).await,
+        ClientMsg::SetPressure { which, kpa, .. } => app.ask(id, DevCmd::SetPressure(which, kpa * 1e3), mid).await,
+        ClientMsg::ResetSim { .. } => {
+            if app.cfg.device != "sim" {
+                Err("reset_sim: the device is not the simulated robot".into())
+            } else {
+                app.ask(id, DevCmd::ResetSim, mid).await
+            }
+        }
+        ClientMsg::Plan { x_mm, y_mm, phi_deg, max_locks, .. } => {
+            let app2 = app.clone();
+            let target = Pose::new(x_mm * 1e-3, y_mm * 1e-3, phi_deg.to_radians());
+            let out = tokio::task::spawn_blocking(move || plan(&app2, id, target, max_locks)).await;
+            let mut v =
+                out.unwrap_or_else(|e| json!({"type": "error", "message": format!("plan: the planner failed: {e}")}));
+            v["id"] = json!(mid);
+            return app.send_to(id, v.to_string());
+        }
+        ClientMsg::Execute { .. } => {
+            let Some(file) = app.plans.lock().unwrap_or_else(|e| e.into_inner()).get(&id).cloned() else {
+                return reply(app, id, mid, Err("execute: no plan to run; plan to a target first".into()));
+            };
+            // The answer comes when the run ends; the socket stays free for
+            // pause and abort meanwhile.
+            let app2 = app.clone();
+            app.flags.running.store(true, Ordering::Relaxed);
+            tokio::spawn(async move {
+                let r = app2.ask(id, DevCmd::Execute(Box::new(file)), mid).await;
+                app2.flags.running.store(false, Ordering::Relaxed);
+                reply(&app2, id, mid, r);
+            });
+            return;
+        }
+        ClientMsg::Pause { .. } | ClientMsg::Resume { .. } | ClientMsg::Abort { .. } if !running => {
+            Err(format!("{name}: no plan is running"))
+        }
+        ClientMsg::Pause { .. } => {
+            app.flags.pause.store(true, Ordering::Relaxed);
+            Ok("pausing after the current step".into())
+        }
+        ClientMsg::Resume { .. } => {
+            app.flags.pause.store(false, Ordering::Relaxed);
+            Ok("resuming".into())
+        }
+        ClientMsg::Abort { .. } => {
+            app.flags.abort.store(true, Ordering::Relaxed);
+            Ok("aborting: the robot is told to stop".into())
+        }
+    };
+    reply(app, id, mid, r);
+}
+
+fn take_control(app: &App, id: u64, mid: Option<f64>) {
+    let granted = {
+        let mut r = app.roles();
+        if !r.clients.get(&id).is_some_and(|c| c.authed) {
+            None
+        } else {
+            match r.controller {
+                Some(h) if h == id => Some(true),
+                None => {
+                    r.controller = Some(id);
+                    r.request = None;
+                    Some(true)
+                }
+                Some(h) => {
+                    if let Some(c) = r.clients.get(&h) {
+                        let _ = c.tx.try_send(json!({"type": "control_request", "from": id}).to_string());
+                    }
+                    r.request = Some((id, Instant::now()));
+                    Some(false)
+                }
+            }
+        }
+    };
+    match granted {
+        None => reply(app, id, mid, Err("take_control: this connection has no token, so it may only watch".into())),
+        Some(true) => {
+            reply(app, id, mid, Ok("you have control".into()));
+            app.broadcast_control();
+        }
+        Some(false) => reply(app, id, mid, Ok("asked the controller; waiting for its answer".into())),
+    }
+}
+
+fn answer(app: &App, id: u64, allow: bool) -> Result<String, String> {
+    let from = {
+        let mut r = app.roles();
+        let Some((from, _)) = r.request.take() else {
+            return Err("answer_request: nobody is asking for control".into());
+        };
+        if allow && r.clients.contains_key(&from) {
+            r.controller = Some(from);
+        }
+        from
+    };
+    if allow {
+        app.tell(id, DevCmd::Stop);
+        app.broadcast_control();
+        Ok(format!("control handed to client {from}"))
+    } else {
+        app.send_to(
+            from,
+            json!({"type": "error", "id": null, "message": format!("take_control: client {id} keeps control (refused)")})
+                .to_string(),
+        );
+        Ok("refused".into())
+    }
+}
+
+/// The planner's answer, as the page draws it.
+fn plan(app: &App, id: u64, target: Pose, max_locks: u32) -> serde_json::Value {
+    let c = &app.cfg;
+    let req = vine_plan::PlanRequest { target, tol_position: 0.002, tol_heading: 2f64.to_radians(), max_locks };
+    let p = match vine_plan::plan(&c.robot, &c.scene, &req, &vine_plan::PlanOptions::default()) {
+        Ok(p) => p,
+        Err(e) => return json!({"type": "error", "message": format!("plan: {e}")}),
+    };
+    let (base, r) = (c.scene.base, c.robot.tendon_offset);
+    let draw = |segs: &[Segment]| -> Vec<[f64; 2]> {
+        body_points(base, &arcs(segs, r)).into_iter().map(|(x, y)| [x * 1e3, y * 1e3]).collect()
+    };
+    let segs: Vec<Segment> = p
+        .segments
+        .iter()
+        .map(|s| Segment::new(s.material_length_m, TendonDisplacement { a: s.tendon_a_m, b: s.tendon_b_m }))
+        .collect();
+    if let Some(f) = &p.failure {
+        app.plans.lock().unwrap_or_else(|e| e.into_inner()).remove(&id);
+        return json!({
+            "type": "plan", "ok": false, "message": f.message, "target": PoseMm::of(target),
+            "nearest": f.nearest.map(|n| json!({"x_mm": n.pose.x_m * 1e3, "y_mm": n.pose.y_m * 1e3, "phi_deg": n.pose.phi_deg})),
+            "body": draw(&segs),
+        });
+    }
+    let text = match serde_json::to_string(&p) {
+        Ok(t) => t,
+        Err(e) => return json!({"type": "error", "message": format!("plan: {e}")}),
+    };
+    let file = match PlanFile::parse(&text, "the terminal's plan") {
+        Ok(f) => f,
+        Err(e) => return json!({"type": "error", "message": e.to_string()}),
+    };
+    let steps: Vec<serde_json::Value> = file
+        .steps
+        .iter()
+        .map(|s| {
+            json!({"index": s.index, "action": s.action, "note": s.note, "duration_s": s.duration_s,
+                   "body": draw(&s.segments())})
+        })
+        .collect();
+    let tip = p.tip.map(|t| json!({"x_mm": t.x_m * 1e3, "y_mm": t.y_m * 1e3, "phi_deg": t.phi_deg}));
+    let err = p.tip_error.map(|e| e.position_m * 1e3);
+    let message = format!(
+        "planned: {} steps, {} lock(s), {:.1} s, tip error {:.2} mm",
+        steps.len(),
+        p.locks,
+        p.total_time_s,
+        err.unwrap_or(0.0)
+    );
+    app.plans.lock().unwrap_or_else(|e| e.into_inner()).insert(id, file);
+    json!({"type": "plan", "ok": true, "message": message, "target": PoseMm::of(target), "tip": tip,
+           "tip_error_mm": err, "steps": steps, "body": draw(&segs)})
+}
+
+/// The background duties: telemetry to everyone, run events to everyone,
+/// control freed from a silent holder, requests that lapse.
+pub fn spawn_duties(app: Arc<App>) {
+    let a = app.clone();
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(TELEMETRY_EVERY);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut view = a.view.clone();
+        let mut sent_applied = None;
+        while !a.closed.load(Ordering::Relaxed) {
+            // Every 50 ms, and at once when the device has applied another
+            // command, so a press shows its effect without waiting a tick.
+            let ticked = tokio::select! {
+                _ = tick.tick() => true,
+                changed = view.changed() => {
+                    if changed.is_err() {
+                        break;
+                    }
+                    false
+                }
+            };
+            let v = view.borrow_and_update().clone();
+            if !ticked && v.applied == sent_applied {
+                continue;
+            }
+            sent_applied = v.applied;
+            let age = v.at.map(|t| t.elapsed());
+            let mut j = serde_json::to_value(&*v).unwrap_or_else(|_| json!({}));
+            j["type"] = json!("telemetry");
+            j["age_ms"] = json!(age.map(|d| d.as_millis() as u64));
+            if age.is_none_or(|d| d > OFFLINE_AFTER) {
+                j["state"] = json!("offline");
+            }
+            j["link"] = json!(if age.is_some_and(|d| d <= OFFLINE_AFTER) { "ok" } else { "no telemetry" });
+            j["controller"] = json!(a.roles().controller);
+            a.broadcast(&j.to_string());
+            // Control freed from a silent holder; a request that lapsed.
+            let (silent, lapsed) = {
+                let r = a.roles();
+                let silent =
+                    r.controller.filter(|h| r.clients.get(h).is_none_or(|c| c.last_seen.elapsed() > CONTROL_TIMEOUT));
+                let lapsed = r.request.filter(|(_, since)| since.elapsed() > REQUEST_TIMEOUT).map(|(f, _)| f);
+                (silent, lapsed)
+            };
+            if let Some(h) = silent {
+                a.free_control(h, "sent no heartbeat for a second");
+            }
+            if let Some(f) = lapsed {
+                a.roles().request = None;
+                a.send_to(
+                    f,
+                    json!({"type": "error", "id": null, "message": "take_control: the controller did not answer within 10 s (refused)"})
+                        .to_string(),
+                );
+            }
+        }
+    });
+    let mut events = app.events.subscribe();
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(Duration::from_millis(100));
+        while !app.closed.load(Ordering::Relaxed) {
+            tokio::select! {
+                e = events.recv() => match e {
+                    Ok(text) => app.broadcast(&text),
+                    Err(broadcast::error::RecvError::Lagged(_)) => continue,
+                    Err(broadcast::error::RecvError::Closed) => break,
+                },
+                _ = tick.tick() => {}
+            }
+        }
+    });
+}
+
+/// Whether clients on `addr` need a token: any address but loopback.
+pub fn needs_token(addr: &SocketAddr) -> bool {
+    !addr.ip().is_loopback()
+}

@@ -1,0 +1,180 @@
+//! Starting and stopping a terminal: the device thread, the listener, the
+//! server.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, mpsc};
+
+use tokio::sync::{broadcast, oneshot, watch};
+use vine_host::link::{DeviceSpec, PacedSimLink, SerialLink};
+use vine_host::log::Recorder;
+use vine_model::{RobotParams, Scene};
+
+use crate::device::{self, Device, Flags, TermLink, View};
+use crate::server::{self, App, Config};
+
+/// How to run a terminal.
+pub struct Options {
+    /// The robot.
+    pub robot: RobotParams,
+    /// The scene plans are made in (and drawn).
+    pub scene: Scene,
+    /// Its name.
+    pub scene_name: String,
+    /// The device.
+    pub device: DeviceSpec,
+    /// Where to listen.
+    pub listen: SocketAddr,
+    /// The token (generated when `None` and the listener is not loopback).
+    pub token: Option<String>,
+    /// Clients without the token may watch.
+    pub allow_watch: bool,
+    /// Record every frame to this MCAP file.
+    pub log: Option<PathBuf>,
+    /// The simulated robot's speed (times real time).
+    pub sim_speed: f64,
+}
+
+/// Why a terminal did not start or stop cleanly (one line each).
+#[derive(Debug, thiserror::Error)]
+pub enum TermError {
+    /// The device.
+    #[error(transparent)]
+    Host(#[from] vine_host::session::HostError),
+    /// The log.
+    #[error(transparent)]
+    Log(#[from] vine_host::log::LogError),
+    /// The listener.
+    #[error("listen {addr}: {source}")]
+    Listen {
+        /// The address.
+        addr: SocketAddr,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Anything else, said once.
+    #[error("{0}")]
+    Other(String),
+}
+
+/// A running terminal.
+pub struct Terminal {
+    /// Where it listens.
+    pub addr: SocketAddr,
+    /// The token clients need (`None`: loopback, none needed).
+    pub token: Option<String>,
+    stop: Option<oneshot::Sender<()>>,
+    server: tokio::task::JoinHandle<()>,
+    app: Arc<App>,
+    dev: mpsc::Sender<device::Request>,
+    device: Option<std::thread::JoinHandle<Result<(), vine_host::session::HostError>>>,
+}
+
+impl Terminal {
+    /// Open the device (handshake and limits), start its thread, bind the
+    /// listener and serve. Call within a tokio runtime.
+    pub async fn start(o: Options) -> Result<Self, TermError> {
+        let link = match &o.device {
+            DeviceSpec::Sim => {
+                let dev = vine_sim::SimDevice::new(&o.robot).map_err(|e| TermError::Other(e.to_string()))?;
+                TermLink::Sim(Box::new(PacedSimLink::new(dev, o.sim_speed).map_err(TermError::Other)?))
+            }
+            DeviceSpec::Serial { path, baud } => TermLink::Serial(
+                SerialLink::open(path, *baud).map_err(|e| TermError::Other(format!("device serial:{path}: {e}")))?,
+            ),
+        };
+        let device_name = match &o.device {
+            DeviceSpec::Sim => "sim".to_string(),
+            DeviceSpec::Serial { path, .. } => format!("serial:{path}"),
+        };
+        let log = match &o.log {
+            Some(p) => Some(Recorder::create(p)?),
+            None => None,
+        };
+        let flags = Arc::new(Flags::default());
+        let (events, _) = broadcast::channel(256);
+        let (view_tx, view_rx) = watch::channel(Arc::new(View::offline()));
+        let (base, robot) = (o.scene.base, o.robot.clone());
+        let (dev_tx, dev_rx) = mpsc::channel();
+        let (f2, e2) = (flags.clone(), events.clone());
+        // The handshake blocks for a few milliseconds (a serial board: up to
+        // a second): off the runtime's threads.
+        let device = tokio::task::spawn_blocking(move || Device::open(link, robot, base, log, f2, e2, view_tx))
+            .await
+            .map_err(|e| TermError::Other(format!("the device thread failed: {e}")))??;
+        let device = std::thread::Builder::new()
+            .name("vine-device".into())
+            .spawn(move || device.serve(dev_rx))
+            .map_err(|e| TermError::Other(format!("starting the device thread: {e}")))?;
+        let listener = tokio::net::TcpListener::bind(o.listen)
+            .await
+            .map_err(|source| TermError::Listen { addr: o.listen, source })?;
+        let addr = listener.local_addr().map_err(|source| TermError::Listen { addr: o.listen, source })?;
+        let token = if server::needs_token(&addr) {
+            Some(match o.token {
+                Some(t) => t,
+                None => server::new_token().map_err(TermError::Other)?,
+            })
+        } else {
+            None
+        };
+        let cfg = Config {
+            robot: o.robot,
+            scene: o.scene,
+            scene_name: o.scene_name,
+            device: device_name,
+            token: token.clone(),
+            allow_watch: o.allow_watch,
+        };
+        let app = App::new(cfg, dev_tx.clone(), flags, view_rx, events);
+        server::spawn_duties(app.clone());
+        let (stop_tx, stop_rx) = oneshot::channel::<()>();
+        let router = server::router(app.clone());
+        // No Nagle: a telemetry frame right after an ack would otherwise wait
+        // for the page's delayed ACK (40 ms on Linux).
+        let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
+            let _ = tcp.set_nodelay(true);
+        });
+        let server = tokio::spawn(async move {
+            let _ = axum::serve(listener, router)
+                .with_graceful_shutdown(async move {
+                    let _ = stop_rx.await;
+                })
+                .await;
+        });
+        Ok(Terminal { addr, token, stop: Some(stop_tx), server, app, dev: dev_tx, device: Some(device) })
+    }
+
+    /// The page's address (with the token when one is needed).
+    pub fn url(&self) -> String {
+        let host = if self.addr.ip().is_unspecified() { "127.0.0.1".to_string() } else { self.addr.ip().to_string() };
+        let host = if self.addr.is_ipv6() && !self.addr.ip().is_unspecified() { format!("[{host}]") } else { host };
+        match &self.token {
+            Some(t) => format!("http://{host}:{}/?token={t}", self.addr.port()),
+            None => format!("http://{host}:{}/", self.addr.port()),
+        }
+    }
+
+    /// Stop serving, stop the robot, finish the log.
+    pub async fn stop(mut self) -> Result<(), TermError> {
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
+        self.app.closed.store(true, std::sync::atomic::Ordering::Relaxed);
+        // Upgraded sockets are not the server's to wait for: give the
+        // listener a moment, then end it.
+        if tokio::time::timeout(std::time::Duration::from_secs(2), &mut self.server).await.is_err() {
+            self.server.abort();
+        }
+        let _ = self.dev.send(device::Request { cmd: device::DevCmd::Shutdown, client: 0, id: None, reply: None });
+        let dev = self.device.take();
+        let r = tokio::task::spawn_blocking(move || dev.map(|d| d.join()))
+            .await
+            .map_err(|e| TermError::Other(format!("the device thread failed: {e}")))?;
+        match r {
+            Some(Ok(r)) => r.map_err(TermError::from),
+            Some(Err(_)) => Err(TermError::Other("the device thread panicked".into())),
+            None => Ok(()),
+        }
+    }
+}
