@@ -1126,6 +1126,35 @@
     ctx.restore();
   }
 
+  // The locking bodies: each a line along its side of the body (A on the
+  // -x side at the base, B on the +x side), just outside the body's width,
+  // from the base to as far along the body as it reaches (locking_mm).
+  function drawLockingBodies(body, reach) {
+    if (body.length < 2) return;
+    const off = S.robot.diameter_mm / 2 + 4;
+    ctx.save();
+    ctx.lineCap = 'round';
+    ctx.strokeStyle = '#8a5a00';
+    ctx.lineWidth = Math.max(2, 0.2 * S.robot.diameter_mm * view.s);
+    reach.slice(0, 2).forEach((len, k) => {
+      if (!(Number.isFinite(len) && len > 0.5)) return;
+      const side = k === 0 ? -1 : 1;
+      const pts = [];
+      let s = 0;
+      for (let i = 0; i < body.length; i++) {
+        const a = body[Math.max(0, i - 1)], b = body[Math.min(body.length - 1, i + 1)];
+        const dx = b[0] - a[0], dy = b[1] - a[1];
+        const n = Math.hypot(dx, dy) || 1;
+        // The normal to the right of the direction of growth is (dy, -dx).
+        if (i > 0) s += Math.hypot(body[i][0] - body[i - 1][0], body[i][1] - body[i - 1][1]);
+        pts.push([body[i][0] + side * off * dy / n, body[i][1] - side * off * dx / n]);
+        if (s >= len) break;
+      }
+      if (pts.length > 1) { polyline(pts); ctx.stroke(); }
+    });
+    ctx.restore();
+  }
+
   // The predicted shape: a translucent band with a dashed centre line.
   function drawPredicted(pts, rgb) {
     if (pts.length < 2) return;
@@ -1163,6 +1192,7 @@
     if (t) {
       band(points(t.body), '#2b7bd6', '#174a85');
       band(points(t.locked), '#d6452b', '#7e2213');
+      drawLockingBodies(points(t.body), Array.isArray(t.locking_mm) ? t.locking_mm : []);
       const r = Math.max(5, Math.min(12, 0.25 * S.robot.diameter_mm * view.s));
       for (const lp of points(t.lock_points)) {
         const c = toCanvas(lp[0], lp[1]);

@@ -270,7 +270,9 @@ pub struct Device {
     main_pa: f64,
     locking_pa: f64,
     growing: bool,
-    last_jog: Option<Duration>,
+    /// When the last jog came (wall time: the page repeats jogs in wall
+    /// time, whatever the simulated robot's speed).
+    last_jog: Option<Instant>,
     last_shape: Duration,
 }
 
@@ -457,7 +459,7 @@ impl Device {
                 }
             }
         };
-        self.last_jog = Some(self.session.now());
+        self.last_jog = Some(Instant::now());
         self.command(HostMsg::Jog(Jog { actuator, delta: delta as f32 }), id).map_err(|e| {
             if e.contains("Unsafe") {
                 format!("jog {}: the device refused it as unsafe (a reel travel, the side-arc limit or a pressure cap); nothing moved", jog_name(what))
@@ -721,7 +723,7 @@ impl Device {
                 }
             }
             let now = self.session.now();
-            if self.last_jog.is_some_and(|t| now > t + JOG_DEADMAN) {
+            if self.last_jog.is_some_and(|t| t.elapsed() > JOG_DEADMAN) {
                 let _ = self.stop(None);
             }
             if now >= self.last_shape + Duration::from_millis(100) {
