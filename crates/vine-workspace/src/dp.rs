@@ -533,7 +533,11 @@ fn expand(
         }
         lo
     };
-    map.prepare(prev.iter().filter(|st| !skip(st)).map(|st| 1 + (nl - st.used) as u128 * spec.nc as u128).sum());
+    // A bounded layer extends few arcs past their first lengths: its pages
+    // fault in as touched.
+    if limit.is_none() {
+        map.prepare(prev.iter().map(|st| 1 + (nl - st.used) as u128 * spec.nc as u128).sum());
+    }
     let map = &*map;
     // One map shared by the workers: memory does not grow with threads.
     let acc = ctx.drive(label, items, opts, |wk: &mut Worker, item| {
