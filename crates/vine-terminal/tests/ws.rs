@@ -335,3 +335,45 @@ async fn reset_sim_puts_the_simulated_robot_back_at_the_base() {
     assert_ne!(tel["state"], "offline");
     t.stop().await.unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_serial_device_is_driven_the_same_way() {
+    // The simulated robot served on a pseudo-terminal, as `vine sim-device
+    // --pty` does: the terminal opens its path as a board's USB port.
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let mut pty = vine_sim::pty::Pty::open().unwrap();
+    let path = pty.path().to_string();
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let server = std::thread::spawn(move || {
+        let mut dev = vine_sim::SimDevice::new(&RobotParams::ucsb2021()).unwrap();
+        vine_sim::pty::serve(&mut pty, &mut dev, 1.0, &flag)
+    });
+    let device = DeviceSpec::Serial { path, baud: vine_host::link::DEFAULT_BAUD };
+    let t = Terminal::start(Options { device, ..options("127.0.0.1:0") }).await.unwrap();
+    let mut a = connect(t.addr, None).await;
+    assert_eq!(next(&mut a, "welcome").await["device"].as_str().unwrap().split(':').next(), Some("serial"));
+    take(&mut a).await;
+    let before = main_reel(&mut a).await;
+    for i in 0..6 {
+        let r = ask(&mut a, json!({"type": "jog", "what": "grow"}), 10.0 + i as f64).await;
+        assert_eq!(r["type"], "ack", "{r}");
+        tokio::time::sleep(Duration::from_millis(90)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    let after = main_reel(&mut a).await;
+    assert!(after > before + 1.0, "the main reel paid out over the serial line: {before} -> {after} mm");
+    let r = ask(&mut a, json!({"type": "reset_sim"}), 20.0).await;
+    assert!(r["message"].as_str().unwrap().contains("not the simulated robot"), "{r}");
+    let r = ask(&mut a, json!({"type": "estop"}), 21.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    let end = Instant::now() + Duration::from_secs(2);
+    while next(&mut a, "telemetry").await["state"] != "estopped" {
+        assert!(Instant::now() < end, "the board did not report the emergency stop");
+    }
+    drop(a);
+    t.stop().await.unwrap();
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap().unwrap();
+}
