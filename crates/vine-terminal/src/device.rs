@@ -89,6 +89,18 @@ pub enum DevCmd {
     Shutdown,
 }
 
+impl DevCmd {
+    /// What the log's event says (a plan run is named, not dumped).
+    fn label(&self) -> String {
+        match self {
+            DevCmd::Jog(w) => format!("Jog({})", jog_name(*w)),
+            DevCmd::SetPressure(w, pa) => format!("SetPressure({w:?}, {:.1} kPa)", pa / 1e3),
+            DevCmd::Execute(p) => format!("Execute({} steps)", p.steps.len()),
+            other => format!("{other:?}"),
+        }
+    }
+}
+
 /// A command with who sent it and where the answer goes.
 pub struct Request {
     /// The command.
@@ -669,9 +681,7 @@ impl Device {
 
     fn handle(&mut self, req: Request) {
         let Request { cmd, client, id, reply } = req;
-        let what = format!("client {client}: {cmd:?}");
-        let text = what.split('(').next().unwrap_or(&what).to_string();
-        self.log_event(&text);
+        self.log_event(&format!("client {client}: {}", cmd.label()));
         let r = match cmd {
             DevCmd::Jog(w) => self.jog(w, id),
             DevCmd::Stop => self.stop(id),

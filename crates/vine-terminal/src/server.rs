@@ -450,7 +450,10 @@ fn answer(app: &App, id: u64, allow: bool) -> Result<String, String> {
         let Some((from, _)) = r.request.take() else {
             return Err("answer_request: nobody is asking for control".into());
         };
-        if allow && r.clients.contains_key(&from) {
+        if !r.clients.contains_key(&from) {
+            return Err(format!("answer_request: client {from} has gone; you keep control"));
+        }
+        if allow {
             r.controller = Some(from);
         }
         from

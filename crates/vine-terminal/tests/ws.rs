@@ -377,3 +377,20 @@ async fn a_serial_device_is_driven_the_same_way() {
     stop.store(true, Ordering::Relaxed);
     server.join().unwrap().unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn control_is_never_handed_to_a_client_that_left() {
+    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    take(&mut a).await;
+    ask(&mut b, json!({"type": "take_control"}), 2.0).await;
+    next(&mut a, "control_request").await;
+    drop(b);
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let r = ask(&mut a, json!({"type": "answer_request", "allow": true}), 3.0).await;
+    assert_eq!(r["type"], "error", "{r}");
+    assert!(r["message"].as_str().unwrap().contains("has gone; you keep control"), "{r}");
+    let r = ask(&mut a, json!({"type": "jog", "what": "grow"}), 4.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    t.stop().await.unwrap();
+}
