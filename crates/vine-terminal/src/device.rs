@@ -514,36 +514,29 @@ impl Device {
 
     fn set_pressure(&mut self, which: Which, pa: f64, id: Option<f64>) -> Result<String, String> {
         let l = self.limits;
-        match which {
-            Which::Main => {
-                let cap = if self.growing { l.main_pressure_max_pa as f64 } else { l.growth_threshold_pa as f64 };
-                if !(0.0..=cap).contains(&pa) {
-                    return Err(format!(
-                        "set_pressure main = {:.1} kPa: expected 0 to {:.1} kPa (the growth threshold; only growing goes above it)",
-                        pa / 1e3,
-                        cap / 1e3
-                    ));
-                }
-                let old = self.main_pa;
-                self.main_pa = pa;
-                let t = self.targets(None);
-                self.command(HostMsg::SetTargets(t), id).inspect_err(|_| self.main_pa = old)?;
-            }
-            Which::Locking => {
-                let cap = l.locking_pressure_max_pa as f64;
-                if !(0.0..=cap).contains(&pa) {
-                    return Err(format!(
-                        "set_pressure locking = {:.1} kPa: expected 0 to {:.1} kPa (the locking cap)",
-                        pa / 1e3,
-                        cap / 1e3
-                    ));
-                }
-                let old = self.locking_pa;
-                self.locking_pa = pa;
-                let t = self.targets(None);
-                self.command(HostMsg::SetTargets(t), id).inspect_err(|_| self.locking_pa = old)?;
-            }
+        let (name, cap, what) = match which {
+            Which::Main => (
+                "main",
+                if self.growing { l.main_pressure_max_pa } else { l.growth_threshold_pa },
+                "the growth threshold; only growing goes above it",
+            ),
+            Which::Locking => ("locking", l.locking_pressure_max_pa, "the locking cap"),
+        };
+        let cap = cap as f64;
+        if !(0.0..=cap).contains(&pa) {
+            return Err(format!(
+                "set_pressure {name} = {:.1} kPa: expected 0 to {:.1} kPa ({what})",
+                pa / 1e3,
+                cap / 1e3
+            ));
         }
+        let old = (self.main_pa, self.locking_pa);
+        match which {
+            Which::Main => self.main_pa = pa,
+            Which::Locking => self.locking_pa = pa,
+        }
+        let t = self.targets(None);
+        self.command(HostMsg::SetTargets(t), id).inspect_err(|_| (self.main_pa, self.locking_pa) = old)?;
         Ok("pressure set".into())
     }
 

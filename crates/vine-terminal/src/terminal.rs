@@ -147,11 +147,15 @@ impl Terminal {
 
     /// The page's address (with the token when one is needed).
     pub fn url(&self) -> String {
-        let host = if self.addr.ip().is_unspecified() { "127.0.0.1".to_string() } else { self.addr.ip().to_string() };
-        let host = if self.addr.is_ipv6() && !self.addr.ip().is_unspecified() { format!("[{host}]") } else { host };
+        // An unspecified address listens everywhere: this computer reaches it
+        // on loopback. SocketAddr's display brackets an IPv6 address.
+        let mut at = self.addr;
+        if at.ip().is_unspecified() {
+            at.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
+        }
         match &self.token {
-            Some(t) => format!("http://{host}:{}/?token={t}", self.addr.port()),
-            None => format!("http://{host}:{}/", self.addr.port()),
+            Some(t) => format!("http://{at}/?token={t}"),
+            None => format!("http://{at}/"),
         }
     }
 

@@ -77,6 +77,14 @@ async fn reply(ws: &mut Ws, id: f64) -> Value {
     }
 }
 
+/// Telemetry until the device reports `state`, within 2 s.
+async fn until_state(ws: &mut Ws, state: &str) {
+    let end = Instant::now() + Duration::from_secs(2);
+    while next(ws, "telemetry").await["state"] != state {
+        assert!(Instant::now() < end, "the device did not report {state} within 2 s");
+    }
+}
+
 async fn ask(ws: &mut Ws, mut v: Value, id: f64) -> Value {
     v["id"] = json!(id);
     send(ws, v).await;
@@ -211,10 +219,7 @@ async fn a_watcher_cannot_command_and_control_is_never_taken_silently() {
     // E-stop is everyone's: A, now watching, stops the robot.
     let r = ask(&mut a, json!({"type": "estop"}), 25.0).await;
     assert_eq!(r["type"], "ack", "{r}");
-    let end = Instant::now() + Duration::from_secs(2);
-    while next(&mut a, "telemetry").await["state"] != "estopped" {
-        assert!(Instant::now() < end, "the device did not report the emergency stop");
-    }
+    until_state(&mut a, "estopped").await;
     t.stop().await.unwrap();
 }
 
@@ -368,10 +373,7 @@ async fn a_serial_device_is_driven_the_same_way() {
     assert!(r["message"].as_str().unwrap().contains("not the simulated robot"), "{r}");
     let r = ask(&mut a, json!({"type": "estop"}), 21.0).await;
     assert_eq!(r["type"], "ack", "{r}");
-    let end = Instant::now() + Duration::from_secs(2);
-    while next(&mut a, "telemetry").await["state"] != "estopped" {
-        assert!(Instant::now() < end, "the board did not report the emergency stop");
-    }
+    until_state(&mut a, "estopped").await;
     drop(a);
     t.stop().await.unwrap();
     stop.store(true, Ordering::Relaxed);

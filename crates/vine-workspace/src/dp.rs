@@ -70,9 +70,11 @@ fn populate(slots: &[AtomicU64]) {
         let from = start.next_multiple_of(PAGE);
         let to = (start + len) / PAGE * PAGE;
         if to > from {
-            // SAFETY: [from, to) lies inside the allocation of `slots` and is
-            // page-aligned; MADV_POPULATE_WRITE faults the pages in as a
-            // write would, leaving their contents (zero) unchanged.
+            // SAFETY: [from, to) lies inside the allocation of `slots` (from
+            // is rounded up and to down within it, and `to > from` is checked
+            // just above) and is page-aligned; MADV_POPULATE_WRITE faults the
+            // pages in as a write would, leaving their contents (zero)
+            // unchanged. Its result is only advice, so it is not read.
             unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_POPULATE_WRITE) };
         }
     }
@@ -96,8 +98,9 @@ impl StateMap {
         let zeroed = |n: usize| -> Box<[AtomicU64]> {
             let n = n.max(1);
             let layout = std::alloc::Layout::array::<AtomicU64>(n).expect("the memory estimate bounds the map");
-            // SAFETY: the layout has a non-zero size (n >= 1). The pointer is
-            // checked for null, is allocated with exactly the layout a
+            // SAFETY: the layout has a non-zero size (n >= 1: `max(1)` above;
+            // `Layout::array` checked the size for overflow). The pointer is
+            // checked for null right after the call, is allocated with exactly the layout a
             // Box<[AtomicU64]> of n elements frees with, and all-zero bytes
             // are a valid AtomicU64 (it has the bit validity of a u64; zero
             // is an empty slot and a clear line bit).
@@ -359,6 +362,13 @@ fn nearest_bounded(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions) -> Option<Result
     full.then(|| finish(ctx, &layers, acc, evaluated))
 }
 
+/// The material length left after `used` of `nl` steps of `step` (m),
+/// rounded up by a part in 1e9 so a test against it never refuses what an
+/// exact one would keep.
+fn reach_left(nl: u32, used: u32, step: f64) -> f64 {
+    (nl - used) as f64 * step * (1.0 + 1e-9) + 1e-9
+}
+
 /// Nearest only: a lower bound of the score (distance plus 1 mm per degree
 /// of heading difference) of every tip grown from a state. A tip is within
 /// the material length left of the state's position and turned from its
@@ -385,7 +395,7 @@ impl Bound {
     }
 
     fn of(&self, st: &State) -> f64 {
-        let reach = (self.nl - st.used) as f64 * self.step * (1.0 + 1e-9) + 1e-9;
+        let reach = reach_left(self.nl, st.used, self.step);
         let tip = self.frame.compose(st.pose);
         let distance = (tip.position().distance(self.target.position()) - reach).max(0.0);
         let turn = vine_model::math::wrap_radians(tip.phi - self.target.phi).abs() - self.kappa * reach - 1e-9;
@@ -590,7 +600,7 @@ fn expand(
     // decided among all states).
     let step = p.params.max_length / nl as f64;
     let can_reach = |pose: Pose, used: u32| {
-        let reach = (nl - used) as f64 * step * (1.0 + 1e-9) + 1e-9;
+        let reach = reach_left(nl, used, step);
         ctx.region.within_reach(ctx.world(pose).position(), reach)
     };
     // Decode in key order (deterministic), emptying the map for the next

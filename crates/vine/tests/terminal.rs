@@ -69,10 +69,12 @@ fn terminal(log: &Path) -> (Kill, String) {
         .stderr(Stdio::inherit())
         .spawn()
         .unwrap();
-    let out = child.stdout.take().unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
     let mut line = String::new();
-    BufReader::new(out).read_line(&mut line).unwrap();
+    out.read_line(&mut line).unwrap();
     let url = line.split_whitespace().find(|w| w.starts_with("http://")).expect("the terminal prints its address");
+    // Keep reading what it prints after, as a terminal window would.
+    std::thread::spawn(move || std::io::copy(&mut out, &mut std::io::sink()));
     (Kill(child), url.to_string())
 }
 

@@ -348,6 +348,25 @@ pub fn run(a: BenchArgs) -> Result<()> {
     }
 }
 
+/// One command through a host session: milliseconds to its ack, and to
+/// the telemetry reporting it applied.
+fn round_trip<L: vine_host::link::Link>(
+    s: &mut vine_host::session::Session<L>,
+    msg: vine_protocol::HostMsg,
+) -> Result<(f64, f64)> {
+    let t = Instant::now();
+    s.command(msg)?;
+    let ack = t.elapsed().as_secs_f64() * 1e3;
+    let seq = s.last_seq();
+    while s.telemetry().is_none_or(|t| t.last_applied < seq) {
+        s.poll(std::time::Duration::from_millis(1))?;
+        if t.elapsed() > std::time::Duration::from_secs(1) {
+            anyhow::bail!("no telemetry reported command {seq} applied within 1 s");
+        }
+    }
+    Ok((ack, t.elapsed().as_secs_f64() * 1e3))
+}
+
 #[derive(Serialize)]
 struct TerminalReport {
     round_trips: usize,
@@ -380,7 +399,6 @@ fn terminal(a: BenchArgs) -> Result<()> {
         s.hello()?;
         s.configure(vine_host::run::limits_of(&robot))?;
         for i in 0..n {
-            let t = Instant::now();
             // The message the terminal sends for a pressure set point.
             let msg = vine_protocol::HostMsg::SetTargets(vine_protocol::Targets {
                 tendons_m: [0.0, 0.0].as_slice().try_into().unwrap_or_default(),
@@ -390,16 +408,9 @@ fn terminal(a: BenchArgs) -> Result<()> {
                 locking_pressure_pa: 0.0,
                 grow: false,
             });
-            s.command(msg)?;
-            s_ack.push(t.elapsed().as_secs_f64() * 1e3);
-            let seq = s.last_seq();
-            while s.telemetry().is_none_or(|t| t.last_applied < seq) {
-                s.poll(Duration::from_millis(1))?;
-                if t.elapsed() > Duration::from_secs(1) {
-                    anyhow::bail!("no telemetry reported command {seq} applied within 1 s");
-                }
-            }
-            s_tel.push(t.elapsed().as_secs_f64() * 1e3);
+            let (ack, tel) = round_trip(&mut s, msg)?;
+            s_ack.push(ack);
+            s_tel.push(tel);
         }
     }
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
@@ -943,7 +954,6 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 /// command applied.
 fn device(a: BenchArgs) -> Result<()> {
     use std::sync::atomic::AtomicBool;
-    use std::time::Duration;
     use vine_host::link::{SerialLink, SimLink};
     use vine_host::session::Session;
     use vine_model::Pose;
@@ -986,17 +996,10 @@ fn device(a: BenchArgs) -> Result<()> {
     let (mut ack, mut tel) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for i in 0..n {
         let delta = if i % 2 == 0 { 1e-4 } else { -1e-4 };
-        let t = Instant::now();
-        s.command(vine_protocol::HostMsg::Jog(vine_protocol::Jog { actuator: vine_protocol::Actuator::Main, delta }))?;
-        ack.push(t.elapsed().as_secs_f64() * 1e3);
-        let seq = s.last_seq();
-        while s.telemetry().is_none_or(|t| t.last_applied < seq) {
-            s.poll(Duration::from_millis(1))?;
-            if t.elapsed() > Duration::from_secs(1) {
-                anyhow::bail!("no telemetry reported command {seq} applied within 1 s");
-            }
-        }
-        tel.push(t.elapsed().as_secs_f64() * 1e3);
+        let msg = vine_protocol::HostMsg::Jog(vine_protocol::Jog { actuator: vine_protocol::Actuator::Main, delta });
+        let (a, t) = round_trip(&mut s, msg)?;
+        ack.push(a);
+        tel.push(t);
     }
     serving.store(true, std::sync::atomic::Ordering::Relaxed);
     let _ = server.join();

@@ -58,19 +58,27 @@ pub fn run(a: TerminalArgs) -> Result<()> {
         } else {
             t.url()
         };
-        println!("vine terminal: open {open}");
-        println!(
+        say(format_args!("vine terminal: open {open}"));
+        say(format_args!(
             "  device {}, robot {}, scene {}; every frame logged to {}; Ctrl-C stops the robot and exits",
             a.device.device,
             a.device.robot,
             a.scene,
             log.display()
-        );
+        ));
         while !STOP.load(Ordering::Relaxed) {
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
         t.stop().await?;
-        println!("vine terminal: stopped; log {}", log.display());
+        say(format_args!("vine terminal: stopped; log {}", log.display()));
         Ok(())
     })
+}
+
+/// A line on stdout. A server keeps serving (and the robot keeps its
+/// safety) when whoever started it stops reading: a closed stdout is not an
+/// error here.
+fn say(line: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{line}");
 }
