@@ -920,8 +920,9 @@ fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Result<Plan, Plan
 /// Most locks the nearest-pose search uses.
 const NEAREST_LOCKS: u32 = 2;
 
-/// Witnesses the nearest-pose search checks, nearest first.
-const NEAREST_WITNESSES: usize = 64;
+/// Witnesses the nearest-pose search checks, nearest first: the first
+/// few, and only when none of them is a plan, up to the most.
+const NEAREST_WITNESSES: [usize; 2] = [4, 64];
 
 /// The nearest reachable pose that is a plan: the workspace engine's kept
 /// samples nearest the target (distance plus 1 mm per degree), on a grid
@@ -945,34 +946,56 @@ fn nearest(ctx: &mut Ctx, req: &PlanRequest) -> Result<Option<(Chosen, Pose)>, P
     };
     let open = Scene { region: Region::All, ..ctx.scene.clone() };
     let problem = Problem::new(&grid_robot, &open, &spec)?;
-    let opts = RunOptions {
-        representative: true,
-        target: Some(req.target),
-        witnesses: NEAREST_WITNESSES,
-        nearest_only: !ctx.opts.nearest_full_scoring,
-        ..run_options(ctx)
-    };
-    let out = vine_workspace::compute(&problem, &opts).map_err(engine_error)?;
-    for wit in out.outcome.witnesses {
-        let arcs: Vec<Arc> = wit.arcs.into_iter().filter(|a| a.length > 0.0).collect();
-        if arcs.is_empty() {
-            continue;
+    // The witnesses of a run are its best samples in one total order
+    // (score, then steps; distinct tips), so the first few of a run that
+    // keeps many are exactly a run that keeps few: the search asks for few
+    // first (a tighter bar prunes more), and for many only when none of
+    // the few is a plan, checking just those it has not seen.
+    // (The baseline that scores every sample asks for all at once.)
+    let (mut seen, most) = (0, NEAREST_WITNESSES[NEAREST_WITNESSES.len() - 1]);
+    let keeps = if ctx.opts.nearest_full_scoring { &[most][..] } else { &NEAREST_WITNESSES[..] };
+    for &keep in keeps {
+        let opts = RunOptions {
+            representative: true,
+            target: Some(req.target),
+            witnesses: keep,
+            nearest_only: !ctx.opts.nearest_full_scoring,
+            ..run_options(ctx)
+        };
+        let out = vine_workspace::compute(&problem, &opts).map_err(engine_error)?;
+        let found = out.outcome.witnesses.len();
+        for wit in out.outcome.witnesses.into_iter().skip(seen) {
+            if let Some(plan) = nearest_plan(ctx, wit.arcs) {
+                return Ok(Some((plan, wit.tip)));
+            }
         }
-        let Some(segments) = segments_of(ctx.params, &arcs) else { continue };
-        if !on_pitch(ctx.params, segments[..segments.len() - 1].iter().map(|s| s.length)) {
-            continue;
+        if found < keep {
+            break; // no more samples to ask for
         }
-        if crate::plan::hold_margin(ctx.params, segments[..segments.len() - 1].iter()).is_err() {
-            continue;
-        }
-        let clearance =
-            if ctx.scene.obstacles.is_empty() { f64::INFINITY } else { body_clearance(ctx.scene, &arcs, ctx.w) };
-        if clearance < 0.0 || self_collides(&ctx.self_rule, &arcs) {
-            continue;
-        }
-        if let Ok(exec) = execute(ctx.params, ctx.scene, &segments) {
-            return Ok(Some((Chosen { arcs, segments, clearance, exec }, wit.tip)));
-        }
+        seen = found;
     }
     Ok(None)
+}
+
+/// A witness of the nearest-pose search as a plan: lengths on the lock
+/// pitch, locks that hold, clear of obstacles and of itself, executable.
+fn nearest_plan(ctx: &Ctx, arcs: Vec<Arc>) -> Option<Chosen> {
+    let arcs: Vec<Arc> = arcs.into_iter().filter(|a| a.length > 0.0).collect();
+    if arcs.is_empty() {
+        return None;
+    }
+    let segments = segments_of(ctx.params, &arcs)?;
+    if !on_pitch(ctx.params, segments[..segments.len() - 1].iter().map(|s| s.length)) {
+        return None;
+    }
+    if crate::plan::hold_margin(ctx.params, segments[..segments.len() - 1].iter()).is_err() {
+        return None;
+    }
+    let clearance =
+        if ctx.scene.obstacles.is_empty() { f64::INFINITY } else { body_clearance(ctx.scene, &arcs, ctx.w) };
+    if clearance < 0.0 || self_collides(&ctx.self_rule, &arcs) {
+        return None;
+    }
+    let exec = execute(ctx.params, ctx.scene, &segments).ok()?;
+    Some(Chosen { arcs, segments, clearance, exec })
 }

@@ -51,35 +51,8 @@ pub(crate) struct StateMap {
     slots: Box<[AtomicU64]>,
     /// Bit `l % 64` of word `l / 64`: line `l` (slots `l * LINE ..`) holds a state.
     lines: Box<[AtomicU64]>,
-    /// Every page of `slots` mapped ([`populate`]).
+    /// Every page of `slots` mapped ([`crate::pages::populate`]).
     populated: bool,
-}
-
-/// Have Linux map every page of the map now, in one call, instead of one
-/// fault per 4 KiB page as the workers first touch them. A layer's states
-/// land all over the grid, so a sparse layer still touches most pages, and
-/// each fault taken by a worker interrupts the other threads to flush their
-/// TLBs: 14 thousand faults were half of a two-lock nearest-pose search.
-/// Advice only: where the kernel does not support it (before Linux 5.14)
-/// the pages fault in as before and nothing changes but the speed.
-fn populate(slots: &[AtomicU64]) {
-    #[cfg(target_os = "linux")]
-    {
-        const PAGE: usize = 4096;
-        let (start, len) = (slots.as_ptr() as usize, std::mem::size_of_val(slots));
-        let from = start.next_multiple_of(PAGE);
-        let to = (start + len) / PAGE * PAGE;
-        if to > from {
-            // SAFETY: [from, to) lies inside the allocation of `slots` (from
-            // is rounded up and to down within it, and `to > from` is checked
-            // just above) and is page-aligned; MADV_POPULATE_WRITE faults the
-            // pages in as a write would, leaving their contents (zero)
-            // unchanged. Its result is only advice, so it is not read.
-            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_POPULATE_WRITE) };
-        }
-    }
-    #[cfg(not(target_os = "linux"))]
-    let _ = slots;
 }
 
 /// Slots per line of [`StateMap::lines`]: one 64-byte cache line.
@@ -112,17 +85,21 @@ impl StateMap {
                 Box::from_raw(std::ptr::slice_from_raw_parts_mut(ptr, n))
             }
         };
-        let slots = keys + 1;
-        StateMap { slots: zeroed(slots), lines: zeroed(slots.div_ceil(LINE * 64)), populated: false }
+        let slots = zeroed(keys + 1);
+        let lines = zeroed(slots.len().div_ceil(LINE * 64));
+        StateMap { slots, lines, populated: false }
     }
 
     /// Before a layer of at most `offers` offers: when they could touch
-    /// most pages of the map, map them all at once ([`populate`]); a small
+    /// most pages of the map, map them all at once
+    /// ([`crate::pages::populate`]: a layer's states land all over the grid,
+    /// so a sparse layer still touches most pages, and 14 thousand faults were
+    /// once half of a two-lock nearest-pose search); a small
     /// layer faults in only the pages it touches.
     fn prepare(&mut self, offers: u128) {
         let pages = (self.slots.len() as u128 * 8).div_ceil(4096);
         if !self.populated && offers > pages {
-            populate(&self.slots);
+            crate::pages::populate(&self.slots);
             self.populated = true;
         }
     }
@@ -293,17 +270,84 @@ pub fn layers(p: &Problem, opts: &RunOptions, depth: u32) -> Result<Layers, Engi
 }
 
 fn build_layers(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32) -> (Layers, u64) {
+    build_layers_in(ctx, grid, opts, depth, &mut Merge::new(grid.keys))
+}
+
+fn build_layers_in(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions, depth: u32, merge: &mut Merge) -> (Layers, u64) {
     let mut layers = Layers::base();
     let mut evaluated = 0u64;
-    // One map for every thread and layer (emptied by each decode).
-    let mut map = StateMap::new(grid.keys);
     for layer in 1..=depth {
         let label = format!("propagating layer {layer}/{depth}");
-        let (next, n) = expand(ctx, grid, &layers, &mut map, opts, &label, None);
+        let (next, n) = expand(ctx, grid, &layers, merge, opts, &label, None);
         evaluated += n;
         layers.push(next);
     }
     (layers, evaluated)
+}
+
+/// Offers (`key << 64 | state`, keys below `keys`) in key order, by a
+/// stable radix sort of the key in 11-bit digits: a few linear passes,
+/// where a comparison sort of the same tens of thousands of offers cost a
+/// tenth of a nearest-pose search.
+fn sort_by_key(mut offers: Vec<u128>, keys: usize) -> Vec<u128> {
+    const DIGIT: u32 = 11;
+    let bits = usize::BITS - keys.leading_zeros();
+    let mut other = vec![0u128; offers.len()];
+    let mut shift = 0;
+    while shift < bits {
+        let digit = |o: u128| ((o >> (64 + shift)) as usize) & ((1 << DIGIT) - 1);
+        let mut at = vec![0usize; (1 << DIGIT) + 1];
+        for &o in &offers {
+            at[digit(o) + 1] += 1;
+        }
+        for d in 1..at.len() {
+            at[d] += at[d - 1];
+        }
+        for &o in &offers {
+            let d = digit(o);
+            other[at[d]] = o;
+            at[d] += 1;
+        }
+        std::mem::swap(&mut offers, &mut other);
+        shift += DIGIT;
+    }
+    offers
+}
+
+/// How a layer's offers are merged into its states: through one
+/// [`StateMap`] shared by the workers (made when a layer first needs it,
+/// then kept for the next layers), or, for a layer of few offers, by
+/// sorting the offers themselves, which touches no page of the map.
+struct Merge {
+    keys: usize,
+    map: Option<StateMap>,
+    /// Tests: every layer merged sparsely (`Some(true)`) or through the
+    /// map (`Some(false)`), whatever its size.
+    force: Option<bool>,
+}
+
+/// A layer of at most `keys / SPARSE_BELOW` offers is merged by sorting
+/// them ([`sort_by_key`]; 16 bytes each, so with the sort's copy they take
+/// 2 bytes per key against the map's 8). Sorting costs the offers; the map
+/// costs its pages, and each first touch of a page by a worker stops the
+/// other threads to flush their TLBs.
+const SPARSE_BELOW: u128 = 16;
+
+impl Merge {
+    fn new(keys: usize) -> Self {
+        Merge { keys, map: None, force: None }
+    }
+
+    /// Whether a layer of at most `most` offers is merged by sorting them.
+    fn sparse(&self, most: u128) -> bool {
+        self.force.unwrap_or(most <= self.keys as u128 / SPARSE_BELOW)
+    }
+
+    /// The shared map, made on first use.
+    fn map(&mut self) -> &mut StateMap {
+        let keys = self.keys;
+        self.map.get_or_insert_with(|| StateMap::new(keys))
+    }
 }
 
 /// Run the propagation (any k; k = 0 is the plain enumeration).
@@ -343,7 +387,8 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Propagation, EngineError> {
 fn nearest_bounded(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions) -> Option<Result<Propagation, EngineError>> {
     let spec = ctx.p.spec;
     let keep = opts.witnesses.max(1);
-    let (mut layers, mut evaluated) = build_layers(ctx, grid, opts, spec.locks - 1);
+    let mut merge = Merge::new(grid.keys);
+    let (mut layers, mut evaluated) = build_layers_in(ctx, grid, opts, spec.locks - 1, &mut merge);
     let shorter = complete(ctx, &layers, opts, f64::INFINITY);
     let best = &shorter.witnesses.as_ref()?.best;
     if best.len() < keep {
@@ -352,9 +397,8 @@ fn nearest_bounded(ctx: &Ctx, grid: &DpGrid, opts: &RunOptions) -> Option<Result
     let bar = -best[keep - 1].0;
     let bound = Bound::new(ctx, opts)?;
     let margin = std::f64::consts::SQRT_2 * grid.cell + 1e-3 * spec.dp_bin_deg + 1e-9 * (1.0 + bar);
-    let mut map = StateMap::new(grid.keys);
     let label = format!("propagating layer {}/{} (near the target)", spec.locks, spec.locks);
-    let (next, n) = expand(ctx, grid, &layers, &mut map, opts, &label, Some((&bound, bar + margin)));
+    let (next, n) = expand(ctx, grid, &layers, &mut merge, opts, &label, Some((&bound, bar + margin)));
     evaluated += n;
     layers.push(next);
     let acc = complete(ctx, &layers, opts, bar);
@@ -374,31 +418,43 @@ fn reach_left(nl: u32, used: u32, step: f64) -> f64 {
 /// the material length left of the state's position and turned from its
 /// heading by at most the largest curvature times that length (neutral
 /// length never exceeds material length).
+///
+/// (A bound of the progress toward the target a body of bounded curvature
+/// can make, tighter for states that point away from it, was tried: it
+/// pruned 15 % more states of a far target's search and cost more than
+/// it saved.)
 struct Bound {
-    target: Pose,
+    /// The target in the robot frame (states' poses are in it).
+    goal: Pose,
     step: f64,
     nl: u32,
     kappa: f64,
-    frame: vine_model::Pose,
 }
 
 impl Bound {
     fn new(ctx: &Ctx, opts: &RunOptions) -> Option<Self> {
         let p = ctx.p;
+        let target = opts.target?;
+        let base = p.scene.base;
+        let at = base.inverse_transform_point(target.position());
         Some(Bound {
-            target: opts.target?,
+            goal: Pose::new(at.x, at.y, target.phi - base.phi),
             step: p.params.max_length / p.spec.nl as f64,
             nl: p.spec.nl,
             kappa: p.params.max_curvature(),
-            frame: p.scene.base,
         })
     }
 
+    /// The bound for a state. The target is brought into the robot frame
+    /// once, rather than every state out to the world; the rounding of
+    /// either way is far below the part in 1e9 the distance gives up.
+    #[inline]
     fn of(&self, st: &State) -> f64 {
         let reach = reach_left(self.nl, st.used, self.step);
-        let tip = self.frame.compose(st.pose);
-        let distance = (tip.position().distance(self.target.position()) - reach).max(0.0);
-        let turn = vine_model::math::wrap_radians(tip.phi - self.target.phi).abs() - self.kappa * reach - 1e-9;
+        let (dx, dy) = (st.pose.x - self.goal.x, st.pose.y - self.goal.y);
+        let d = (dx * dx + dy * dy).sqrt();
+        let distance = (d - reach - 1e-9 * (1.0 + d)).max(0.0);
+        let turn = vine_model::math::wrap_radians(st.pose.phi - self.goal.phi).abs() - self.kappa * reach - 1e-9;
         distance + 1e-3 * turn.max(0.0).to_degrees()
     }
 }
@@ -413,16 +469,20 @@ fn complete(ctx: &Ctx, layers: &Layers, opts: &RunOptions, limit: f64) -> Worker
     let bound = if ctx.nearest { Bound::new(ctx, opts) } else { None };
     let order: Vec<(f64, usize)> = match &bound {
         Some(b) => {
-            let mut o: Vec<(f64, usize)> = last.iter().enumerate().map(|(i, st)| (b.of(st), i)).collect();
+            // States that cannot score within the limit are left out.
+            let mut o: Vec<(f64, usize)> =
+                last.iter().enumerate().map(|(i, st)| (b.of(st), i)).filter(|&(near, _)| near <= limit).collect();
             // The indices are distinct, so the order is total and the
-            // unstable sort deterministic.
-            o.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            // unstable sort deterministic. Bounds are never negative, and
+            // the bits of non-negative floats order as the floats do.
+            o.sort_unstable_by_key(|&(near, i)| (near.to_bits(), i));
             o
         }
         None => Vec::new(),
     };
     let prune = bound.is_some();
-    ctx.drive("last segment", last.len(), opts, |wk: &mut Worker, i| {
+    let n = if prune { order.len() } else { last.len() };
+    ctx.drive("last segment", n, opts, |wk: &mut Worker, i| {
         let i = if prune {
             let (near, i) = order[i];
             if near > limit || wk.witnesses.as_ref().is_some_and(|w| !w.may_keep_at(near)) {
@@ -503,13 +563,14 @@ fn load_body(ctx: &Ctx, wk: &mut Worker, layers: &Layers, i: usize, jmax: usize)
 }
 
 /// Extend every state of the last layer by one segment into a new layer,
-/// through `map` (every slot empty on entry, and again on return): each
-/// pose cell keeps its least state, whichever thread offers it.
+/// through `merge` (its map, when used, empty on entry and again on
+/// return): each pose cell keeps its least state, whichever thread offers
+/// it.
 fn expand(
     ctx: &Ctx,
     grid: &DpGrid,
     layers: &Layers,
-    map: &mut StateMap,
+    merge: &mut Merge,
     opts: &RunOptions,
     label: &str,
     limit: Option<(&Bound, f64)>,
@@ -543,13 +604,28 @@ fn expand(
         }
         lo
     };
-    // A bounded layer extends few arcs past their first lengths: its pages
-    // fault in as touched.
-    if limit.is_none() {
-        map.prepare(prev.iter().map(|st| 1 + (nl - st.used) as u128 * spec.nc as u128).sum());
-    }
-    let map = &*map;
+    // Offers at most: the empty segment and every (j, m) left, from every
+    // state extended.
+    let most: u128 = prev.iter().filter(|st| !skip(st)).map(|st| 1 + (nl - st.used) as u128 * spec.nc as u128).sum();
+    let sparse = merge.sparse(most);
+    let map = if sparse {
+        None
+    } else {
+        let map = merge.map();
+        // A bounded layer extends few arcs past their first lengths: its
+        // pages fault in as touched.
+        if limit.is_none() {
+            map.prepare(most);
+        }
+        Some(&*map)
+    };
+    let trash = grid.keys;
     // One map shared by the workers: memory does not grow with threads.
+    let offer = |offers: &mut Vec<u128>, key: usize, v: u64| match map {
+        Some(map) => map.offer(key, v),
+        None if key != trash => offers.push((key as u128) << 64 | v as u128),
+        None => {}
+    };
     let acc = ctx.drive(label, items, opts, |wk: &mut Worker, item| {
         let mut idx = std::mem::take(&mut wk.idx);
         let mut n = 0u64;
@@ -561,7 +637,7 @@ fn expand(
             // The empty segment carries the state along.
             let at0 = KernelPose { start: st.pose, s: 0.0, c: 1.0, base: None, region: None };
             ctx.row_tips(&grid.bins, &at0, &ctx.t, 0, 0, 1, &mut idx);
-            map.offer(idx[0] as usize, pack(st.used, si as u32, 0, 0));
+            offer(&mut wk.offers, idx[0] as usize, pack(st.used, si as u32, 0, 0));
             if st.used == nl || !ctx.start_clear(st.pose) {
                 continue;
             }
@@ -576,15 +652,17 @@ fn expand(
                 if jcut == 0 {
                     continue;
                 }
-                ctx.row_tips(&grid.bins, &at, &ctx.t, m, 1, padded(jmax), &mut idx);
+                // Tips and screens up to the cut only: no longer arc is offered.
+                let jc = jcut as usize;
+                ctx.row_tips(&grid.bins, &at, &ctx.t, m, 1, padded(jc), &mut idx);
                 n += jmax as u64;
-                let len = ctx.t.ell[ctx.t.row(m) + jmax];
+                let len = ctx.t.ell[ctx.t.row(m) + jc];
                 let mut screen = std::mem::take(&mut wk.screen);
                 ctx.screen_fraction(&mut screen, &mut wk.scratch, &mut sscreen, &ctx.t, m, st.pose, len);
                 let obstacles = ctx.obstacles(&screen);
                 let mut srow = SelfRow::ready(&mut sscreen);
                 for j in ctx.clear_arcs(&ctx.t, m, m, (0, jcut), obstacles, &mut srow, 0, |_| true) {
-                    map.offer(idx[j as usize - 1] as usize, pack(st.used + j, si as u32, j, m));
+                    offer(&mut wk.offers, idx[j as usize - 1] as usize, pack(st.used + j, si as u32, j, m));
                 }
                 wk.screen = screen;
             }
@@ -606,14 +684,96 @@ fn expand(
     // Decode in key order (deterministic), emptying the map for the next
     // layer; the last slot is the trash of poses outside the grid.
     let mut next = Vec::new();
-    map.drain(|v| {
+    // The parents' trig, once each rather than once per child.
+    let trig: Vec<(f64, f64)> = prev.iter().map(|st| sin_cos(st.pose.phi)).collect();
+    let mut decode = |v: u64| {
         let (used, parent, j, m) = unpack(v);
         let from = prev[parent as usize];
-        let (s, c) = if j == 0 { (0.0, 1.0) } else { sin_cos(from.pose.phi) };
+        let (s, c) = if j == 0 { (0.0, 1.0) } else { trig[parent as usize] };
         let pose = ctx.child(from.pose, s, c, ctx.t.row(m) + j as usize);
         if can_reach(pose, used) {
             next.push(State { pose, used, parent, step: (j, m) });
         }
-    });
+    };
+    match map {
+        Some(map) => map.drain(decode),
+        None => {
+            // Key order, and per key the least state.
+            let offers = sort_by_key(acc.offers, grid.keys);
+            let mut run: Option<(u64, u64)> = None;
+            for o in offers {
+                let (key, v) = ((o >> 64) as u64, o as u64);
+                match run {
+                    Some((k, least)) if k == key => run = Some((k, least.min(v))),
+                    _ => {
+                        if let Some((_, least)) = run {
+                            decode(least);
+                        }
+                        run = Some((key, v));
+                    }
+                }
+            }
+            if let Some((_, least)) = run {
+                decode(least);
+            }
+        }
+    }
     (next, evaluated)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{Method, WorkspaceSpec};
+    use vine_model::{RobotParams, Scene};
+
+    /// A small generator of test values (no dependency for a few numbers).
+    fn lcg(x: &mut u64) -> u64 {
+        *x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *x >> 11
+    }
+
+    #[test]
+    fn sort_by_key_is_a_stable_sort_by_key() {
+        let mut x = 7;
+        for keys in [1usize, 2, 2047, 2048, 2049, 4_194_304 + 5, 1 << 30] {
+            for n in [0usize, 1, 2, 100, 5000] {
+                let offers: Vec<u128> = (0..n)
+                    .map(|_| {
+                        // Few distinct keys as well as many: runs of equal keys.
+                        let key = (lcg(&mut x) as usize % keys.min(if n > 100 { 97 } else { usize::MAX })) as u128;
+                        key << 64 | lcg(&mut x) as u128
+                    })
+                    .collect();
+                let mut expected = offers.clone();
+                expected.sort_by_key(|o| o >> 64); // stable
+                assert_eq!(sort_by_key(offers, keys), expected, "{keys} keys, {n} offers");
+            }
+        }
+    }
+
+    #[test]
+    fn sparse_and_dense_merges_build_the_same_layers() {
+        let robot = RobotParams::ucsb2021();
+        for name in Scene::BUILT_IN {
+            let scene = Scene::built_in(name).unwrap();
+            let spec = WorkspaceSpec { locks: 3, nl: 12, nc: 9, method: Method::Propagate, ..Default::default() };
+            let p = Problem::new(&robot, &scene, &spec).unwrap();
+            let opts = RunOptions { parallel: true, ..Default::default() };
+            let ctx = Ctx::new(&p, &opts);
+            let grid = grid_of(&p).unwrap();
+            let build = |force| {
+                let mut merge = Merge { force: Some(force), ..Merge::new(grid.keys) };
+                build_layers_in(&ctx, &grid, &opts, 3, &mut merge)
+            };
+            let ((sparse, ns), (dense, nd)) = (build(true), build(false));
+            assert!(sparse.last.len() > 100, "{name}: {:?}", sparse.sizes());
+            assert_eq!(sparse.links, dense.links, "{name}");
+            assert_eq!(sparse.last, dense.last, "{name}");
+            assert_eq!(ns, nd, "{name}");
+            // And by size, as a run chooses.
+            let (auto, _) = build_layers(&ctx, &grid, &opts, 3);
+            assert_eq!(auto.last, dense.last, "{name}");
+        }
+    }
 }

@@ -328,6 +328,17 @@ impl BaseFrame {
         Pose::new(q.x, q.y, self.pose.phi + p.phi)
     }
 
+    /// The robot-frame position of a world point (the inverse of
+    /// [`BaseFrame::world`], up to rounding).
+    #[inline]
+    pub(crate) fn robot(&self, q: Point2) -> Point2 {
+        if self.identity {
+            return q;
+        }
+        let (dx, dy) = (q.x - self.pose.x, q.y - self.pose.y);
+        Point2::new(self.c * dx - self.s * dy, self.s * dx + self.c * dy)
+    }
+
     /// The base as the kernel takes it (`None` when it is the identity).
     #[inline(always)]
     fn kernel(&self) -> Option<(Pose, f64, f64)> {
@@ -370,6 +381,136 @@ impl RegionTest {
     }
 }
 
+/// Nearest only: the test of one row of last segments from a pose against
+/// the witnesses' bar ([`Ctx::row_bound`]).
+struct RowBound {
+    /// The target position in the pose's frame.
+    goal: Point2,
+    /// The pose's heading (world) minus the target's, in [0, 2 pi).
+    turn: f64,
+    /// The witnesses' bar: a tip scoring over it is not kept.
+    far: f64,
+}
+
+impl RowBound {
+    /// Whether no tip of row `trow` of `t` (lengths 1..=jmax, jmax >= 1)
+    /// can score within the bar ([`Ctx::row_cannot_improve`]).
+    #[inline]
+    fn refuses(&self, t: &Tables, trow: u32, jmax: usize) -> bool {
+        let (row, kappa) = (t.row(trow), t.kappa[trow as usize]);
+        let i = row + jmax;
+        // The heading term first: far from the target's heading it alone
+        // refuses the row.
+        let (a, b) = (t.th[row + 1], t.th[i]);
+        let span = (b - a).abs();
+        let tau = core::f64::consts::TAU;
+        // turn + min(a, b) brought into [0, 2 pi): the bends are a few
+        // turns at most, so a few steps do it.
+        let mut u = self.turn + a.min(b);
+        while u >= tau {
+            u -= tau;
+        }
+        while u < 0.0 {
+            u += tau;
+        }
+        let heading = 1e-3 * (if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) }.to_degrees() - 1e-9);
+        if heading > self.far {
+            return true;
+        }
+        let to =
+            |x: f64, y: f64| ((x - self.goal.x) * (x - self.goal.x) + (y - self.goal.y) * (y - self.goal.y)).sqrt();
+        let to_mid = to(t.mx[i], t.my[i]);
+        let mut distance = to_mid - t.ell[i] / 2.0 - 1e-9 * (1.0 + to_mid + t.ell[i]);
+        if kappa.abs() > 1e-6 {
+            // The circle: centre a radius to the side the arc turns to.
+            let radius = 1.0 / kappa.abs();
+            let to_centre = to(1.0 / kappa, 0.0);
+            distance = distance.max((to_centre - radius).abs() - 1e-9 * (1.0 + to_centre + radius));
+        }
+        distance.max(0.0) + heading > self.far
+    }
+}
+
+/// Nearest only: [`RowBound::refuses`]'s per-row inputs laid out by
+/// length, `(jmax - 1) * n_c + m` (lengths 1..=n_L, every fraction), so
+/// that the rows from one pose are tested in one loop the compiler
+/// vectorises ([`NearRows::wanted`]).
+pub(crate) struct NearRows {
+    nc: usize,
+    /// The smaller of the bends of lengths 1 and jmax, in [0, 2 pi).
+    lo: Vec<f64>,
+    /// The difference of those bends.
+    span: Vec<f64>,
+    mx: Vec<f64>,
+    my: Vec<f64>,
+    ell: Vec<f64>,
+    /// The circle's centre (1 / kappa, 0) and radius; radius -inf for a
+    /// straight row (no circle term).
+    cx: Vec<f64>,
+    radius: Vec<f64>,
+}
+
+impl NearRows {
+    fn new(t: &Tables, nl: u32, nc: u32) -> Self {
+        let n = nl as usize * nc as usize;
+        let mut r = NearRows {
+            nc: nc as usize,
+            lo: Vec::with_capacity(n),
+            span: Vec::with_capacity(n),
+            mx: Vec::with_capacity(n),
+            my: Vec::with_capacity(n),
+            ell: Vec::with_capacity(n),
+            cx: Vec::with_capacity(n),
+            radius: Vec::with_capacity(n),
+        };
+        for jmax in 1..=nl as usize {
+            for m in 0..nc {
+                let (row, kappa) = (t.row(m), t.kappa[m as usize]);
+                let i = row + jmax;
+                let (a, b) = (t.th[row + 1], t.th[i]);
+                r.lo.push(a.min(b).rem_euclid(core::f64::consts::TAU));
+                r.span.push((b - a).abs());
+                r.mx.push(t.mx[i]);
+                r.my.push(t.my[i]);
+                r.ell.push(t.ell[i]);
+                let curved = kappa.abs() > 1e-6;
+                r.cx.push(if curved { 1.0 / kappa } else { 0.0 });
+                r.radius.push(if curved { 1.0 / kappa.abs() } else { f64::NEG_INFINITY });
+            }
+        }
+        r
+    }
+
+    /// `wanted[m]`: whether a tip of row m (lengths 1..=jmax) may score
+    /// within `rb`'s bar: the same test as [`RowBound::refuses`], every
+    /// row at once (the heading wrapped from its parts, each in [0, 2 pi),
+    /// so one subtraction does it).
+    #[inline]
+    fn wanted(&self, rb: &RowBound, jmax: usize, wanted: &mut [bool]) {
+        let from = (jmax - 1) * self.nc;
+        let to = from + self.nc;
+        let tau = core::f64::consts::TAU;
+        let (g, far) = (rb.goal, rb.far);
+        let rows = self.lo[from..to]
+            .iter()
+            .zip(&self.span[from..to])
+            .zip(self.mx[from..to].iter().zip(&self.my[from..to]))
+            .zip(self.ell[from..to].iter().zip(self.cx[from..to].iter().zip(&self.radius[from..to])));
+        for (w, (((&lo, &span), (&mx, &my)), (&ell, (&cx, &radius)))) in wanted.iter_mut().zip(rows) {
+            let u = rb.turn + lo;
+            let u = if u >= tau { u - tau } else { u };
+            let off = if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) };
+            let heading = 1e-3 * (off.to_degrees() - 1e-9);
+            let to_mid = ((mx - g.x) * (mx - g.x) + (my - g.y) * (my - g.y)).sqrt();
+            let by_mid = to_mid - ell / 2.0 - 1e-9 * (1.0 + to_mid + ell);
+            let to_centre = ((cx - g.x) * (cx - g.x) + g.y * g.y).sqrt();
+            let by_circle = (to_centre - radius).abs() - 1e-9 * (1.0 + to_centre + radius);
+            let by_circle = if radius > 0.0 { by_circle } else { f64::NEG_INFINITY };
+            *w = by_mid.max(by_circle).max(0.0) + heading <= far;
+        }
+    }
+}
+
 pub(crate) struct Ctx<'a> {
     pub(crate) p: &'a Problem<'a>,
     pub(crate) t: Tables,
@@ -397,6 +538,8 @@ pub(crate) struct Ctx<'a> {
     /// (`RunOptions::nearest_only`): rows none of whose tips could be kept
     /// are skipped ([`Ctx::row_cannot_improve`]).
     pub(crate) nearest: bool,
+    /// Nearest only, with tables: their rows as [`NearRows`].
+    pub(crate) near_rows: Option<NearRows>,
 }
 
 /// Scenes with at least this many obstacles are screened through an
@@ -437,6 +580,9 @@ pub(crate) struct Worker {
     /// ([`Ctx::wanted_rows`]); made once per pose.
     rows: Vec<bool>,
     rows_for: Option<(Pose, usize)>,
+    /// Propagation of a sparse layer: the offers made, each `key << 64 |
+    /// packed state` (merged after the workers join).
+    pub(crate) offers: Vec<u128>,
 }
 
 /// Run the enumeration.
@@ -476,6 +622,7 @@ impl<'a> Ctx<'a> {
         // fly; everything else reuses the tables.
         let on_the_fly = p.spec.locks == 0 && p.spec.method == crate::spec::Method::Enumerate;
         let t = if on_the_fly { Tables::empty(p) } else { Tables::new(p, midpoints, opts.parallel) };
+        let near_rows = (nearest && !on_the_fly).then(|| NearRows::new(&t, p.spec.nl, p.spec.nc));
         let obstacles = p.has_obstacles();
         let spec = p.spec;
         let base = p.scene.base;
@@ -508,6 +655,7 @@ impl<'a> Ctx<'a> {
             mirror,
             index: (p.scene.obstacles.len() >= INDEX_FROM)
                 .then(|| ObstacleIndex::new(&p.scene.obstacles, p.w + 1e-6, 2.0 * p.w)),
+            near_rows,
             nearest,
         }
     }
@@ -517,6 +665,10 @@ impl<'a> Ctx<'a> {
         let spec = self.p.spec;
         let set = self.p.pose_set();
         assert!(self.bins.indexes(&set), "kernel constants and pose set disagree");
+        // Nearest only, few tips reach the set: its pages fault in as touched.
+        if !self.nearest {
+            set.populate();
+        }
         Worker {
             set,
             kept: 0,
@@ -532,6 +684,7 @@ impl<'a> Ctx<'a> {
             row: None,
             rows: vec![false; spec.nc as usize],
             rows_for: None,
+            offers: Vec::new(),
         }
     }
 
@@ -572,8 +725,9 @@ impl<'a> Ctx<'a> {
         let workers: Vec<Worker> = if opts.parallel { rayon::broadcast(|_| work()) } else { vec![work()] };
         let mut iter = workers.into_iter();
         let mut acc = iter.next().expect("at least one worker");
-        for w in iter {
+        for mut w in iter {
             acc.set.union_with(&w.set);
+            acc.offers.append(&mut w.offers);
             acc.kept += w.kept;
             acc.outside += w.outside;
             if let (Some(a), Some(b)) = (&mut acc.witnesses, w.witnesses) {
@@ -1247,39 +1401,35 @@ impl<'a> Ctx<'a> {
         if !self.nearest || jmax == 0 {
             return false;
         }
-        let Some((target, far)) = wk.witnesses.as_ref().and_then(Witnesses::far) else { return false };
-        let (row, kappa) = (t.row(trow), t.kappa[trow as usize]);
-        let i = row + jmax;
-        // The heading term first: it needs no transform, and far from the
-        // target's heading it alone refuses the row.
-        let (a, b) = (t.th[row + 1], t.th[i]);
-        let span = (b - a).abs();
+        self.row_bound(wk, pose, sc).is_some_and(|rb| rb.refuses(t, trow, jmax))
+    }
+
+    /// Nearest only: the part of [`Ctx::row_cannot_improve`]'s test that
+    /// depends on the pose alone (the target in the pose's own frame, and
+    /// the heading difference), made once for all the rows from it. `None`
+    /// while no bar is set (every row may be kept).
+    #[inline]
+    fn row_bound(&self, wk: &Worker, pose: Pose, (s, c): (f64, f64)) -> Option<RowBound> {
+        let (target, far) = wk.witnesses.as_ref().and_then(Witnesses::far)?;
+        // Rigid motions keep distances: the target brought into the pose's
+        // frame (robot frame first), rather than every point tested taken
+        // out to the world. The rounding of either way is far below the
+        // test's 1e-9 slack.
+        let robot = self.frame.robot(target.position());
+        let (dx, dy) = (robot.x - pose.x, robot.y - pose.y);
+        let goal = Point2::new(c * dx - s * dy, s * dx + c * dy);
+        // Wrapped to [0, 2 pi) by floor (a remainder is a slow call here).
         let tau = core::f64::consts::TAU;
-        let u = (self.world(pose).phi + a.min(b) - target.phi).rem_euclid(tau);
-        let heading = 1e-3 * (if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) }.to_degrees() - 1e-9);
-        if heading > far {
-            return true;
-        }
-        let local = |x: f64, y: f64| {
-            let q = pose.transform_point_sc(sc.0, sc.1, Point2::new(x, y));
-            self.world(Pose::new(q.x, q.y, 0.0)).position()
-        };
-        let goal = target.position();
-        let to_mid = goal.distance(local(t.mx[i], t.my[i]));
-        let mut distance = to_mid - t.ell[i] / 2.0 - 1e-9 * (1.0 + to_mid + t.ell[i]);
-        if kappa.abs() > 1e-6 {
-            // The circle: centre a radius to the side the arc turns to.
-            let radius = 1.0 / kappa.abs();
-            let to_centre = goal.distance(local(1.0 / kappa, 0.0));
-            distance = distance.max((to_centre - radius).abs() - 1e-9 * (1.0 + to_centre + radius));
-        }
-        distance.max(0.0) + heading > far
+        let turn = self.world(pose).phi - target.phi;
+        let turn = (turn - tau * (turn / tau).floor()).clamp(0.0, tau.next_down());
+        Some(RowBound { goal, turn, far })
     }
 
     /// Nearest only: whether no last segment from `pose` (lengths 1..=jmax,
     /// any fraction) can be kept by the worker's witnesses.
     fn rows_cannot_improve(&self, wk: &Worker, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
-        (0..self.p.spec.nc).all(|m| self.row_cannot_improve(wk, &self.t, m, pose, sc, jmax))
+        let Some(rb) = self.row_bound(wk, pose, sc).filter(|_| self.nearest && jmax > 0) else { return false };
+        (0..self.p.spec.nc).all(|m| rb.refuses(&self.t, m, jmax))
     }
 
     /// Nearest only: mark in `wk.rows` the fractions of the last segment
@@ -1288,11 +1438,14 @@ impl<'a> Ctx<'a> {
     /// get better: a row refused stays refused); whether any is marked.
     fn wanted_rows(&self, wk: &mut Worker, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
         if wk.rows_for != Some((pose, jmax)) {
-            let mut rows = std::mem::take(&mut wk.rows);
-            for (m, r) in rows.iter_mut().enumerate() {
-                *r = !self.row_cannot_improve(wk, &self.t, m as u32, pose, sc, jmax);
+            match (self.row_bound(wk, pose, sc).filter(|_| self.nearest && jmax > 0), &self.near_rows) {
+                (Some(rb), Some(near)) => near.wanted(&rb, jmax, &mut wk.rows),
+                (rb, _) => {
+                    for (m, r) in wk.rows.iter_mut().enumerate() {
+                        *r = rb.as_ref().is_none_or(|rb| !rb.refuses(&self.t, m as u32, jmax));
+                    }
+                }
             }
-            wk.rows = rows;
             wk.rows_for = Some((pose, jmax));
         }
         wk.rows.iter().any(|&r| r)
@@ -1309,7 +1462,10 @@ impl<'a> Ctx<'a> {
         if used >= 1 {
             let tip = self.world(pose);
             let heading = vine_model::math::wrap_radians(tip.phi - target.phi).abs();
-            if tip.position().distance(target.position()) + 1e-3 * heading.to_degrees() <= far {
+            // Nearer than the bar by more than rounding: may be kept (a
+            // square root, not hypot; the part in 1e9 covers its rounding).
+            let d = tip.position().distance_squared(target.position()).sqrt();
+            if d * (1.0 + 1e-9) + 1e-9 + 1e-3 * heading.to_degrees() <= far {
                 return false;
             }
         }

@@ -24,6 +24,7 @@ pub mod dp;
 pub mod engine;
 pub mod grid;
 pub mod kernel;
+mod pages;
 pub mod poseset;
 pub mod problem;
 pub mod reference;

@@ -161,7 +161,13 @@ impl<'a> Problem<'a> {
         let spec = self.spec;
         let nl1 = crate::kernel::padded(spec.nl as usize + 1) + crate::kernel::LANES;
         let row = (nl1 * 8 * 6) as u128;
-        let tables = if spec.locks == 0 && spec.method == Method::Enumerate { 0 } else { row * spec.nc as u128 };
+        // The arc tables, and (nearest-pose searches) their rows laid out by
+        // length: 8 values per arc (`engine::NearRows`).
+        let tables = if spec.locks == 0 && spec.method == Method::Enumerate {
+            0
+        } else {
+            row * spec.nc as u128 + spec.nl as u128 * spec.nc as u128 * 64
+        };
         let bitset = window_bits(self.window, self.binner.nb as usize) / 8 + 16;
         let per_thread = bitset + row + (nl1 as u128) * 8;
         let mut layers = 0u128;
@@ -169,12 +175,17 @@ impl<'a> Problem<'a> {
             // One pose map shared by the threads; every layer holds at most
             // one state per pose of the grid: the last two (the one extended
             // and the one built) in full, the one extended also as links,
-            // and those before as links.
+            // and those before as links. While a layer is decoded, the
+            // trig of the layer extended (16 bytes a state), and the offers
+            // of a sparse layer (at most one per 16 keys, 16 bytes each,
+            // with the radix sort's copy and the workers' spare capacity:
+            // 4 bytes a key).
             let keys = dp.keys as u128;
             let (state, link) =
                 (std::mem::size_of::<crate::dp::State>() as u128, std::mem::size_of::<crate::dp::Link>() as u128);
             let full = spec.locks.min(2) as u128 * state;
-            layers = crate::dp::StateMap::bytes(dp.keys) + keys * (full + spec.locks.saturating_sub(1) as u128 * link);
+            layers = crate::dp::StateMap::bytes(dp.keys)
+                + keys * (full + spec.locks.saturating_sub(1) as u128 * link + 16 + 4);
         }
         Memory { tables, per_thread, threads: threads.max(1), layers, propagation: self.dp.is_some() }
     }

@@ -1,0 +1,33 @@
+//! Mapping fresh memory in ahead of use.
+//!
+//! Large zeroed allocations come from the operating system as pages that
+//! are mapped on first touch. A bitset updated with `|=` first reads a
+//! page (mapping the shared zero page) and then writes it, which costs a
+//! second, copy-on-write fault, and every such fault interrupts the
+//! process's other threads to flush their TLBs. Mapping the pages in one
+//! call before the workers start avoids both.
+
+/// Have Linux map every whole page of `data` writable now, in one call,
+/// instead of one or two faults per 4 KiB page as threads first touch them.
+/// Advice only: where the kernel does not support it (before Linux 5.14, or
+/// not Linux) the pages fault in as before and nothing changes but the
+/// speed. Contents are left as they are.
+pub(crate) fn populate<T>(data: &[T]) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let (start, len) = (data.as_ptr() as usize, std::mem::size_of_val(data));
+        let from = start.next_multiple_of(PAGE);
+        let to = (start + len) / PAGE * PAGE;
+        if to > from {
+            // SAFETY: [from, to) lies inside the allocation of `data` (from
+            // is rounded up and to down within it, and `to > from` is checked
+            // just above) and is page-aligned; MADV_POPULATE_WRITE faults the
+            // pages in as a write would, leaving their contents unchanged.
+            // Its result is only advice, so it is not read.
+            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_POPULATE_WRITE) };
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = data;
+}
