@@ -665,10 +665,6 @@ impl<'a> Ctx<'a> {
         let spec = self.p.spec;
         let set = self.p.pose_set();
         assert!(self.bins.indexes(&set), "kernel constants and pose set disagree");
-        // Nearest only, few tips reach the set: its pages fault in as touched.
-        if !self.nearest {
-            set.populate();
-        }
         Worker {
             set,
             kept: 0,

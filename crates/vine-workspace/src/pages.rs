@@ -1,11 +1,14 @@
 //! Mapping fresh memory in ahead of use.
 //!
 //! Large zeroed allocations come from the operating system as pages that
-//! are mapped on first touch. A bitset updated with `|=` first reads a
-//! page (mapping the shared zero page) and then writes it, which costs a
-//! second, copy-on-write fault, and every such fault interrupts the
-//! process's other threads to flush their TLBs. Mapping the pages in one
-//! call before the workers start avoids both.
+//! are mapped on first touch. An update that reads before it writes (the
+//! propagation map's atomic maximum is a load, then a compare-and-swap)
+//! first maps the shared zero page and then takes a second, copy-on-write
+//! fault, and every such fault interrupts the process's other threads to
+//! flush their TLBs. Mapping the pages in one call before the workers start
+//! avoids both. (The pose bitsets are left to fault in as touched: mapping
+//! them ahead was measured slower, since a one-lock set leaves a fifth of
+//! its pages untouched.)
 
 /// Have Linux map every whole page of `data` writable now, in one call,
 /// instead of one or two faults per 4 KiB page as threads first touch them.

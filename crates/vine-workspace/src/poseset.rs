@@ -36,13 +36,6 @@ impl PoseSet {
         PoseSet { window, nb, words: vec![0; bits / 64 + 2] }
     }
 
-    /// Map the set's memory in now: every word is read before it is
-    /// written (`|=`), so a set filled densely would otherwise take a read
-    /// fault and a copy-on-write fault per page ([`crate::pages`]).
-    pub(crate) fn populate(&self) {
-        crate::pages::populate(&self.words);
-    }
-
     /// Bytes held.
     pub fn bytes(&self) -> usize {
         self.words.len() * 8
