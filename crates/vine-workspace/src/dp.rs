@@ -457,6 +457,59 @@ impl Bound {
         let turn = vine_model::math::wrap_radians(st.pose.phi - self.goal.phi).abs() - self.kappa * reach - 1e-9;
         distance + 1e-3 * turn.max(0.0).to_degrees()
     }
+
+    /// A lower bound of the score of every tip one more arc (constant
+    /// curvature, any length left, or none) grows from a state: tighter
+    /// than [`Bound::of`] for the last segment, since an arc cannot turn
+    /// without leaving its line. docs/MODEL.md section 10.
+    ///
+    /// An arc of bend theta ends on the line through its start at heading
+    /// phi + theta / 2 (its chord, at a signed distance of at most its
+    /// length), with heading phi + theta. With beta = theta / 2, gamma the
+    /// target's bearing off the state's heading and x the angle between
+    /// beta and gamma modulo pi (0..=pi/2), the tip is at least d sin x from
+    /// the target (its distance from that line) and at least d - r (r the
+    /// length left), and its heading is off the target's by at least
+    /// A - 2x, A the heading error of a tip at beta = gamma. So its score is
+    /// at least F(x) = max(d - r, d sin x) + 1 mm/deg max(0, A - 2x). F is
+    /// concave between its breaks (where d sin x passes d - r, and
+    /// x = A / 2), so its least value over x >= x_min (the least angle the
+    /// curvature limit allows) is at one of them or at an end.
+    fn last_arc(&self, st: &State) -> f64 {
+        use core::f64::consts::{FRAC_PI_2, PI};
+        use vine_model::math::wrap_radians;
+        let r = reach_left(self.nl, st.used, self.step);
+        let (dx, dy) = (self.goal.x - st.pose.x, self.goal.y - st.pose.y);
+        let d = (dx * dx + dy * dy).sqrt();
+        if d <= 1e-9 {
+            return 0.0;
+        }
+        // Headings are measured from +y toward +x.
+        let gamma = wrap_radians(dx.atan2(dy) - st.pose.phi);
+        let a = wrap_radians(st.pose.phi - self.goal.phi + 2.0 * gamma).abs();
+        // The least x: beta within the curvature limit, |beta| <= kappa r / 2.
+        let beta_max = self.kappa * r / 2.0;
+        let x_min = if beta_max >= FRAC_PI_2 {
+            0.0
+        } else {
+            // gamma modulo pi into [-pi/2, pi/2], and its distance from the
+            // interval [-beta_max, beta_max] (or the images a turn over).
+            let g = gamma - PI * (gamma / PI).round();
+            let inside = (g.abs() - beta_max).max(0.0);
+            inside.min(PI - g.abs() - beta_max).max(0.0)
+        };
+        let w = 1e-3 * 180.0 / PI;
+        let f = |x: f64| (d - r).max(d * x.sin()) + w * (a - 2.0 * x).max(0.0);
+        let x0 = if d > r { ((d - r) / d).asin() } else { 0.0 };
+        let least = [x_min, x0, a / 2.0, FRAC_PI_2]
+            .into_iter()
+            .filter(|&x| x >= x_min && x <= FRAC_PI_2)
+            .map(f)
+            .fold(f64::INFINITY, f64::min);
+        // Rounding of the frame change, the tables and the trig: parts in
+        // 1e9, far above it.
+        (least - 1e-9 * (1.0 + d + r) - 1e-9 * w).max(0.0)
+    }
 }
 
 /// The last segment from every state of the last layer, into the workers'
@@ -493,6 +546,12 @@ fn complete(ctx: &Ctx, layers: &Layers, opts: &RunOptions, limit: f64) -> Worker
             i
         };
         let st = last[i];
+        if let Some(b) = &bound
+            && let Some((_, far)) = wk.witnesses.as_ref().and_then(crate::witness::Witnesses::far)
+            && b.last_arc(&st) > far
+        {
+            return;
+        }
         if prune && ctx.nothing_to_keep(wk, st.pose, st.used) {
             return;
         }
@@ -725,7 +784,7 @@ fn expand(
 mod tests {
     use super::*;
     use crate::spec::{Method, WorkspaceSpec};
-    use vine_model::{RobotParams, Scene};
+    use vine_model::{Pose, RobotParams, Scene};
 
     /// A small generator of test values (no dependency for a few numbers).
     fn lcg(x: &mut u64) -> u64 {
@@ -750,6 +809,48 @@ mod tests {
                 assert_eq!(sort_by_key(offers, keys), expected, "{keys} keys, {n} offers");
             }
         }
+    }
+
+    /// The last arc's bound is never above the score of a tip the arc
+    /// tables grow from the state (lengths 0..=left, every fraction), for
+    /// random states and targets, with a base that is not the origin.
+    #[test]
+    fn last_arc_bound_is_below_every_tip() {
+        use vine_model::math::{sin_cos, wrap_radians};
+        let robot = RobotParams::ucsb2021();
+        let scene = Scene { base: Pose::new(0.1, -0.2, 0.3), ..Scene::built_in("free").unwrap() };
+        let spec = WorkspaceSpec { locks: 2, nl: 20, nc: 15, method: Method::Propagate, ..Default::default() };
+        let p = Problem::new(&robot, &scene, &spec).unwrap();
+        let mut x = 11;
+        let mut unit = || lcg(&mut x) as f64 / (1u64 << 53) as f64;
+        let (mut refused, mut tested) = (0, 0);
+        for _ in 0..400 {
+            let target = Pose::new(1.6 * unit() - 0.8, 1.6 * unit() - 0.8, 7.0 * unit() - 3.5);
+            let opts =
+                RunOptions { representative: true, target: Some(target), nearest_only: true, ..Default::default() };
+            let ctx = Ctx::new(&p, &opts);
+            let bound = Bound::new(&ctx, &opts).unwrap();
+            let pose = Pose::new(0.8 * unit() - 0.4, 0.8 * unit() - 0.4, 9.0 * unit() - 4.5);
+            let used = (unit() * 21.0) as u32 % 21;
+            let st = State { pose, used, parent: 0, step: (0, 0) };
+            let low = bound.last_arc(&st);
+            let score = |tip: Pose| {
+                let w = scene.base.compose(tip);
+                w.position().distance(target.position()) + 1e-3 * wrap_radians(w.phi - target.phi).abs().to_degrees()
+            };
+            let mut best = score(pose);
+            let (s, c) = sin_cos(pose.phi);
+            for m in 0..spec.nc {
+                for j in 1..=(spec.nl - used) as usize {
+                    best = best.min(score(ctx.child(pose, s, c, ctx.t.row(m) + j)));
+                }
+            }
+            assert!(low <= best, "{st:?} {target:?}: bound {low} over the best tip {best}");
+            tested += 1;
+            refused += (low > bound.of(&st) + 0.01) as u32;
+        }
+        // And it is tighter than the state bound for many states.
+        assert!(refused * 10 > tested, "{refused} of {tested}");
     }
 
     #[test]
