@@ -30,7 +30,7 @@ pub fn padded(n: usize) -> usize {
 ///
 /// Built only by [`KernelBins::new`], which checks that every index the
 /// kernel can produce is an integer below 2^52 (so f64 arithmetic on it is
-/// exact and the float-to-integer conversion is defined). With that, the
+/// exact and adding 2^52 leaves the integer as the mantissa bits). With that, the
 /// kernel's own range test (column, row and heading bin all inside) makes
 /// every index it returns either a bit of the window or the trash bit
 /// [`KernelBins::trash`]: the invariant behind every unchecked bit write.
@@ -163,12 +163,15 @@ fn index_of<const BASE: bool, const REGION: bool, const FMA: bool>(
     // arithmetic below 2^53, exact fused or not.
     let bit = if FMA { fx.mul_add(k.ny, fy).mul_add(k.nb, fb) } else { (fx * k.ny + fy) * k.nb + fb };
     let v = if ok { bit } else { k.trash };
-    // SAFETY: when `ok`, fx, fy and fb are integers inside the window and its
-    // bins, so `bit` is an integer below `trash`; otherwise v is `trash`.
-    // `KernelBins::new` checked trash < 2^52, so v is a finite integer that
-    // fits an i64 and the conversion is defined. (The unchecked conversion is
-    // what vectorises.)
-    unsafe { v.to_int_unchecked::<i64>() }
+    // When `ok`, fx, fy and fb are integers inside the window and its bins,
+    // so `bit` is an integer below `trash`; otherwise v is `trash`, and
+    // `KernelBins::new` checked trash < 2^52. An integer 0 <= v < 2^52 plus
+    // 2^52 is exact and has v as its mantissa bits: the integer comes out
+    // with an addition and a mask, which vectorise, where AVX2 has no
+    // packed float-to-integer conversion (it took a scalar conversion and
+    // two shuffles per lane, a third of the loop).
+    const TWO_52: f64 = (1u64 << 52) as f64;
+    ((v + TWO_52).to_bits() & ((1u64 << 52) - 1)) as i64
 }
 
 #[inline(always)]

@@ -34,3 +34,27 @@ pub(crate) fn populate<T>(data: &[T]) {
     #[cfg(not(target_os = "linux"))]
     let _ = data;
 }
+
+/// Ask Linux to back the whole 2 MiB stretches of `data` with huge pages
+/// (transparent huge pages in `madvise` mode, the usual default), so that
+/// random access over a set of several MiB misses the TLB far less. Advice
+/// only, as [`populate`].
+pub(crate) fn huge<T>(data: &[T]) {
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let (start, len) = (data.as_ptr() as usize, std::mem::size_of_val(data));
+        let from = start.next_multiple_of(HUGE);
+        let to = (start + len) / HUGE * HUGE;
+        if to > from {
+            // SAFETY: [from, to) lies inside the allocation of `data` (from
+            // is rounded up and to down within it, and `to > from` is
+            // checked just above) and is aligned to 2 MiB; MADV_HUGEPAGE
+            // changes how the pages are backed, never their contents. Its
+            // result is only advice, so it is not read.
+            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_HUGEPAGE) };
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = data;
+}

@@ -16,6 +16,9 @@ pub struct CellWindow {
     pub ny: usize,
 }
 
+/// Sets of at least this many bytes are backed by huge pages.
+const HUGE_FROM: usize = 4 << 20;
+
 /// Reached (cell, heading bin) pairs: one bit each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PoseSet {
@@ -33,7 +36,13 @@ impl PoseSet {
         // One spare word past the last bit: the "trash" bit `len_bits()`
         // takes writes of samples that fall outside, so the hot loop needs no
         // branch; `trash_hits` reports them.
-        PoseSet { window, nb, words: vec![0; bits / 64 + 2] }
+        let words = vec![0; bits / 64 + 2];
+        // A set of several MiB (cells under 2 mm) is written at random:
+        // huge pages keep its TLB misses down.
+        if words.len() * 8 >= HUGE_FROM {
+            crate::pages::huge(&words);
+        }
+        PoseSet { window, nb, words }
     }
 
     /// Bytes held.
