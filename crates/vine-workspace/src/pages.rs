@@ -17,20 +17,7 @@
 /// speed. Contents are left as they are.
 pub(crate) fn populate<T>(data: &[T]) {
     #[cfg(target_os = "linux")]
-    {
-        const PAGE: usize = 4096;
-        let (start, len) = (data.as_ptr() as usize, std::mem::size_of_val(data));
-        let from = start.next_multiple_of(PAGE);
-        let to = (start + len) / PAGE * PAGE;
-        if to > from {
-            // SAFETY: [from, to) lies inside the allocation of `data` (from
-            // is rounded up and to down within it, and `to > from` is checked
-            // just above) and is page-aligned; MADV_POPULATE_WRITE faults the
-            // pages in as a write would, leaving their contents unchanged.
-            // Its result is only advice, so it is not read.
-            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_POPULATE_WRITE) };
-        }
-    }
+    advise(data, 4096, libc::MADV_POPULATE_WRITE);
     #[cfg(not(target_os = "linux"))]
     let _ = data;
 }
@@ -41,20 +28,25 @@ pub(crate) fn populate<T>(data: &[T]) {
 /// only, as [`populate`].
 pub(crate) fn huge<T>(data: &[T]) {
     #[cfg(target_os = "linux")]
-    {
-        const HUGE: usize = 2 << 20;
-        let (start, len) = (data.as_ptr() as usize, std::mem::size_of_val(data));
-        let from = start.next_multiple_of(HUGE);
-        let to = (start + len) / HUGE * HUGE;
-        if to > from {
-            // SAFETY: [from, to) lies inside the allocation of `data` (from
-            // is rounded up and to down within it, and `to > from` is
-            // checked just above) and is aligned to 2 MiB; MADV_HUGEPAGE
-            // changes how the pages are backed, never their contents. Its
-            // result is only advice, so it is not read.
-            unsafe { libc::madvise(from as *mut libc::c_void, to - from, libc::MADV_HUGEPAGE) };
-        }
-    }
+    advise(data, 2 << 20, libc::MADV_HUGEPAGE);
     #[cfg(not(target_os = "linux"))]
     let _ = data;
+}
+
+/// `madvise(advice)` over the whole `align`-aligned stretches of `data`
+/// (`align` a multiple of the page size); nothing when there are none.
+#[cfg(target_os = "linux")]
+fn advise<T>(data: &[T], align: usize, advice: libc::c_int) {
+    let (start, len) = (data.as_ptr() as usize, std::mem::size_of_val(data));
+    let from = start.next_multiple_of(align);
+    let to = (start + len) / align * align;
+    if to > from {
+        // SAFETY: [from, to) lies inside the allocation of `data` (from is
+        // rounded up and to down within it, and `to > from` is checked just
+        // above) and is aligned to `align`, a multiple of the page size. The
+        // two advices used (MADV_POPULATE_WRITE, MADV_HUGEPAGE) change how
+        // and when pages are mapped, never their contents. The result is
+        // only advice, so it is not read.
+        unsafe { libc::madvise(from as *mut libc::c_void, to - from, advice) };
+    }
 }
