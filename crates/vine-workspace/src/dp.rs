@@ -435,10 +435,9 @@ impl Bound {
     fn new(ctx: &Ctx, opts: &RunOptions) -> Option<Self> {
         let p = ctx.p;
         let target = opts.target?;
-        let base = p.scene.base;
-        let at = base.inverse_transform_point(target.position());
+        let at = ctx.frame.robot(target.position());
         Some(Bound {
-            goal: Pose::new(at.x, at.y, target.phi - base.phi),
+            goal: Pose::new(at.x, at.y, target.phi - p.scene.base.phi),
             step: p.params.max_length / p.spec.nl as f64,
             nl: p.spec.nl,
             kappa: p.params.max_curvature(),

@@ -392,60 +392,86 @@ struct RowBound {
     far: f64,
 }
 
+/// What [`RowBound`] needs of one row of last segments (fraction m,
+/// lengths 1..=jmax), from the tables ([`RowShape::of`]).
+#[derive(Clone, Copy)]
+struct RowShape {
+    /// The smaller of the bends of lengths 1 and jmax, in [0, 2 pi).
+    lo: f64,
+    /// The difference of those bends.
+    span: f64,
+    /// The midpoint of the longest arc (local), and that arc's length.
+    mx: f64,
+    my: f64,
+    ell: f64,
+    /// The circle's centre (1 / kappa, 0) and radius; radius -inf for a
+    /// straight row (no circle term).
+    cx: f64,
+    radius: f64,
+}
+
+impl RowShape {
+    #[inline]
+    fn of(t: &Tables, trow: u32, jmax: usize) -> Self {
+        let (row, kappa) = (t.row(trow), t.kappa[trow as usize]);
+        let i = row + jmax;
+        let (a, b) = (t.th[row + 1], t.th[i]);
+        let curved = kappa.abs() > 1e-6;
+        RowShape {
+            lo: a.min(b).rem_euclid(core::f64::consts::TAU),
+            span: (b - a).abs(),
+            mx: t.mx[i],
+            my: t.my[i],
+            ell: t.ell[i],
+            cx: if curved { 1.0 / kappa } else { 0.0 },
+            radius: if curved { 1.0 / kappa.abs() } else { f64::NEG_INFINITY },
+        }
+    }
+}
+
 impl RowBound {
+    /// Whether a tip of a row may score within the bar: its score is at
+    /// least a lower bound of its distance from the target (the arc lies
+    /// within half its length of its midpoint, and on its circle) plus one
+    /// of its heading difference (the row's headings run between its two
+    /// end bends). Branch-free, so the rows from one pose vectorise
+    /// ([`NearRows::wanted`]); the heading is wrapped from its parts, each
+    /// in [0, 2 pi), so one subtraction does it.
+    #[inline(always)]
+    fn admits(&self, r: RowShape) -> bool {
+        let tau = core::f64::consts::TAU;
+        let g = self.goal;
+        let u = self.turn + r.lo;
+        let u = if u >= tau { u - tau } else { u };
+        let off = if u + r.span >= tau { 0.0 } else { u.min(tau - u - r.span).max(0.0) };
+        let heading = 1e-3 * (off.to_degrees() - 1e-9);
+        let to_mid = ((r.mx - g.x) * (r.mx - g.x) + (r.my - g.y) * (r.my - g.y)).sqrt();
+        let by_mid = to_mid - r.ell / 2.0 - 1e-9 * (1.0 + to_mid + r.ell);
+        let to_centre = ((r.cx - g.x) * (r.cx - g.x) + g.y * g.y).sqrt();
+        let by_circle = (to_centre - r.radius).abs() - 1e-9 * (1.0 + to_centre + r.radius);
+        let by_circle = if r.radius > 0.0 { by_circle } else { f64::NEG_INFINITY };
+        by_mid.max(by_circle).max(0.0) + heading <= self.far
+    }
+
     /// Whether no tip of row `trow` of `t` (lengths 1..=jmax, jmax >= 1)
     /// can score within the bar ([`Ctx::row_cannot_improve`]).
     #[inline]
     fn refuses(&self, t: &Tables, trow: u32, jmax: usize) -> bool {
-        let (row, kappa) = (t.row(trow), t.kappa[trow as usize]);
-        let i = row + jmax;
-        // The heading term first: far from the target's heading it alone
-        // refuses the row.
-        let (a, b) = (t.th[row + 1], t.th[i]);
-        let span = (b - a).abs();
-        let tau = core::f64::consts::TAU;
-        // turn + min(a, b) brought into [0, 2 pi): the bends are a few
-        // turns at most, so a few steps do it.
-        let mut u = self.turn + a.min(b);
-        while u >= tau {
-            u -= tau;
-        }
-        while u < 0.0 {
-            u += tau;
-        }
-        let heading = 1e-3 * (if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) }.to_degrees() - 1e-9);
-        if heading > self.far {
-            return true;
-        }
-        let to =
-            |x: f64, y: f64| ((x - self.goal.x) * (x - self.goal.x) + (y - self.goal.y) * (y - self.goal.y)).sqrt();
-        let to_mid = to(t.mx[i], t.my[i]);
-        let mut distance = to_mid - t.ell[i] / 2.0 - 1e-9 * (1.0 + to_mid + t.ell[i]);
-        if kappa.abs() > 1e-6 {
-            // The circle: centre a radius to the side the arc turns to.
-            let radius = 1.0 / kappa.abs();
-            let to_centre = to(1.0 / kappa, 0.0);
-            distance = distance.max((to_centre - radius).abs() - 1e-9 * (1.0 + to_centre + radius));
-        }
-        distance.max(0.0) + heading > self.far
+        !self.admits(RowShape::of(t, trow, jmax))
     }
 }
 
-/// Nearest only: [`RowBound::refuses`]'s per-row inputs laid out by
-/// length, `(jmax - 1) * n_c + m` (lengths 1..=n_L, every fraction), so
-/// that the rows from one pose are tested in one loop the compiler
-/// vectorises ([`NearRows::wanted`]).
+/// Nearest only: the [`RowShape`]s of the tables laid out by length,
+/// `(jmax - 1) * n_c + m` (lengths 1..=n_L, every fraction), each field in
+/// its own array, so that the rows from one pose are tested in one loop
+/// the compiler vectorises ([`NearRows::wanted`]).
 pub(crate) struct NearRows {
     nc: usize,
-    /// The smaller of the bends of lengths 1 and jmax, in [0, 2 pi).
     lo: Vec<f64>,
-    /// The difference of those bends.
     span: Vec<f64>,
     mx: Vec<f64>,
     my: Vec<f64>,
     ell: Vec<f64>,
-    /// The circle's centre (1 / kappa, 0) and radius; radius -inf for a
-    /// straight row (no circle term).
     cx: Vec<f64>,
     radius: Vec<f64>,
 }
@@ -465,48 +491,31 @@ impl NearRows {
         };
         for jmax in 1..=nl as usize {
             for m in 0..nc {
-                let (row, kappa) = (t.row(m), t.kappa[m as usize]);
-                let i = row + jmax;
-                let (a, b) = (t.th[row + 1], t.th[i]);
-                r.lo.push(a.min(b).rem_euclid(core::f64::consts::TAU));
-                r.span.push((b - a).abs());
-                r.mx.push(t.mx[i]);
-                r.my.push(t.my[i]);
-                r.ell.push(t.ell[i]);
-                let curved = kappa.abs() > 1e-6;
-                r.cx.push(if curved { 1.0 / kappa } else { 0.0 });
-                r.radius.push(if curved { 1.0 / kappa.abs() } else { f64::NEG_INFINITY });
+                let s = RowShape::of(t, m, jmax);
+                r.lo.push(s.lo);
+                r.span.push(s.span);
+                r.mx.push(s.mx);
+                r.my.push(s.my);
+                r.ell.push(s.ell);
+                r.cx.push(s.cx);
+                r.radius.push(s.radius);
             }
         }
         r
     }
 
     /// `wanted[m]`: whether a tip of row m (lengths 1..=jmax) may score
-    /// within `rb`'s bar: the same test as [`RowBound::refuses`], every
-    /// row at once (the heading wrapped from its parts, each in [0, 2 pi),
-    /// so one subtraction does it).
+    /// within `rb`'s bar ([`RowBound::admits`]), every row at once.
     #[inline]
     fn wanted(&self, rb: &RowBound, jmax: usize, wanted: &mut [bool]) {
-        let from = (jmax - 1) * self.nc;
-        let to = from + self.nc;
-        let tau = core::f64::consts::TAU;
-        let (g, far) = (rb.goal, rb.far);
-        let rows = self.lo[from..to]
+        let at = (jmax - 1) * self.nc..jmax * self.nc;
+        let rows = self.lo[at.clone()]
             .iter()
-            .zip(&self.span[from..to])
-            .zip(self.mx[from..to].iter().zip(&self.my[from..to]))
-            .zip(self.ell[from..to].iter().zip(self.cx[from..to].iter().zip(&self.radius[from..to])));
+            .zip(&self.span[at.clone()])
+            .zip(self.mx[at.clone()].iter().zip(&self.my[at.clone()]))
+            .zip(self.ell[at.clone()].iter().zip(self.cx[at.clone()].iter().zip(&self.radius[at])));
         for (w, (((&lo, &span), (&mx, &my)), (&ell, (&cx, &radius)))) in wanted.iter_mut().zip(rows) {
-            let u = rb.turn + lo;
-            let u = if u >= tau { u - tau } else { u };
-            let off = if u + span >= tau { 0.0 } else { u.min(tau - u - span).max(0.0) };
-            let heading = 1e-3 * (off.to_degrees() - 1e-9);
-            let to_mid = ((mx - g.x) * (mx - g.x) + (my - g.y) * (my - g.y)).sqrt();
-            let by_mid = to_mid - ell / 2.0 - 1e-9 * (1.0 + to_mid + ell);
-            let to_centre = ((cx - g.x) * (cx - g.x) + g.y * g.y).sqrt();
-            let by_circle = (to_centre - radius).abs() - 1e-9 * (1.0 + to_centre + radius);
-            let by_circle = if radius > 0.0 { by_circle } else { f64::NEG_INFINITY };
-            *w = by_mid.max(by_circle).max(0.0) + heading <= far;
+            *w = rb.admits(RowShape { lo, span, mx, my, ell, cx, radius });
         }
     }
 }
@@ -1394,18 +1403,19 @@ impl<'a> Ctx<'a> {
     /// the bends of lengths 1 and jmax); past the witnesses' bar, none is
     /// kept, so skipping the row changes no witness.
     fn row_cannot_improve(&self, wk: &Worker, t: &Tables, trow: u32, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
-        if !self.nearest || jmax == 0 {
-            return false;
-        }
-        self.row_bound(wk, pose, sc).is_some_and(|rb| rb.refuses(t, trow, jmax))
+        self.row_bound(wk, pose, sc, jmax).is_some_and(|rb| rb.refuses(t, trow, jmax))
     }
 
     /// Nearest only: the part of [`Ctx::row_cannot_improve`]'s test that
     /// depends on the pose alone (the target in the pose's own frame, and
     /// the heading difference), made once for all the rows from it. `None`
-    /// while no bar is set (every row may be kept).
+    /// when every row may be kept: not nearest only, no length left, or no
+    /// bar set yet.
     #[inline]
-    fn row_bound(&self, wk: &Worker, pose: Pose, (s, c): (f64, f64)) -> Option<RowBound> {
+    fn row_bound(&self, wk: &Worker, pose: Pose, (s, c): (f64, f64), jmax: usize) -> Option<RowBound> {
+        if !self.nearest || jmax == 0 {
+            return None;
+        }
         let (target, far) = wk.witnesses.as_ref().and_then(Witnesses::far)?;
         // Rigid motions keep distances: the target brought into the pose's
         // frame (robot frame first), rather than every point tested taken
@@ -1424,7 +1434,7 @@ impl<'a> Ctx<'a> {
     /// Nearest only: whether no last segment from `pose` (lengths 1..=jmax,
     /// any fraction) can be kept by the worker's witnesses.
     fn rows_cannot_improve(&self, wk: &Worker, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
-        let Some(rb) = self.row_bound(wk, pose, sc).filter(|_| self.nearest && jmax > 0) else { return false };
+        let Some(rb) = self.row_bound(wk, pose, sc, jmax) else { return false };
         (0..self.p.spec.nc).all(|m| rb.refuses(&self.t, m, jmax))
     }
 
@@ -1434,7 +1444,7 @@ impl<'a> Ctx<'a> {
     /// get better: a row refused stays refused); whether any is marked.
     fn wanted_rows(&self, wk: &mut Worker, pose: Pose, sc: (f64, f64), jmax: usize) -> bool {
         if wk.rows_for != Some((pose, jmax)) {
-            match (self.row_bound(wk, pose, sc).filter(|_| self.nearest && jmax > 0), &self.near_rows) {
+            match (self.row_bound(wk, pose, sc, jmax), &self.near_rows) {
                 (Some(rb), Some(near)) => near.wanted(&rb, jmax, &mut wk.rows),
                 (rb, _) => {
                     for (m, r) in wk.rows.iter_mut().enumerate() {

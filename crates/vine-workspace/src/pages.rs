@@ -37,6 +37,7 @@ pub(crate) fn huge<T>(data: &[T]) {
 /// (`align` a multiple of the page size); nothing when there are none.
 #[cfg(target_os = "linux")]
 fn advise<T>(data: &[T], align: usize, advice: libc::c_int) {
+    debug_assert!(align.is_multiple_of(4096), "advice is given on whole pages");
     let (start, len) = (data.as_ptr() as usize, std::mem::size_of_val(data));
     let from = start.next_multiple_of(align);
     let to = (start + len) / align * align;
