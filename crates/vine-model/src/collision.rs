@@ -7,7 +7,9 @@
 //! radius) is made of lines offset from the obstacle's edges and circles
 //! around its vertices, so the interval ends are among the arc's crossings
 //! with those lines and circles; each piece between crossings is classified
-//! by its midpoint.
+//! by its midpoint. A crossing whose point lies off its own part of the
+//! boundary (a line crossing beyond the edge's ends, a circle crossing over
+//! the edge) changes nothing, and is dropped before the classification.
 //!
 //! [`ArcScreen`] uses the intervals of one "master" arc (a start pose and a
 //! curvature, the longest length of interest) to answer, for every shorter
@@ -66,29 +68,127 @@ fn push_angles(base: f64, theta_max: f64, kappa: f64, out: &mut Vec<f64>) {
     }
 }
 
-/// θ solving cos(θ - beta) = 1 - one_minus, i.e. θ = beta ± 2 asin(sqrt(one_minus / 2)).
+/// θ solving cos(θ - beta) = 1 - one_minus, i.e. θ = beta ± g with
+/// g = 2 asin(sqrt(one_minus / 2)), each pushed unless `keep` says no to its
+/// (cos θ, sin θ). `cs` is (cos beta, sin beta).
 #[inline]
-fn push_cos_solutions(beta: f64, one_minus: f64, theta_max: f64, kappa: f64, out: &mut Vec<f64>) {
+#[allow(clippy::too_many_arguments)]
+fn push_cos_solutions(
+    beta: f64,
+    (cb, sb): (f64, f64),
+    one_minus: f64,
+    theta_max: f64,
+    kappa: f64,
+    out: &mut Vec<f64>,
+    keep: &Keep,
+) {
     if !(0.0..=2.0).contains(&one_minus) {
         return;
     }
+    // cos g and sin g (g in [0, pi]) without a sine or cosine, so that a
+    // pair that is dropped costs no arcsine.
+    let (cg, sg) = (1.0 - one_minus, libm::sqrt(one_minus * (2.0 - one_minus)));
+    let plus = keep.angle(cb * cg - sb * sg, sb * cg + cb * sg);
+    let minus = keep.angle(cb * cg + sb * sg, sb * cg - cb * sg);
+    if !(plus || minus) {
+        return;
+    }
     let g = 2.0 * libm::asin(libm::sqrt(one_minus / 2.0));
-    push_angles(beta + g, theta_max, kappa, out);
-    if g > 0.0 {
+    if plus {
+        push_angles(beta + g, theta_max, kappa, out);
+    }
+    if g > 0.0 && minus {
         push_angles(beta - g, theta_max, kappa, out);
+    }
+}
+
+/// Below this curvature (1/m) every crossing is kept: the crossing points
+/// [`Keep`] computes divide by it.
+const KEEP_ALL_BELOW: f64 = 1e-3;
+/// How far (m) a crossing's projection must lie beyond its part of the
+/// boundary to be dropped: far above the error of the projection (under
+/// 1e-11 m for arcs under 10 m at curvatures from [`KEEP_ALL_BELOW`]).
+const KEEP_TOLERANCE: f64 = 1e-6;
+
+/// Which part of an edge's grown boundary a crossing is with.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Part {
+    /// An offset line: the boundary where the point projects onto the edge.
+    Line,
+    /// The circle around the edge's first end: the boundary on its far side.
+    First,
+    /// The circle around the edge's second end.
+    Second,
+}
+
+/// Which crossings of an edge's offset lines and end circles can lie on
+/// the boundary of the edge grown by the radius (a stadium), in the arc's
+/// local frame (curvature `kappa` >= 0).
+///
+/// A line crossing whose point projects beyond the edge is farther than the
+/// radius from it, and a circle crossing whose point projects onto the edge
+/// (past the circle's own end) is nearer: neither is on the stadium's
+/// boundary, nor then on the boundary of the obstacle's zone (a union of
+/// such stadiums and, for a filled obstacle, its inside: a point strictly
+/// inside one of them is inside the union, one strictly outside the edge's
+/// boundary is on the union's boundary only through another edge's
+/// crossing, which that edge pushes). The zone's indicator does not change
+/// there, so dropping them leaves every piece's classification, and only
+/// spares its point tests. A crossing is dropped only when it is beyond its
+/// part by [`KEEP_TOLERANCE`]; all are kept for a degenerate edge or a
+/// nearly straight (not straight) arc.
+struct Keep {
+    /// Edge start, unit direction and length (local frame); `None` keeps all.
+    edge: Option<(Point2, Point2, f64)>,
+    part: Part,
+    kappa: f64,
+}
+
+impl Keep {
+    const ALL: Keep = Keep { edge: None, part: Part::Line, kappa: 0.0 };
+
+    fn new(a: Point2, b: Point2, kappa: f64) -> Keep {
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let l = libm::hypot(dx, dy);
+        let usable = l > 0.0 && l.is_finite() && (kappa == 0.0 || kappa >= KEEP_ALL_BELOW);
+        Keep { edge: usable.then(|| (a, Point2::new(dx / l, dy / l), l)), part: Part::Line, kappa }
+    }
+
+    fn with(&self, part: Part) -> Keep {
+        Keep { part, ..*self }
+    }
+
+    /// Whether a crossing at local point `p` may be on the boundary.
+    #[inline]
+    fn point(&self, p: Point2) -> bool {
+        let Some((a, u, l)) = self.edge else { return true };
+        let t = (p.x - a.x) * u.x + (p.y - a.y) * u.y;
+        match self.part {
+            Part::Line => (-KEEP_TOLERANCE..=l + KEEP_TOLERANCE).contains(&t),
+            Part::First => t <= KEEP_TOLERANCE,
+            Part::Second => t >= l - KEEP_TOLERANCE,
+        }
+    }
+
+    /// [`Keep::point`] for the curved arc's point at bend θ, from cos θ and
+    /// sin θ: ((1 - cos θ) / kappa, sin θ / kappa).
+    #[inline]
+    fn angle(&self, c: f64, s: f64) -> bool {
+        self.edge.is_none() || self.point(Point2::new((1.0 - c) / self.kappa, s / self.kappa))
     }
 }
 
 /// Crossings of the local arc (kappa >= 0) with the lines n·P = e0 ± radius
 /// (n a unit vector, local frame), for each radius.
-fn line_crossings(n: Point2, e0: f64, kappa: f64, len: f64, radii: &[f64], out: &mut [Vec<f64>]) {
+#[allow(clippy::too_many_arguments)]
+fn line_crossings(n: Point2, e0: f64, kappa: f64, len: f64, radii: &[f64], out: &mut [Vec<f64>], keep: &Keep) {
     if kappa == 0.0 {
         // P(s) = (0, s).
         if n.y != 0.0 {
             for (r, o) in radii.iter().zip(out.iter_mut()) {
                 for e in [e0 + r, e0 - r] {
                     let s = e / n.y;
-                    if (0.0..=len).contains(&s) {
+                    if (0.0..=len).contains(&s) && keep.point(Point2::new(0.0, s)) {
                         o.push(s);
                     }
                 }
@@ -102,14 +202,14 @@ fn line_crossings(n: Point2, e0: f64, kappa: f64, len: f64, radii: &[f64], out: 
     let beta = libm::atan2(n.y, -n.x);
     for (r, o) in radii.iter().zip(out.iter_mut()) {
         for e in [e0 + r, e0 - r] {
-            push_cos_solutions(beta, one_minus_a - kappa * e, kappa * len, kappa, o);
+            push_cos_solutions(beta, (-n.x, n.y), one_minus_a - kappa * e, kappa * len, kappa, o, keep);
         }
     }
 }
 
 /// Crossings of the local arc with the circles |P - v| = radius (local
 /// frame), for each radius.
-fn circle_crossings(v: Point2, kappa: f64, len: f64, radii: &[f64], out: &mut [Vec<f64>]) {
+fn circle_crossings(v: Point2, kappa: f64, len: f64, radii: &[f64], out: &mut [Vec<f64>], keep: &Keep) {
     let v2 = v.x * v.x + v.y * v.y;
     if kappa == 0.0 {
         for (rho, o) in radii.iter().zip(out.iter_mut()) {
@@ -117,7 +217,7 @@ fn circle_crossings(v: Point2, kappa: f64, len: f64, radii: &[f64], out: &mut [V
             if d2 >= 0.0 {
                 let d = libm::sqrt(d2);
                 for s in [v.y - d, v.y + d] {
-                    if (0.0..=len).contains(&s) {
+                    if (0.0..=len).contains(&s) && keep.point(Point2::new(0.0, s)) {
                         o.push(s);
                     }
                 }
@@ -138,7 +238,7 @@ fn circle_crossings(v: Point2, kappa: f64, len: f64, radii: &[f64], out: &mut [V
     for (rho, o) in radii.iter().zip(out.iter_mut()) {
         if *rho > 0.0 {
             let e = kappa * kappa * (v2 - rho * rho) / 2.0;
-            push_cos_solutions(beta, (r_minus_a - e) / r, kappa * len, kappa, o);
+            push_cos_solutions(beta, (a / r, b / r), (r_minus_a - e) / r, kappa * len, kappa, o, keep);
         }
     }
 }
@@ -255,22 +355,23 @@ impl ArcFrame {
 
     /// Push the arc's crossings with the boundary of `o` grown by each
     /// radius: lines offset from its edges, circles around its vertices.
-    fn push_crossings(&self, o: &Obstacle, radii: &[f64], scratch: &mut [Vec<f64>]) {
+    fn push_crossings<const FILTER: bool>(&self, o: &Obstacle, radii: &[f64], scratch: &mut [Vec<f64>]) {
         let (k, len) = (self.kappa.abs(), self.len);
         let filled = o.is_filled();
         o.for_each_edge(|a, b| {
             let (la, lb) = (self.local(a), self.local(b));
             let d = Point2::new(lb.x - la.x, lb.y - la.y);
             let l = libm::hypot(d.x, d.y);
+            let keep = if FILTER { Keep::new(la, lb, k) } else { Keep::ALL };
             if l > 0.0 {
                 let n = Point2::new(-d.y / l, d.x / l);
                 let e0 = n.x * la.x + n.y * la.y;
-                line_crossings(n, e0, k, len, radii, scratch);
+                line_crossings(n, e0, k, len, radii, scratch, &keep);
             }
             // Each vertex once: a closed boundary's edges share them.
-            circle_crossings(la, k, len, radii, scratch);
+            circle_crossings(la, k, len, radii, scratch, &keep.with(Part::First));
             if !filled {
-                circle_crossings(lb, k, len, radii, scratch);
+                circle_crossings(lb, k, len, radii, scratch, &keep.with(Part::Second));
             }
         });
     }
@@ -340,7 +441,7 @@ pub fn forbidden_intervals_multi<'o, const N: usize>(
             continue;
         }
         any = true;
-        frame.push_crossings(o, radii, scratch);
+        frame.push_crossings::<true>(o, radii, scratch);
     }
     if !any {
         return;
@@ -509,7 +610,7 @@ impl ArcScreen {
                 let o = &scene.obstacles[i as usize];
                 sc[0].clear();
                 sc[1].clear();
-                frame.push_crossings(o, &[outer, inner], &mut sc);
+                frame.push_crossings::<true>(o, &[outer, inner], &mut sc);
                 frame.classify(&mut sc[0], |p| o.distance_squared(p) < outer2, &mut maybe);
                 let first = sure.len();
                 frame.classify(&mut sc[1], |p| o.distance_squared(p) < inner2, &mut sure);
@@ -666,6 +767,67 @@ mod tests {
 
     fn inside(iv: &[(f64, f64)], s: f64) -> bool {
         iv.iter().any(|&(a, b)| s >= a - 1e-9 && s <= b + 1e-9)
+    }
+
+    /// One obstacle's forbidden intervals for one radius, with or without
+    /// dropping the crossings that cannot be on its boundary, and how many
+    /// crossings were pushed.
+    fn one_obstacle<const FILTER: bool>(
+        start: Pose,
+        kappa: f64,
+        len: f64,
+        o: &Obstacle,
+        r: f64,
+    ) -> (Vec<(f64, f64)>, usize) {
+        let frame = ArcFrame::new(start, kappa, len);
+        let mut sc = [Vec::new()];
+        frame.push_crossings::<FILTER>(o, &[r], &mut sc);
+        let pushed = sc[0].len();
+        let mut out = Vec::new();
+        frame.classify(&mut sc[0], |p| o.distance_squared(p) < r * r, &mut out);
+        (out, pushed)
+    }
+
+    #[test]
+    fn dropping_crossings_off_the_boundary_keeps_every_interval() {
+        let mut rnd = crate::math::xorshift_unit(0x9e37_79b9_7f4a_7c15);
+        let (mut pushed_all, mut pushed_kept) = (0, 0);
+        for case in 0..4000 {
+            let p = |rnd: &mut dyn FnMut() -> f64| Point2::new(0.6 * rnd() - 0.3, 0.6 * rnd() - 0.1);
+            let a = p(&mut rnd);
+            let o = match case % 5 {
+                // Short segments (the clutter scenes'), long ones, a point.
+                0 | 1 => {
+                    let (s, c) = sin_cos(PI * rnd());
+                    let h = if case % 5 == 0 { 0.01 } else { 0.2 * rnd() };
+                    Obstacle::Segment { a, b: Point2::new(a.x + h * c, a.y + h * s) }
+                }
+                2 => Obstacle::Segment { a, b: a },
+                3 => Obstacle::Rectangle { min: a, max: Point2::new(a.x + 0.1 * rnd(), a.y + 0.1 * rnd()) },
+                _ => Obstacle::Polygon {
+                    vertices: alloc::vec![a, Point2::new(a.x + 0.1, a.y + 0.02 * rnd()), p(&mut rnd)],
+                },
+            };
+            // Straight, nearly straight (all kept), at the threshold, curved.
+            let kappa = match case % 7 {
+                0 => 0.0,
+                1 => 1e-7,
+                2 => KEEP_ALL_BELOW,
+                _ => 40.0 * rnd() - 20.0,
+            };
+            let start = Pose::new(0.05 * rnd(), 0.05 * rnd(), 2.0 * PI * rnd() - PI);
+            let len = 0.7 * rnd();
+            for r in [0.0, 0.0225, 0.0225 + 1e-9, 0.1 * rnd()] {
+                let (all, n_all) = one_obstacle::<false>(start, kappa, len, &o, r);
+                let (kept, n_kept) = one_obstacle::<true>(start, kappa, len, &o, r);
+                assert_eq!(kept, all, "case {case}: {o:?} kappa {kappa} len {len} r {r}");
+                assert!(n_kept <= n_all);
+                pushed_all += n_all;
+                pushed_kept += n_kept;
+            }
+        }
+        // The filter has something to do: most crossings are off the boundary.
+        assert!(2 * pushed_kept < pushed_all, "{pushed_kept} of {pushed_all} kept");
     }
 
     #[test]

@@ -680,21 +680,39 @@ impl ObstacleIndex {
         }
         *last += 1;
         let tag = *last;
-        for c in centres {
-            let Some((x0, x1, y0, y1)) = self.cells(Point2::new(c.x - q, c.y - q), Point2::new(c.x + q, c.y + q))
-            else {
-                continue;
-            };
-            for y in y0..=y1 {
-                let row = y * self.nx;
-                for &i in &self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize] {
-                    let s = &mut stamps[i as usize];
-                    if *s != tag {
-                        *s = tag;
-                        out.push(i);
-                    }
+        let mut visit = |row: usize, x0: usize, x1: usize| {
+            for &i in &self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize] {
+                let s = &mut stamps[i as usize];
+                if *s != tag {
+                    *s = tag;
+                    out.push(i);
                 }
             }
+        };
+        // Disks along an arc overlap their neighbours: the cells the last
+        // one covered are not listed again (the stamps would drop their
+        // obstacles anyway).
+        let mut last: Option<(usize, usize, usize, usize)> = None;
+        for c in centres {
+            let Some(cells) = self.cells(Point2::new(c.x - q, c.y - q), Point2::new(c.x + q, c.y + q)) else {
+                continue;
+            };
+            let (x0, x1, y0, y1) = cells;
+            for y in y0..=y1 {
+                let row = y * self.nx;
+                match last {
+                    Some((a0, a1, b0, b1)) if (b0..=b1).contains(&y) && a0 <= x1 && x0 <= a1 => {
+                        if x0 < a0 {
+                            visit(row, x0, a0 - 1);
+                        }
+                        if a1 < x1 {
+                            visit(row, a1 + 1, x1);
+                        }
+                    }
+                    _ => visit(row, x0, x1),
+                }
+            }
+            last = Some(cells);
         }
     }
 
