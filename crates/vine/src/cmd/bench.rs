@@ -172,7 +172,8 @@ fn self_cost(robot: &RobotParams, spec: &WorkspaceSpec, runs: usize, target: Opt
 /// The scatter limit: random bit writes into a bitset the size of the
 /// one-lock pose set, every thread its own, as many as the case has samples
 /// (the enumeration's last step, with no arithmetic at all), against the
-/// one-lock free-space rate without self-collision.
+/// one-lock free-space rate without self-collision; beside it the kernel's
+/// arithmetic alone (the same tips binned, no bit written).
 #[derive(Serialize)]
 struct Scatter {
     bits: usize,
@@ -181,6 +182,12 @@ struct Scatter {
     writes: u64,
     median_s: f64,
     writes_per_s: f64,
+    /// The same writes into the bitset of 1 mm cells.
+    fine_bytes: usize,
+    fine_writes_per_s: f64,
+    /// Tips binned per second by the kernel without writing them: the
+    /// one-lock grid's last segments from its own tips as start poses.
+    arithmetic_per_s: f64,
     /// Samples/s of the one-lock free-space case without self-collision.
     free_k1_off_samples_per_s: f64,
     /// The scatter limit over that rate (the target is at most 1.5).
@@ -189,6 +196,12 @@ struct Scatter {
     meets_target: Option<bool>,
 }
 
+/// Independent random streams per thread in the scatter pass: one
+/// xorshift's chain of six dependent operations per index (not the
+/// memory) bounded the writes at about 6.6e8/s on this machine; four
+/// interleaved streams reach 9e8/s, and eight no more.
+const SCATTER_STREAMS: usize = 4;
+
 fn scatter(
     robot: &RobotParams,
     spec: &WorkspaceSpec,
@@ -196,34 +209,82 @@ fn scatter(
     off: &SelfCost,
     target: Option<f64>,
 ) -> Result<Scatter> {
+    use vine_workspace::kernel::{Isa, KernelPose, LANES, padded, tip_indices};
     let scene = Scene::built_in("free").expect("built-in");
     let p = Problem::new(robot, &scene, spec)?;
     let threads = rayon::current_num_threads();
     let bits = p.pose_set().len_bits();
     let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
     let per_thread = samples / threads as u64;
-    let pass = |seed: u64| {
-        let mut set = p.pose_set();
-        let mut x = seed | 1;
-        for _ in 0..per_thread {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            // A uniform index by multiply-shift (no division).
-            set.set(((x as u128 * bits as u128) >> 64) as usize);
+    let timed = |f: &(dyn Fn(u64) -> usize + Sync)| -> f64 {
+        rayon::broadcast(|c| f(c.index() as u64 + 1)); // warm-up
+        let mut times = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            let t = Instant::now();
+            rayon::broadcast(|c| f(c.index() as u64 + 7));
+            times.push(t.elapsed().as_secs_f64());
         }
-        std::hint::black_box(set.bytes())
+        median(&mut times)
     };
-    rayon::broadcast(|c| pass(c.index() as u64 + 1)); // warm-up
-    let mut times = Vec::with_capacity(runs);
-    for _ in 0..runs {
-        let t = Instant::now();
-        rayon::broadcast(|c| pass(c.index() as u64 + 7));
-        times.push(t.elapsed().as_secs_f64());
+    // The same writes into the set of 1 mm cells (what the fine-cell ratio
+    // compares with): uniform random writes show what leaving the cache
+    // costs by itself.
+    let fine_spec = WorkspaceSpec { cell: 0.001, ..spec.clone() };
+    let fine = Problem::new(robot, &scene, &fine_spec)?;
+    let writes_into = |p: &Problem| {
+        let bits = p.pose_set().len_bits();
+        let pass = |seed: u64| {
+            let mut set = p.pose_set();
+            let mut x: [u64; SCATTER_STREAMS] = core::array::from_fn(|i| (seed * 0x9e37_79b9 + i as u64) | 1);
+            for _ in 0..per_thread / SCATTER_STREAMS as u64 {
+                for x in &mut x {
+                    *x ^= *x << 13;
+                    *x ^= *x >> 7;
+                    *x ^= *x << 17;
+                    // A uniform index by multiply-shift (no division).
+                    set.set(((*x as u128 * bits as u128) >> 64) as usize);
+                }
+            }
+            std::hint::black_box(set.bytes())
+        };
+        timed(&pass)
+    };
+    let med = writes_into(&p);
+    let fine_med = writes_into(&fine);
+    let writes = per_thread * threads as u64 / SCATTER_STREAMS as u64 * SCATTER_STREAMS as u64;
+    // The arithmetic alone: every last segment of the grid (rows padded to
+    // whole vector lanes, as the engine's tables are) from the grid's own
+    // tips, as many tips as the scatter pass writes.
+    let (nl, nc) = (spec.nl as usize, spec.nc as usize);
+    let width = padded(nl);
+    let (mut px, mut py, mut th) = (vec![0.0; nc * width], vec![0.0; nc * width], vec![0.0; nc * width]);
+    let mut starts = Vec::with_capacity(nl * nc);
+    for m in 0..nc {
+        for j in 1..=nl {
+            let arc = p.grid.arc(j as u32, m as u32);
+            let (e, i) = (arc.end_point(), m * width + j - 1);
+            (px[i], py[i], th[i]) = (e.x, e.y, arc.bend);
+            starts.push(arc.end_pose());
+        }
     }
-    let med = median(&mut times);
-    let writes = per_thread * threads as u64;
+    let isa = Isa::detect();
+    let rows_per_thread = per_thread.div_ceil(nl as u64);
+    let arithmetic = |seed: u64| {
+        let mut out = vec![0i64; width.max(LANES)];
+        let mut acc = 0i64;
+        for r in 0..rows_per_thread {
+            let start = starts[((r / nc as u64 + seed) % starts.len() as u64) as usize];
+            let (s, c) = start.phi.sin_cos();
+            let at = KernelPose { start, s, c, base: None, region: None };
+            let row = (r % nc as u64) as usize * width..(r % nc as u64 + 1) as usize * width;
+            tip_indices(isa, &p.bins, &at, &px[row.clone()], &py[row.clone()], &th[row], &mut out);
+            acc = acc.wrapping_add(std::hint::black_box(&out)[0]);
+        }
+        acc as usize
+    };
+    let arithmetic_per_s = (rows_per_thread * nl as u64 * threads as u64) as f64 / timed(&arithmetic);
     let writes_per_s = writes as f64 / med;
+    let fine_writes_per_s = writes as f64 / fine_med;
     let free_off = samples as f64 / off.off_median_s;
     let ratio = writes_per_s / free_off;
     Ok(Scatter {
@@ -233,6 +294,9 @@ fn scatter(
         writes,
         median_s: med,
         writes_per_s,
+        fine_bytes: fine.pose_set().len_bits() / 8,
+        fine_writes_per_s,
+        arithmetic_per_s,
         free_k1_off_samples_per_s: free_off,
         ratio,
         target_ratio: target,
@@ -872,6 +936,7 @@ fn workspace(a: BenchArgs) -> Result<()> {
             "writes",
             "median s",
             "writes/s",
+            "arithmetic alone /s",
             "free k = 1 off /s",
             "limit / rate",
             "target",
@@ -883,10 +948,27 @@ fn workspace(a: BenchArgs) -> Result<()> {
             x.writes.to_string(),
             sig3(x.median_s),
             sig3(x.writes_per_s),
+            sig3(x.arithmetic_per_s),
             sig3(x.free_k1_off_samples_per_s),
             format!("{:.2}", x.ratio),
             x.target_ratio.map_or("-".into(), |t| format!("{t}x")),
             met_text(x.meets_target),
+        ]);
+        l.row(vec![
+            vine_model::units::bytes_text(x.fine_bytes as u128),
+            x.threads.to_string(),
+            x.writes.to_string(),
+            sig3(x.writes as f64 / x.fine_writes_per_s),
+            sig3(x.fine_writes_per_s),
+            "-".into(),
+            "-".into(),
+            format!(
+                "({:.2}x slower than {})",
+                x.writes_per_s / x.fine_writes_per_s,
+                vine_model::units::bytes_text(x.bytes as u128)
+            ),
+            "-".into(),
+            "-".into(),
         ]);
         let mut r =
             Table::new(&["target", "value", "baseline", "baseline value", "ratio", "target", "met"]).left(&[0, 2]);
@@ -913,7 +995,9 @@ fn workspace(a: BenchArgs) -> Result<()> {
              propagation against enumeration at k = 1 (5 mm x 5 deg intermediate grid):\n{}\n\
              self-collision cost (medians of {} alternating runs each):\n{}\n\
              scatter limit (random bit writes into a bitset the size of the one-lock pose set, one per thread, \
-             as many as that case's samples) against the one-lock free-space rate without self-collision:\n{}\n\
+             as many as that case's samples, {SCATTER_STREAMS} random streams each) against the one-lock free-space rate \
+             without self-collision, and the kernel's arithmetic alone (the same number of tips binned, none written); \
+             the second row writes into the set of 1 mm cells:\n{}\n\
              targets stated as ratios to a baseline of this run:\n{}",
             report.machine_threads,
             runs,
