@@ -174,16 +174,31 @@ impl PoseSet {
 
     /// (cells, pose_bins, dexterous_cells) with `dexterous_bins` bins
     /// making a cell dexterous.
+    ///
+    /// One pass over the words: a cell's bins are the set bits before its
+    /// end less those before its start (cells are consecutive bit ranges),
+    /// the bits before a point being the popcounts of the whole words
+    /// passed plus one masked word.
     pub fn counts(&self, dexterous_bins: u32) -> (u64, u64, u64) {
-        let mut cells = 0;
-        let mut bins = 0;
-        let mut dexterous = 0;
+        let (mut cells, mut bins, mut dexterous) = (0, 0, 0);
         let slots = self.window.nx * self.window.ny;
-        for n in (0..slots).map(|c| count_bits(&self.words, c * self.nb, self.nb)) {
+        // Set bits in words[..passed], and before the last cell's end.
+        let (mut passed, mut whole, mut before) = (0usize, 0u64, 0u64);
+        for c in 0..slots {
+            let end = (c + 1) * self.nb;
+            // end <= len_bits, and the words hold len_bits / 64 + 2.
+            let last = end >> 6;
+            while passed < last {
+                whole += u64::from(self.words[passed].count_ones());
+                passed += 1;
+            }
+            let upto = whole + u64::from((self.words[last] & ((1u64 << (end & 63)) - 1)).count_ones());
+            let n = upto - before;
+            before = upto;
             if n > 0 {
                 cells += 1;
-                bins += n as u64;
-                if n >= dexterous_bins {
+                bins += n;
+                if n >= u64::from(dexterous_bins) {
                     dexterous += 1;
                 }
             }
@@ -273,5 +288,30 @@ mod tests {
             }
         }
         assert_eq!(dexterous_bins(5.0), 18);
+    }
+
+    #[test]
+    fn counts_equal_a_count_per_cell() {
+        let mut rnd = vine_model::math::xorshift_unit(0x5851_f42d_4c95_7f2d);
+        for (nb, nx, ny) in [(72, 9, 7), (1, 5, 3), (36, 4, 11), (64, 6, 2), (128, 3, 3), (5, 1, 1), (72, 1, 1)] {
+            let w = CellWindow { ix0: -4, iy0: 2, nx, ny };
+            for density in [0.0, 0.02, 0.3, 1.0] {
+                let mut s = PoseSet::new(w, nb);
+                for b in 0..s.len_bits() {
+                    if rnd() < density {
+                        s.set(b);
+                    }
+                }
+                // The trash bit is no cell's.
+                s.set(s.len_bits());
+                for dex in [1, 3, 18] {
+                    let per: Vec<u32> = (0..nx * ny).map(|c| count_bits(&s.words, c * nb, nb)).collect();
+                    let cells = per.iter().filter(|&&n| n > 0).count() as u64;
+                    let bins = per.iter().map(|&n| u64::from(n)).sum();
+                    let dexterous = per.iter().filter(|&&n| n > 0 && n >= dex).count() as u64;
+                    assert_eq!(s.counts(dex), (cells, bins, dexterous), "nb {nb} {nx}x{ny} density {density}");
+                }
+            }
+        }
     }
 }
