@@ -175,32 +175,58 @@ impl PoseSet {
     /// (cells, pose_bins, dexterous_cells) with `dexterous_bins` bins
     /// making a cell dexterous.
     ///
-    /// One pass over the words: a cell's bins are the set bits before its
-    /// end less those before its start (cells are consecutive bit ranges),
-    /// the bits before a point being the popcounts of the whole words
-    /// passed plus one masked word.
+    /// Cells are consecutive runs of `nb` bits, so 64 of them fill exactly
+    /// `nb` words: per block of 64 cells the running popcounts of its words
+    /// are taken once, and a cell's bins are the set bits before its end
+    /// less those before its start, each a running count plus one masked
+    /// word. No branch depends on the bits (at 1 mm cells the branches of a
+    /// loop per cell mispredicted most of the time).
     pub fn counts(&self, dexterous_bins: u32) -> (u64, u64, u64) {
-        let (mut cells, mut bins, mut dexterous) = (0, 0, 0);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("popcnt") {
+            // SAFETY: this CPU has the instruction `counts_popcnt` is
+            // compiled for.
+            return unsafe { self.counts_popcnt(dexterous_bins) };
+        }
+        self.counts_with(dexterous_bins)
+    }
+
+    /// [`PoseSet::counts`] with the popcount instruction (the portable
+    /// build computes `count_ones` by shifts and masks, three times slower
+    /// here).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "popcnt")]
+    fn counts_popcnt(&self, dexterous_bins: u32) -> (u64, u64, u64) {
+        self.counts_with(dexterous_bins)
+    }
+
+    #[inline(always)]
+    fn counts_with(&self, dexterous_bins: u32) -> (u64, u64, u64) {
+        let (nb, dex) = (self.nb, u64::from(dexterous_bins));
         let slots = self.window.nx * self.window.ny;
-        // Set bits in words[..passed], and before the last cell's end.
-        let (mut passed, mut whole, mut before) = (0usize, 0u64, 0u64);
-        for c in 0..slots {
-            let end = (c + 1) * self.nb;
-            // end <= len_bits, and the words hold len_bits / 64 + 2.
-            let last = end >> 6;
-            while passed < last {
-                whole += u64::from(self.words[passed].count_ones());
-                passed += 1;
+        let (mut cells, mut bins, mut dexterous) = (0u64, 0u64, 0u64);
+        // cum[i]: set bits in the block's words before its word i.
+        let mut cum = vec![0u64; nb + 1];
+        for block in (0..slots).step_by(64) {
+            let here = (slots - block).min(64);
+            // block * nb is a multiple of 64.
+            let (w0, words) = (block * nb / 64, (here * nb).div_ceil(64));
+            for i in 0..words {
+                cum[i + 1] = cum[i] + u64::from(self.words[w0 + i].count_ones());
             }
-            let upto = whole + u64::from((self.words[last] & ((1u64 << (end & 63)) - 1)).count_ones());
-            let n = upto - before;
-            before = upto;
-            if n > 0 {
-                cells += 1;
+            // Set bits of the block before bit x <= here * nb: the word at
+            // x / 64 exists (the set holds len_bits / 64 + 2 words), and at
+            // most its bits below x count (never the trash bit at len_bits).
+            let upto =
+                |x: usize| cum[x >> 6] + u64::from((self.words[w0 + (x >> 6)] & ((1u64 << (x & 63)) - 1)).count_ones());
+            let mut before = 0;
+            for c in 1..=here {
+                let end = upto(c * nb);
+                let n = end - before;
+                before = end;
                 bins += n;
-                if n >= u64::from(dexterous_bins) {
-                    dexterous += 1;
-                }
+                cells += u64::from(n > 0);
+                dexterous += u64::from((n > 0) & (n >= dex));
             }
         }
         (cells, bins, dexterous)
@@ -310,6 +336,7 @@ mod tests {
                     let bins = per.iter().map(|&n| u64::from(n)).sum();
                     let dexterous = per.iter().filter(|&&n| n > 0 && n >= dex).count() as u64;
                     assert_eq!(s.counts(dex), (cells, bins, dexterous), "nb {nb} {nx}x{ny} density {density}");
+                    assert_eq!(s.counts_with(dex), (cells, bins, dexterous), "portable, nb {nb}");
                 }
             }
         }
