@@ -192,8 +192,8 @@ impl PoseSet {
     }
 
     /// [`PoseSet::counts`] with the popcount instruction (the portable
-    /// build computes `count_ones` by shifts and masks, three times slower
-    /// here).
+    /// build computes `count_ones` by shifts and masks: a 1 mm set's counts
+    /// took 13 ms that way, 9 ms with the instruction).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "popcnt")]
     fn counts_popcnt(&self, dexterous_bins: u32) -> (u64, u64, u64) {
