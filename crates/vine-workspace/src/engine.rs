@@ -370,6 +370,17 @@ impl RegionTest {
         self.bbox.is_some_and(|[x0, x1, y0, y1]| c.x + r <= x0 || c.x - r >= x1 || c.y + r <= y0 || c.y - r >= y1)
     }
 
+    /// The distance from `q` (world) to the box (0 inside it, or without
+    /// one).
+    #[inline]
+    fn gap(&self, q: Point2) -> f64 {
+        self.bbox.map_or(0.0, |[x0, x1, y0, y1]| {
+            let dx = (x0 - q.x).max(q.x - x1).max(0.0);
+            let dy = (y0 - q.y).max(q.y - y1).max(0.0);
+            dx.hypot(dy)
+        })
+    }
+
     /// Whether a point `reach` from `q` (world) can be in the box.
     #[inline]
     pub(crate) fn within_reach(&self, q: Point2, reach: f64) -> bool {
@@ -824,8 +835,9 @@ impl<'s> SelfRow<'s> {
 /// of obstacles and of the body so far, in increasing order: the one
 /// screen / verdict / blocked-from loop of the enumeration and the
 /// propagation ([`Ctx::clear_arcs`]). A length the `keep` filter refuses is
-/// skipped before any screen is looked at. It ends early where a screen
-/// proves every longer arc blocked.
+/// skipped before any screen is looked at (so the filter must be a plain
+/// test, asked once per length). It ends early where a screen proves every
+/// longer arc blocked.
 pub(crate) struct ClearArcs<'c, 'a, 's, F> {
     ctx: &'c Ctx<'a>,
     t: &'c Tables,
@@ -850,13 +862,16 @@ impl<F: FnMut(u32) -> bool> Iterator for ClearArcs<'_, '_, '_, F> {
         while self.j < self.jmax {
             self.j += 1;
             let j = self.j;
+            // The filter first: most tips of a region's rows fall outside
+            // it. Skipping one before the break below changes nothing, as
+            // the next kept length is longer and breaks as well.
+            if !(self.keep)(j) {
+                continue;
+            }
             let ell = self.t.ell[row + j as usize];
             let test_self = j > self.self_from && ctx.p.self_rule.is_some();
             if test_self && self.sscreen.peek().is_some_and(|s| ell >= s.blocked_from()) {
                 break; // this and every longer arc collide with the body
-            }
-            if !(self.keep)(j) {
-                continue;
             }
             let screen: Option<&ArcScreen> = match &mut self.obstacles {
                 Obstacles::None => None,
@@ -1499,6 +1514,21 @@ impl<'a> Ctx<'a> {
     ) {
         let row = t.row(trow);
         let len = t.ell[row + jmax];
+        // A tip is no farther from the pose than its arc is long (a chord is
+        // never longer), so the lengths shorter than the pose's distance
+        // from the region's box, less a margin far above the rounding of
+        // both, leave every tip outside it: they would all be dropped below.
+        let j_from = match self.region.bbox {
+            Some(_) => {
+                let gap = self.region.gap(self.world(pose).position());
+                let ells = &t.ell[row + 1 + j_from..=row + jmax];
+                j_from + ells.partition_point(|&ell| ell < gap - 1e-9 * (1.0 + gap))
+            }
+            None => j_from,
+        };
+        if j_from >= jmax {
+            return;
+        }
         let at = KernelPose { start: pose, s, c, base: self.frame.kernel(), region: self.region.bbox };
         // Tips of lengths j_from + 1 ..= jmax only (rows are padded past n_L
         // by a whole vector, so the slice fits).
