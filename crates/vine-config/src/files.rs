@@ -112,11 +112,19 @@ static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// directory (created if needed), flushed to disk, then renamed over `path`.
 /// On any failure the temporary file is removed and the target is left as
 /// it was; the error names `path`.
+///
+/// A target that exists and is neither a file nor a directory (a device
+/// such as `/dev/null` or `/dev/stdout`, a named pipe, a socket) is written
+/// in place: renaming a file over it would replace the node itself.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ConfigError> {
     let shown = || path.display().to_string();
     let io = |error| ConfigError::Io { path: shown(), what: "cannot write", error };
     if path.is_dir() {
         return Err(ConfigError::NotAFile { path: shown(), message: "is a directory; give a file name".into() });
+    }
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        let mut f = std::fs::OpenOptions::new().write(true).open(path).map_err(io)?;
+        return f.write_all(bytes).and_then(|()| f.flush()).map_err(io);
     }
     let Some(name) = path.file_name() else {
         return Err(ConfigError::NotAFile { path: shown(), message: "has no file name".into() });
@@ -160,6 +168,29 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
 
 #[cfg(test)]
 mod tests {
+    /// A named pipe stays a pipe and gets the bytes (renaming over it would
+    /// replace it by a file, as it once replaced `/dev/null`).
+    #[cfg(unix)]
+    #[test]
+    fn a_named_pipe_is_written_in_place() {
+        use std::os::unix::fs::FileTypeExt;
+        let dir = std::env::temp_dir().join(format!("vine-fifo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("out.json");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            eprintln!("no mkfifo here; skipped");
+            return;
+        }
+        let path = fifo.clone();
+        let reader = std::thread::spawn(move || std::fs::read(path).unwrap());
+        super::write_atomic(&fifo, b"{\"x\": 1}\n").unwrap();
+        // (Before the reader is joined: a replaced pipe leaves it waiting.)
+        assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo(), "the pipe was replaced");
+        assert_eq!(reader.join().unwrap(), b"{\"x\": 1}\n");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     use super::*;
 
     fn temp_dir(tag: &str) -> PathBuf {
