@@ -119,10 +119,11 @@ static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ConfigError> {
     let shown = || path.display().to_string();
     let io = |error| ConfigError::Io { path: shown(), what: "cannot write", error };
-    if path.is_dir() {
+    let existing = std::fs::metadata(path).ok();
+    if existing.as_ref().is_some_and(|m| m.is_dir()) {
         return Err(ConfigError::NotAFile { path: shown(), message: "is a directory; give a file name".into() });
     }
-    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+    if existing.is_some_and(|m| !m.is_file()) {
         let mut f = std::fs::OpenOptions::new().write(true).open(path).map_err(io)?;
         return f.write_all(bytes).and_then(|()| f.flush()).map_err(io);
     }

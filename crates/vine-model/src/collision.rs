@@ -147,11 +147,10 @@ struct Keep {
 impl Keep {
     const ALL: Keep = Keep { edge: None, part: Part::Line, kappa: 0.0 };
 
-    fn new(a: Point2, b: Point2, kappa: f64) -> Keep {
-        let (dx, dy) = (b.x - a.x, b.y - a.y);
-        let l = libm::hypot(dx, dy);
+    /// For the edge from `a` along `d`, of length `l` = |d|.
+    fn new(a: Point2, d: Point2, l: f64, kappa: f64) -> Keep {
         let usable = l > 0.0 && l.is_finite() && (kappa == 0.0 || kappa >= KEEP_ALL_BELOW);
-        Keep { edge: usable.then(|| (a, Point2::new(dx / l, dy / l), l)), part: Part::Line, kappa }
+        Keep { edge: usable.then(|| (a, Point2::new(d.x / l, d.y / l), l)), part: Part::Line, kappa }
     }
 
     fn with(&self, part: Part) -> Keep {
@@ -362,7 +361,7 @@ impl ArcFrame {
             let (la, lb) = (self.local(a), self.local(b));
             let d = Point2::new(lb.x - la.x, lb.y - la.y);
             let l = libm::hypot(d.x, d.y);
-            let keep = if FILTER { Keep::new(la, lb, k) } else { Keep::ALL };
+            let keep = if FILTER { Keep::new(la, d, l, k) } else { Keep::ALL };
             if l > 0.0 {
                 let n = Point2::new(-d.y / l, d.x / l);
                 let e0 = n.x * la.x + n.y * la.y;

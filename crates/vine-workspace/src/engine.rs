@@ -370,25 +370,24 @@ impl RegionTest {
         self.bbox.is_some_and(|[x0, x1, y0, y1]| c.x + r <= x0 || c.x - r >= x1 || c.y + r <= y0 || c.y - r >= y1)
     }
 
+    /// How far `q` (world) lies outside the box along x and along y (zeros
+    /// inside it); `None` without a box.
+    #[inline]
+    fn offset(&self, q: Point2) -> Option<(f64, f64)> {
+        self.bbox.map(|[x0, x1, y0, y1]| ((x0 - q.x).max(q.x - x1).max(0.0), (y0 - q.y).max(q.y - y1).max(0.0)))
+    }
+
     /// The distance from `q` (world) to the box (0 inside it, or without
     /// one).
     #[inline]
     fn gap(&self, q: Point2) -> f64 {
-        self.bbox.map_or(0.0, |[x0, x1, y0, y1]| {
-            let dx = (x0 - q.x).max(q.x - x1).max(0.0);
-            let dy = (y0 - q.y).max(q.y - y1).max(0.0);
-            dx.hypot(dy)
-        })
+        self.offset(q).map_or(0.0, |(dx, dy)| dx.hypot(dy))
     }
 
     /// Whether a point `reach` from `q` (world) can be in the box.
     #[inline]
     pub(crate) fn within_reach(&self, q: Point2, reach: f64) -> bool {
-        self.bbox.is_none_or(|[x0, x1, y0, y1]| {
-            let dx = (x0 - q.x).max(q.x - x1).max(0.0);
-            let dy = (y0 - q.y).max(q.y - y1).max(0.0);
-            dx * dx + dy * dy <= reach * reach
-        })
+        self.offset(q).is_none_or(|(dx, dy)| dx * dx + dy * dy <= reach * reach)
     }
 }
 

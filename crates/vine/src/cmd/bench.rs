@@ -251,7 +251,8 @@ fn scatter(
     };
     let med = writes_into(&p);
     let fine_med = writes_into(&fine);
-    let writes = per_thread * threads as u64 / SCATTER_STREAMS as u64 * SCATTER_STREAMS as u64;
+    // Each thread writes whole rounds of its streams.
+    let writes = per_thread / SCATTER_STREAMS as u64 * SCATTER_STREAMS as u64 * threads as u64;
     // The arithmetic alone: every last segment of the grid (rows padded to
     // whole vector lanes, as the engine's tables are) from the grid's own
     // tips, as many tips as the scatter pass writes.
@@ -268,21 +269,24 @@ fn scatter(
         }
     }
     let isa = Isa::detect();
-    let rows_per_thread = per_thread.div_ceil(nl as u64);
+    // Every row from each start pose in turn (its sine and cosine once, as
+    // the engine takes them), whole starts up to the writes per thread.
+    let starts_per_thread = per_thread.div_ceil((nl * nc) as u64);
     let arithmetic = |seed: u64| {
         let mut out = vec![0i64; width.max(LANES)];
         let mut acc = 0i64;
-        for r in 0..rows_per_thread {
-            let start = starts[((r / nc as u64 + seed) % starts.len() as u64) as usize];
+        for k in 0..starts_per_thread {
+            let start = starts[((k + seed) % starts.len() as u64) as usize];
             let (s, c) = start.phi.sin_cos();
             let at = KernelPose { start, s, c, base: None, region: None };
-            let row = (r % nc as u64) as usize * width..(r % nc as u64 + 1) as usize * width;
-            tip_indices(isa, &p.bins, &at, &px[row.clone()], &py[row.clone()], &th[row], &mut out);
-            acc = acc.wrapping_add(std::hint::black_box(&out)[0]);
+            for row in (0..nc).map(|m| m * width..(m + 1) * width) {
+                tip_indices(isa, &p.bins, &at, &px[row.clone()], &py[row.clone()], &th[row], &mut out);
+                acc = acc.wrapping_add(std::hint::black_box(&out)[0]);
+            }
         }
         acc as usize
     };
-    let arithmetic_per_s = (rows_per_thread * nl as u64 * threads as u64) as f64 / timed(&arithmetic);
+    let arithmetic_per_s = (starts_per_thread * (nl * nc) as u64 * threads as u64) as f64 / timed(&arithmetic);
     let writes_per_s = writes as f64 / med;
     let fine_writes_per_s = writes as f64 / fine_med;
     let free_off = samples as f64 / off.off_median_s;
