@@ -1353,7 +1353,7 @@ impl<'a> Ctx<'a> {
             let ells = &t.ell[row + 1..=row + jmax];
             let (below, from) = (screen.clear_below(), screen.blocked_from());
             wk.screen = screen;
-            (ells.partition_point(|&ell| ell < below), ells.partition_point(|&ell| ell < from))
+            (lengths_while(ells, below, |ell| ell < below), lengths_while(ells, from, |ell| ell < from))
         } else {
             (jmax, jmax)
         };
@@ -1370,7 +1370,7 @@ impl<'a> Ctx<'a> {
             let own = t.own_first[trow as usize].saturating_sub(1) as usize;
             let below = sscreen.clear_below();
             // Neutral lengths grow with j along a row.
-            let screen = t.ell[row + 1..=row + jmax].partition_point(|&ell| ell <= below);
+            let screen = lengths_while(&t.ell[row + 1..=row + jmax], below, |ell| ell <= below);
             own.min(screen).min(j_obstacles)
         } else {
             j_obstacles
@@ -1521,7 +1521,8 @@ impl<'a> Ctx<'a> {
             Some(_) => {
                 let gap = self.region.gap(self.world(pose).position());
                 let ells = &t.ell[row + 1 + j_from..=row + jmax];
-                j_from + ells.partition_point(|&ell| ell < gap - 1e-9 * (1.0 + gap))
+                let x = gap - 1e-9 * (1.0 + gap);
+                j_from + lengths_while(ells, x, |ell| ell < x)
             }
             None => j_from,
         };
@@ -1574,12 +1575,100 @@ impl<'a> Ctx<'a> {
     }
 }
 
+/// How many leading lengths of `ells` satisfy `keep`, a test true on a
+/// prefix of them and false after it (`ells.partition_point(keep)`), where
+/// `x` is the threshold `keep` compares with. A row's neutral lengths grow
+/// nearly linearly with their step, so the place is guessed by linear
+/// interpolation and reached by a short walk: a load or two where a binary
+/// search over a row took a chain of seven dependent ones.
+#[inline]
+fn lengths_while(ells: &[f64], x: f64, keep: impl Fn(f64) -> bool) -> usize {
+    let n = ells.len();
+    match (ells.first(), ells.last()) {
+        (Some(&first), Some(&last)) if keep(first) && !keep(last) => {
+            // Now 1 <= answer <= n - 1: ells[0] is kept, ells[n - 1] is not.
+            let guess = (x - first) / (last - first) * (n - 1) as f64;
+            // A non-finite guess (NaN, or a quotient that overflows) starts
+            // from the middle; `as` saturates, the clamp puts it in range.
+            let mut p = if guess.is_finite() { guess as usize + 1 } else { n / 2 };
+            p = p.clamp(1, n - 1);
+            while keep(ells[p]) {
+                p += 1; // ends at n - 1 at the latest
+            }
+            while !keep(ells[p - 1]) {
+                p -= 1; // ends at 1 at the latest
+            }
+            p
+        }
+        // Every length kept, or none.
+        (Some(&first), Some(_)) if keep(first) => n,
+        _ => 0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use vine_model::{RobotParams, Scene};
 
     use super::*;
     use crate::spec::{Method, WorkspaceSpec};
+
+    /// `lengths_while` is `partition_point`: rows of growing lengths (real
+    /// rows, and rows with repeats, jumps and offsets), thresholds at,
+    /// between and beyond their values, infinities and NaN.
+    #[test]
+    fn lengths_while_is_partition_point() {
+        let robot = RobotParams::ucsb2021();
+        let scene = Scene::built_in("free").unwrap();
+        let s = WorkspaceSpec { locks: 1, nl: 40, nc: 9, ..Default::default() };
+        let p = Problem::new(&robot, &scene, &s).unwrap();
+        let t = Tables::new(&p, false, false);
+        let mut rows: Vec<Vec<f64>> = (0..9).map(|m| t.ell[t.row(m) + 1..=t.row(m) + 40].to_vec()).collect();
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..300 {
+            let n = 1 + (rnd() * 30.0) as usize;
+            let mut v = 0.5 * rnd();
+            let row: Vec<f64> = (0..n)
+                .map(|_| {
+                    // Repeats, small steps and the odd large jump.
+                    let r = rnd();
+                    v += if r < 0.2 {
+                        0.0
+                    } else if r < 0.9 {
+                        0.01 * rnd()
+                    } else {
+                        rnd()
+                    };
+                    v
+                })
+                .collect();
+            rows.push(row);
+        }
+        rows.push(Vec::new());
+        rows.push(vec![0.0; 5]);
+        let mut checked = 0;
+        for row in &rows {
+            let mut xs = vec![f64::NEG_INFINITY, f64::INFINITY, f64::NAN, -1.0, 1e300];
+            for &e in row {
+                xs.extend([e, e * (1.0 + 1e-15), e * (1.0 - 1e-15), e + 1e-3, e - 1e-3]);
+            }
+            for _ in 0..20 {
+                xs.push(rnd() * 2.0);
+            }
+            for &x in &xs {
+                assert_eq!(lengths_while(row, x, |e| e <= x), row.partition_point(|&e| e <= x), "<= {x} in {row:?}");
+                assert_eq!(lengths_while(row, x, |e| e < x), row.partition_point(|&e| e < x), "< {x} in {row:?}");
+                checked += 1;
+            }
+        }
+        assert!(checked > 10_000);
+    }
 
     #[test]
     fn reference_grids_take_the_mirror_path() {
