@@ -602,10 +602,37 @@ pub(crate) struct Worker {
     /// Propagation of a sparse layer: the offers made, each `key << 64 |
     /// packed state` (merged after the workers join).
     pub(crate) offers: Vec<u128>,
+    /// How often the obstacle screens of recent last-segment rows found a
+    /// certain block within the row's first [`PREFIX`]: a running mean of
+    /// 0 and 1 (see [`Ctx::screen_row`]).
+    pub(crate) prefix_hits: f64,
+    /// Rows whose screen of the prefix alone answered (a count for the
+    /// tests: that the path runs).
+    pub(crate) prefix_screens: u64,
 }
+
+/// The share of a row's length an obstacle screen first looks at when
+/// recent rows were mostly blocked within it ([`Ctx::screen_row`]).
+const PREFIX: f64 = 1.0 / 3.0;
+
+/// Screen the prefix first when the running share of rows blocked within
+/// it is above this: a screen's cost grows with the length it looks at,
+/// so the prefix costs about a third of the row's screen and pays when
+/// more than about a third of the rows need no more. (Measured: clutter 10,
+/// where few rows are blocked early, no slower than screening whole rows.)
+const PREFIX_FROM: f64 = 0.3;
+
+/// Weight of the newest row in the running share.
+const PREFIX_WEIGHT: f64 = 1.0 / 32.0;
 
 /// Run the enumeration.
 pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
+    run_counting(p, opts).map(|(out, _)| out)
+}
+
+/// [`run`], with the number of last-segment rows its obstacle screens
+/// answered from a prefix ([`Ctx::screen_row`]).
+fn run_counting(p: &Problem, opts: &RunOptions) -> Result<(Outcome, u64), EngineError> {
     opts.check(p)?;
     let spec = p.spec;
     let ctx = Ctx::new(p, opts);
@@ -629,7 +656,8 @@ pub fn run(p: &Problem, opts: &RunOptions) -> Result<Outcome, EngineError> {
     };
     let acc = ctx.drive("enumerating", items.len(), opts, |wk, i| ctx.item(wk, &items[i]));
     let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
-    ctx.finish(acc, samples)
+    let prefixes = acc.prefix_screens;
+    Ok((ctx.finish(acc, samples)?, prefixes))
 }
 
 impl<'a> Ctx<'a> {
@@ -700,6 +728,8 @@ impl<'a> Ctx<'a> {
             rows: vec![false; spec.nc as usize],
             rows_for: None,
             offers: Vec::new(),
+            prefix_hits: 0.0,
+            prefix_screens: 0,
         }
     }
 
@@ -745,6 +775,7 @@ impl<'a> Ctx<'a> {
             acc.offers.append(&mut w.offers);
             acc.kept += w.kept;
             acc.outside += w.outside;
+            acc.prefix_screens += w.prefix_screens;
             if let (Some(a), Some(b)) = (&mut acc.witnesses, w.witnesses) {
                 a.merge(b);
             }
@@ -1306,6 +1337,41 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// Reset `screen` for the last-segment row of curvature `kappa` from
+    /// `pose`, whose longest arc is `len`, for every verdict the row needs.
+    ///
+    /// Where most rows are blocked early in a scene of many obstacles
+    /// (dense clutter, looked up through the obstacle index), the first
+    /// [`PREFIX`] of the row is screened first, and when that finds a
+    /// certain block the row is answered without looking further. This is
+    /// exact: the row's arcs share their start and curvature, so each is
+    /// the first part of every longer one. Lengths below the block are
+    /// within the prefix the screen covers, and a forbidden interval wider
+    /// than the sample step that lies inside the prefix lies inside every
+    /// arc reaching past it, which `ArcScreen::blocked_from` reports as
+    /// blocked whatever the screened length. Otherwise the whole row is
+    /// screened. Whether the prefix would have answered is known after
+    /// either screen, so the running share needs no trial.
+    fn screen_row(&self, wk: &mut Worker, screen: &mut ArcScreen, pose: Pose, kappa: f64, len: f64) {
+        let p = self.p;
+        let prefix = len * PREFIX;
+        // Without an index every screen looks at every obstacle, whatever
+        // the length: a prefix would save nothing.
+        let first = self.index.is_some() && wk.prefix_hits > PREFIX_FROM;
+        let index = self.index.as_ref();
+        let scratch = &mut wk.scratch;
+        let mut reset = |screen: &mut ArcScreen, l: f64| {
+            screen.reset_among(&p.scene, index, pose, kappa, l, p.w, p.spec.spacing, scratch)
+        };
+        reset(screen, if first { prefix } else { len });
+        let hit = screen.blocked_from() <= prefix;
+        if first && !hit {
+            reset(screen, len);
+        }
+        wk.prefix_screens += u64::from(first && hit);
+        wk.prefix_hits += (if hit { 1.0 } else { 0.0 } - wk.prefix_hits) * PREFIX_WEIGHT;
+    }
+
     /// Final segments of fraction `m`, lengths 1..=nl-used, from `pose`;
     /// their arcs are row `trow` of `t`; `sscreen` is prepared for `pose`.
     #[allow(clippy::too_many_arguments)]
@@ -1338,18 +1404,7 @@ impl<'a> Ctx<'a> {
         // block on none is (`ArcScreen::clear_below`, `blocked_from`).
         let (j_obstacles, j_end) = if self.obstacles {
             let mut screen = std::mem::take(&mut wk.screen);
-            let p = self.p;
-            let len = t.ell[row + jmax];
-            screen.reset_among(
-                &p.scene,
-                self.index.as_ref(),
-                pose,
-                t.kappa[trow as usize],
-                len,
-                p.w,
-                p.spec.spacing,
-                &mut wk.scratch,
-            );
+            self.screen_row(wk, &mut screen, pose, t.kappa[trow as usize], t.ell[row + jmax]);
             let ells = &t.ell[row + 1..=row + jmax];
             let (below, from) = (screen.clear_below(), screen.blocked_from());
             wk.screen = screen;
@@ -1668,6 +1723,31 @@ mod tests {
             }
         }
         assert!(checked > 10_000);
+    }
+
+    /// In dense clutter most rows are answered by a screen of their first
+    /// third, and the counts are still the plain loop's; in sparse clutter,
+    /// where few rows are blocked early, the running share stays low and
+    /// the prefix is never tried.
+    #[test]
+    fn screening_a_prefix_first_keeps_the_counts() {
+        let robot = RobotParams::ucsb2021();
+        for (n, nl, nc, dense) in [(1000, 16, 9, true), (300, 16, 9, true), (10, 16, 9, false)] {
+            let scene = vine_model::scene::clutter(n, 1);
+            let spec = WorkspaceSpec { locks: 1, nl, nc, ..Default::default() };
+            let p = Problem::new(&robot, &scene, &spec).unwrap();
+            let want = crate::reference::reference_metrics(&p);
+            for parallel in [false, true] {
+                let (out, prefixes) = run_counting(&p, &RunOptions { parallel, ..Default::default() }).unwrap();
+                assert_eq!(out.metrics, want, "clutter {n}, parallel {parallel}");
+                if dense {
+                    assert!(prefixes > 0, "clutter {n}: no row was answered by its prefix");
+                } else if !parallel {
+                    // One worker sees the rows in a fixed order.
+                    assert_eq!(prefixes, 0, "clutter {n}: the prefix was tried in sparse clutter");
+                }
+            }
+        }
     }
 
     #[test]
