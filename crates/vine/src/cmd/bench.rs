@@ -71,7 +71,22 @@ impl Ratio {
         unit: &'static str,
         target: Option<f64>,
     ) -> Self {
-        let ratio = value / baseline_value;
+        Ratio::paired(what, value, baseline, baseline_value, unit, value / baseline_value, target)
+    }
+
+    /// A ratio measured pair by pair: `ratio` is the median over
+    /// alternating runs of each pair's own ratio (so a change of the
+    /// machine's speed between minutes moves both sides of a pair, not the
+    /// figure), `value` and `baseline_value` the medians of each side.
+    fn paired(
+        what: String,
+        value: f64,
+        baseline: String,
+        baseline_value: f64,
+        unit: &'static str,
+        ratio: f64,
+        target: Option<f64>,
+    ) -> Self {
         Ratio {
             what,
             value,
@@ -85,35 +100,58 @@ impl Ratio {
     }
 }
 
-/// One-lock free space at a cell of 1 mm against 5 mm (medians of
-/// alternating runs), self-collision on and off: the pose bitsets of fine
-/// cells leave the cache.
+/// Two problems timed in turn, `runs` times each after a warm-up of both
+/// (enumeration or propagation by their specs, on every thread): each
+/// side's median time and the median of each pair's time ratio a / b. A
+/// ratio of two figures timed minutes apart moves with this shared VM's
+/// speed; a pair timed back to back does not.
+struct Paired {
+    a_s: f64,
+    b_s: f64,
+    ratio: f64,
+    /// Samples each side kept (from the warm-up).
+    a_kept: u64,
+    b_kept: u64,
+}
+
+fn alternate(a: &Problem, b: &Problem, runs: usize) -> Result<Paired> {
+    let opts = RunOptions { parallel: true, ..Default::default() };
+    let kept = |p: &Problem| -> Result<u64> { Ok(compute(p, &opts)?.outcome.metrics.kept) };
+    let (a_kept, b_kept) = (kept(a)?, kept(b)?); // the warm-up
+    let (mut ta, mut tb) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
+    for _ in 0..runs.max(1) {
+        for (p, times) in [(a, &mut ta), (b, &mut tb)] {
+            let t = Instant::now();
+            std::hint::black_box(compute(p, &opts)?);
+            times.push(t.elapsed().as_secs_f64());
+        }
+    }
+    let mut pairs: Vec<f64> = ta.iter().zip(&tb).map(|(x, y)| x / y).collect();
+    Ok(Paired { a_s: median(&mut ta), b_s: median(&mut tb), ratio: median(&mut pairs), a_kept, b_kept })
+}
+
+/// One-lock free space at a cell of 1 mm against 5 mm (alternating runs),
+/// self-collision on and off: the pose bitsets of fine cells leave the
+/// cache.
 fn fine_cells(robot: &RobotParams, spec: &WorkspaceSpec, runs: usize, target: Option<f64>) -> Result<Vec<Ratio>> {
     let scene = Scene::built_in("free").expect("built-in");
-    let opts = RunOptions { parallel: true, ..Default::default() };
     let mut out = Vec::new();
     for self_collision in [true, false] {
         let coarse = WorkspaceSpec { self_collision, cell: 0.005, ..spec.clone() };
         let fine = WorkspaceSpec { cell: 0.001, ..coarse.clone() };
         let (pc, pf) = (Problem::new(robot, &scene, &coarse)?, Problem::new(robot, &scene, &fine)?);
         let samples = pc.spec.samples() as f64;
-        let _ = (compute(&pc, &opts)?, compute(&pf, &opts)?); // warm-up
-        let (mut tc, mut tf) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
-        for _ in 0..runs {
-            for (p, times) in [(&pc, &mut tc), (&pf, &mut tf)] {
-                let t = Instant::now();
-                std::hint::black_box(compute(p, &opts)?);
-                times.push(t.elapsed().as_secs_f64());
-            }
-        }
+        // Rates: the ratio is the coarse rate over the fine rate, the same
+        // samples, so each pair's fine time over its coarse time.
+        let t = alternate(&pf, &pc, runs)?;
         let on = if self_collision { "on" } else { "off" };
-        // Rates: the ratio is the coarse rate over the fine rate.
-        out.push(Ratio::new(
+        out.push(Ratio::paired(
             format!("free k = 1, h 5 mm rate / h 1 mm rate, self-collision {on}"),
-            samples / median(&mut tc),
+            samples / t.b_s,
             format!("h 1 mm, self-collision {on}"),
-            samples / median(&mut tf),
+            samples / t.a_s,
             "samples/s",
+            t.ratio,
             target,
         ));
     }
@@ -143,19 +181,7 @@ fn self_cost(robot: &RobotParams, spec: &WorkspaceSpec, runs: usize, target: Opt
     let off = WorkspaceSpec { self_collision: false, ..spec.clone() };
     let p_on = Problem::new(robot, &scene, &on)?;
     let p_off = Problem::new(robot, &scene, &off)?;
-    let opts = RunOptions { parallel: true, ..Default::default() };
-    let on_kept = compute(&p_on, &opts)?.outcome.metrics.kept;
-    let off_kept = compute(&p_off, &opts)?.outcome.metrics.kept;
-    let (mut t_on, mut t_off) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
-    for _ in 0..runs {
-        for (p, times) in [(&p_on, &mut t_on), (&p_off, &mut t_off)] {
-            let t = Instant::now();
-            std::hint::black_box(compute(p, &opts)?);
-            times.push(t.elapsed().as_secs_f64());
-        }
-    }
-    let (on_s, off_s) = (median(&mut t_on), median(&mut t_off));
-    let ratio = on_s / off_s;
+    let Paired { a_s: on_s, b_s: off_s, ratio, a_kept: on_kept, b_kept: off_kept } = alternate(&p_on, &p_off, runs)?;
     Ok(SelfCost {
         case: format!("free, k = {}, nl {}, nc {}, self-collision on / off", spec.locks, spec.nl, spec.nc),
         runs,
@@ -179,6 +205,8 @@ struct Scatter {
     bits: usize,
     bytes: usize,
     threads: usize,
+    /// Alternations of the passes and the free-space run.
+    runs: usize,
     writes: u64,
     median_s: f64,
     writes_per_s: f64,
@@ -190,7 +218,8 @@ struct Scatter {
     arithmetic_per_s: f64,
     /// Samples/s of the one-lock free-space case without self-collision.
     free_k1_off_samples_per_s: f64,
-    /// The scatter limit over that rate (the target is at most 1.5).
+    /// The scatter limit over that rate (the target is at most 1.5): the
+    /// median of each alternation's own ratio.
     ratio: f64,
     target_ratio: Option<f64>,
     meets_target: Option<bool>,
@@ -202,55 +231,46 @@ struct Scatter {
 /// interleaved streams reach 9e8/s, and eight no more.
 const SCATTER_STREAMS: usize = 4;
 
-fn scatter(
-    robot: &RobotParams,
-    spec: &WorkspaceSpec,
-    runs: usize,
-    off: &SelfCost,
-    target: Option<f64>,
-) -> Result<Scatter> {
+fn scatter(robot: &RobotParams, spec: &WorkspaceSpec, runs: usize, target: Option<f64>) -> Result<Scatter> {
     use vine_workspace::kernel::{Isa, KernelPose, LANES, padded, tip_indices};
     let scene = Scene::built_in("free").expect("built-in");
     let p = Problem::new(robot, &scene, spec)?;
+    // The rate the limit is compared with: the same case without
+    // self-collision, timed in turn with the passes below.
+    let off_spec = WorkspaceSpec { self_collision: false, ..spec.clone() };
+    let p_off = Problem::new(robot, &scene, &off_spec)?;
+    let opts = RunOptions { parallel: true, ..Default::default() };
     let threads = rayon::current_num_threads();
     let bits = p.pose_set().len_bits();
     let samples = u64::try_from(spec.samples()).unwrap_or(u64::MAX);
     let per_thread = samples / threads as u64;
-    let timed = |f: &(dyn Fn(u64) -> usize + Sync)| -> f64 {
-        rayon::broadcast(|c| f(c.index() as u64 + 1)); // warm-up
-        let mut times = Vec::with_capacity(runs);
-        for _ in 0..runs {
-            let t = Instant::now();
-            rayon::broadcast(|c| f(c.index() as u64 + 7));
-            times.push(t.elapsed().as_secs_f64());
-        }
-        median(&mut times)
+    let once = |f: &(dyn Fn(u64) -> usize + Sync)| -> f64 {
+        let t = Instant::now();
+        rayon::broadcast(|c| f(c.index() as u64 + 7));
+        t.elapsed().as_secs_f64()
     };
     // The same writes into the set of 1 mm cells (what the fine-cell ratio
     // compares with): uniform random writes show what leaving the cache
     // costs by itself.
     let fine_spec = WorkspaceSpec { cell: 0.001, ..spec.clone() };
     let fine = Problem::new(robot, &scene, &fine_spec)?;
-    let writes_into = |p: &Problem| {
+    let writes_into = |p: &Problem, seed: u64| {
         let bits = p.pose_set().len_bits();
-        let pass = |seed: u64| {
-            let mut set = p.pose_set();
-            let mut x: [u64; SCATTER_STREAMS] = core::array::from_fn(|i| (seed * 0x9e37_79b9 + i as u64) | 1);
-            for _ in 0..per_thread / SCATTER_STREAMS as u64 {
-                for x in &mut x {
-                    *x ^= *x << 13;
-                    *x ^= *x >> 7;
-                    *x ^= *x << 17;
-                    // A uniform index by multiply-shift (no division).
-                    set.set(((*x as u128 * bits as u128) >> 64) as usize);
-                }
+        let mut set = p.pose_set();
+        let mut x: [u64; SCATTER_STREAMS] = core::array::from_fn(|i| (seed * 0x9e37_79b9 + i as u64) | 1);
+        for _ in 0..per_thread / SCATTER_STREAMS as u64 {
+            for x in &mut x {
+                *x ^= *x << 13;
+                *x ^= *x >> 7;
+                *x ^= *x << 17;
+                // A uniform index by multiply-shift (no division).
+                set.set(((*x as u128 * bits as u128) >> 64) as usize);
             }
-            std::hint::black_box(set.bytes())
-        };
-        timed(&pass)
+        }
+        std::hint::black_box(set.bytes())
     };
-    let med = writes_into(&p);
-    let fine_med = writes_into(&fine);
+    let coarse_pass = |seed: u64| writes_into(&p, seed);
+    let fine_pass = |seed: u64| writes_into(&fine, seed);
     // Each thread writes whole rounds of its streams.
     let writes = per_thread / SCATTER_STREAMS as u64 * SCATTER_STREAMS as u64 * threads as u64;
     // The arithmetic alone: every last segment of the grid (rows padded to
@@ -286,22 +306,38 @@ fn scatter(
         }
         acc as usize
     };
-    let arithmetic_per_s = (starts_per_thread * (nl * nc) as u64 * threads as u64) as f64 / timed(&arithmetic);
-    let writes_per_s = writes as f64 / med;
-    let fine_writes_per_s = writes as f64 / fine_med;
-    let free_off = samples as f64 / off.off_median_s;
-    let ratio = writes_per_s / free_off;
+    let tips = (starts_per_thread * (nl * nc) as u64 * threads as u64) as f64;
+    let free_off = || -> Result<f64> {
+        let t = Instant::now();
+        std::hint::black_box(compute(&p_off, &opts)?);
+        Ok(t.elapsed().as_secs_f64())
+    };
+    // A warm-up of each, then every pass in turn, `runs` times: the limit
+    // and the rate it is compared with are measured in the same minutes.
+    let _ = (once(&coarse_pass), once(&fine_pass), once(&arithmetic), free_off()?);
+    let (mut t_w, mut t_fine, mut t_arith, mut t_free) = (vec![], vec![], vec![], vec![]);
+    for _ in 0..runs {
+        t_w.push(once(&coarse_pass));
+        t_free.push(free_off()?);
+        t_fine.push(once(&fine_pass));
+        t_arith.push(once(&arithmetic));
+    }
+    // Each pair's limit over its rate: (writes / t_w) / (samples / t_free).
+    let mut pairs: Vec<f64> = t_w.iter().zip(&t_free).map(|(w, f)| writes as f64 * f / (samples as f64 * w)).collect();
+    let ratio = median(&mut pairs);
+    let med = median(&mut t_w);
     Ok(Scatter {
         bits,
         bytes: bits / 8,
         threads,
+        runs,
         writes,
         median_s: med,
-        writes_per_s,
+        writes_per_s: writes as f64 / med,
         fine_bytes: fine.pose_set().len_bits() / 8,
-        fine_writes_per_s,
-        arithmetic_per_s,
-        free_k1_off_samples_per_s: free_off,
+        fine_writes_per_s: writes as f64 / median(&mut t_fine),
+        arithmetic_per_s: tips / median(&mut t_arith),
+        free_k1_off_samples_per_s: samples as f64 / median(&mut t_free),
         ratio,
         target_ratio: target,
         meets_target: target.map(|t| ratio <= t),
@@ -845,20 +881,33 @@ fn workspace(a: BenchArgs) -> Result<()> {
     // Ratios need a few alternating runs; --quick only checks they run.
     let paired = if a.quick { 1 } else { runs.max(3) };
     let self_collision_cost = self_cost(&robot, &k1, paired, target(2.0))?;
-    let scatter_limit = scatter(&robot, &k1, paired, &self_collision_cost, target(1.5))?;
+    let scatter_limit = scatter(&robot, &k1, paired, target(1.5))?;
     // The targets that are ratios to the free-space one-lock time.
-    let row = |scene: &str| rows.iter().find(|r| r.scene == scene && r.locks == 1).map(|r| r.median_s);
+    // Each scene in turn with free space (the rows above time each case
+    // on its own, minutes apart from some of the others).
     let free_label = format!("free k = 1, nl {}, nc {}", k1.nl, k1.nc);
+    let free = Scene::built_in("free").expect("built-in");
+    let p_free = Problem::new(&robot, &free, &k1)?;
     let mut ratios = Vec::new();
-    for (scene, t) in [("wall_gap", 1.3), ("overhead", 1.3), ("clutter160", 3.0)] {
-        if let Some(v) = row(scene) {
-            ratios.push(Ratio::new(format!("{scene} k = 1 time"), v, free_label.clone(), free_k1, "s", target(t)));
-        }
+    let built_in = |name: &str| Scene::built_in(name).expect("built-in");
+    for (s, t) in [(built_in("wall_gap"), 1.3), (built_in("overhead"), 1.3), (vine_model::scene::clutter(160, 1), 3.0)]
+    {
+        let x = alternate(&Problem::new(&robot, &s, &k1)?, &p_free, paired)?;
+        let what = format!("{} k = 1 time", s.name);
+        ratios.push(Ratio::paired(what, x.a_s, free_label.clone(), x.b_s, "s", x.ratio, target(t)));
     }
-    if let (Some(a), Some(b)) = (row("clutter1000"), row("clutter10")) {
-        // "Roughly flat": no hard limit, the figure is reported.
-        ratios.push(Ratio::new("clutter1000 k = 1 time".into(), a, "clutter10 k = 1".into(), b, "s", None));
-    }
+    // "Roughly flat": no hard limit, the figure is reported.
+    let (c1000, c10) = (vine_model::scene::clutter(1000, 1), vine_model::scene::clutter(10, 1));
+    let x = alternate(&Problem::new(&robot, &c1000, &k1)?, &Problem::new(&robot, &c10, &k1)?, paired.min(3))?;
+    ratios.push(Ratio::paired(
+        "clutter1000 k = 1 time".into(),
+        x.a_s,
+        "clutter10 k = 1".into(),
+        x.b_s,
+        "s",
+        x.ratio,
+        None,
+    ));
     ratios.extend(fine_cells(&robot, &k1, paired, target(1.5))?);
     // Memory of six locks on the default propagation grid (the estimate
     // checked before a run allocates), against 1 GiB.
@@ -997,18 +1046,20 @@ fn workspace(a: BenchArgs) -> Result<()> {
         format!(
             "workspace engines on {} threads ({} timed runs per enumeration case after a warm-up; propagation runs once)\n{}\n\
              propagation against enumeration at k = 1 (5 mm x 5 deg intermediate grid):\n{}\n\
-             self-collision cost (medians of {} alternating runs each):\n{}\n\
+             self-collision cost (on and off in turn, runs each: {}; medians, and the median of each pair's ratio):\n{}\n\
              scatter limit (random bit writes into a bitset the size of the one-lock pose set, one per thread, \
              as many as that case's samples, {SCATTER_STREAMS} random streams each) against the one-lock free-space rate \
              without self-collision, and the kernel's arithmetic alone (the same number of tips binned, none written); \
-             the second row writes into the set of 1 mm cells:\n{}\n\
-             targets stated as ratios to a baseline of this run:\n{}",
+             the second row writes into the set of 1 mm cells; every pass and the free-space run in turn, rounds: {}; \
+             medians, the ratio the median of each round's own:\n{}\n\
+             targets stated as ratios to a baseline of this run (each timed in turn with its baseline, medians, the ratio the median of each pair's own):\n{}",
             report.machine_threads,
             runs,
             t.render(),
             a.render(),
             sc.runs,
             c.render(),
+            x.runs,
             l.render(),
             r.render()
         )
