@@ -559,6 +559,8 @@ pub(crate) struct Ctx<'a> {
     pub(crate) nearest: bool,
     /// Nearest only, with tables: their rows as [`NearRows`].
     pub(crate) near_rows: Option<NearRows>,
+    /// The run uses every core (`RunOptions::parallel`).
+    pub(crate) parallel: bool,
 }
 
 /// Scenes with at least this many obstacles are screened through an
@@ -703,6 +705,7 @@ impl<'a> Ctx<'a> {
             index: (p.scene.obstacles.len() >= INDEX_FROM)
                 .then(|| ObstacleIndex::new(&p.scene.obstacles, p.w + 1e-6, 2.0 * p.w)),
             near_rows,
+            parallel: opts.parallel,
             nearest,
         }
     }
@@ -792,7 +795,7 @@ impl<'a> Ctx<'a> {
         if acc.outside > 0 {
             return Err(EngineError::OutsideWindow(acc.outside));
         }
-        let metrics = Metrics::of(&acc.set, samples, acc.kept, p.spec.cell, p.spec.bin_deg);
+        let metrics = Metrics::of_on(&acc.set, samples, acc.kept, p.spec.cell, p.spec.bin_deg, self.parallel);
         let witnesses: Vec<Representative> = acc
             .witnesses
             .map(|w| w.best)

@@ -19,6 +19,14 @@ pub struct CellWindow {
 /// Sets of at least this many bytes are backed by huge pages.
 const HUGE_FROM: usize = 4 << 20;
 
+/// Sets of at least this many words (1 MiB) are counted by every thread
+/// when a run is parallel; below it the count takes less than a few hundred
+/// microseconds, and waking the threads would eat much of the gain.
+const PARALLEL_FROM_WORDS: usize = 1 << 17;
+
+/// Words per task of a parallel count (256 KiB).
+const CHUNK_WORDS: usize = 1 << 15;
+
 /// Reached (cell, heading bin) pairs: one bit each.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PoseSet {
@@ -119,15 +127,14 @@ impl PoseSet {
         self.index(ix, iy, bin).is_some_and(|b| self.words[b >> 6] >> (b & 63) & 1 == 1)
     }
 
-    /// Add every element of `other` (same window and bins).
+    /// Add every element of `other` (same window and bins). (Split between
+    /// threads, the merge of two 1 mm sets was measured no faster: 1-3 ms
+    /// either way, bound by memory.)
     pub fn union_with(&mut self, other: &PoseSet) {
-        assert_eq!(self.window, other.window);
+        assert!(other.window == self.window && other.nb == self.nb, "sets over different windows");
         for (a, b) in self.words.iter_mut().zip(&other.words) {
             *a |= *b;
         }
-        let t = self.len_bits();
-        // Keep the trash bit out of the counts.
-        debug_assert!(t / 64 < self.words.len());
     }
 
     /// Number of bins set in cell (ix, iy).
@@ -182,32 +189,59 @@ impl PoseSet {
     /// word. No branch depends on the bits (at 1 mm cells the branches of a
     /// loop per cell mispredicted most of the time).
     pub fn counts(&self, dexterous_bins: u32) -> (u64, u64, u64) {
+        self.counts_blocks(0..self.blocks(), dexterous_bins)
+    }
+
+    /// [`PoseSet::counts`], the blocks of 64 cells split between rayon's
+    /// threads when `parallel` and the set is large (the count of a 1 mm
+    /// set takes 9-12 ms on one thread).
+    pub fn counts_on(&self, dexterous_bins: u32, parallel: bool) -> (u64, u64, u64) {
+        use rayon::prelude::*;
+        let blocks = self.blocks();
+        if !parallel || self.words.len() < PARALLEL_FROM_WORDS {
+            return self.counts(dexterous_bins);
+        }
+        // A block of 64 cells is nb words: tasks of about CHUNK_WORDS.
+        let per = (CHUNK_WORDS / self.nb).max(1);
+        (0..blocks.div_ceil(per))
+            .into_par_iter()
+            .map(|t| self.counts_blocks(t * per..((t + 1) * per).min(blocks), dexterous_bins))
+            .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
+    }
+
+    /// Blocks of 64 cells (the last one possibly partial).
+    fn blocks(&self) -> usize {
+        (self.window.nx * self.window.ny).div_ceil(64)
+    }
+
+    /// The counts of the cells of blocks `blocks`.
+    fn counts_blocks(&self, blocks: core::ops::Range<usize>, dexterous_bins: u32) -> (u64, u64, u64) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("popcnt") {
             // SAFETY: this CPU has the instruction `counts_popcnt` is
             // compiled for.
-            return unsafe { self.counts_popcnt(dexterous_bins) };
+            return unsafe { self.counts_popcnt(blocks, dexterous_bins) };
         }
-        self.counts_with(dexterous_bins)
+        self.counts_with(blocks, dexterous_bins)
     }
 
-    /// [`PoseSet::counts`] with the popcount instruction (the portable
-    /// build computes `count_ones` by shifts and masks: a 1 mm set's counts
-    /// took 13 ms that way, 9 ms with the instruction).
+    /// [`PoseSet::counts_blocks`] with the popcount instruction (the
+    /// portable build computes `count_ones` by shifts and masks: a 1 mm
+    /// set's counts took 13 ms that way, 9 ms with the instruction).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "popcnt")]
-    fn counts_popcnt(&self, dexterous_bins: u32) -> (u64, u64, u64) {
-        self.counts_with(dexterous_bins)
+    fn counts_popcnt(&self, blocks: core::ops::Range<usize>, dexterous_bins: u32) -> (u64, u64, u64) {
+        self.counts_with(blocks, dexterous_bins)
     }
 
     #[inline(always)]
-    fn counts_with(&self, dexterous_bins: u32) -> (u64, u64, u64) {
+    fn counts_with(&self, blocks: core::ops::Range<usize>, dexterous_bins: u32) -> (u64, u64, u64) {
         let (nb, dex) = (self.nb, u64::from(dexterous_bins));
         let slots = self.window.nx * self.window.ny;
         let (mut cells, mut bins, mut dexterous) = (0u64, 0u64, 0u64);
         // cum[i]: set bits in the block's words before its word i.
         let mut cum = vec![0u64; nb + 1];
-        for block in (0..slots).step_by(64) {
+        for block in blocks.map(|b| b * 64) {
             let here = (slots - block).min(64);
             // block * nb is a multiple of 64.
             let (w0, words) = (block * nb / 64, (here * nb).div_ceil(64));
@@ -269,7 +303,13 @@ pub struct Metrics {
 impl Metrics {
     /// The metrics of a pose set.
     pub fn of(set: &PoseSet, samples: u64, kept: u64, h: f64, bin_deg: f64) -> Metrics {
-        let (cells, pose_bins, dexterous_cells) = set.counts(dexterous_bins(bin_deg));
+        Metrics::of_on(set, samples, kept, h, bin_deg, false)
+    }
+
+    /// [`Metrics::of`], counted by every thread when `parallel` and the
+    /// set is large ([`PoseSet::counts_on`]).
+    pub fn of_on(set: &PoseSet, samples: u64, kept: u64, h: f64, bin_deg: f64, parallel: bool) -> Metrics {
+        let (cells, pose_bins, dexterous_cells) = set.counts_on(dexterous_bins(bin_deg), parallel);
         Metrics {
             samples,
             kept,
@@ -336,9 +376,41 @@ mod tests {
                     let bins = per.iter().map(|&n| u64::from(n)).sum();
                     let dexterous = per.iter().filter(|&&n| n > 0 && n >= dex).count() as u64;
                     assert_eq!(s.counts(dex), (cells, bins, dexterous), "nb {nb} {nx}x{ny} density {density}");
-                    assert_eq!(s.counts_with(dex), (cells, bins, dexterous), "portable, nb {nb}");
+                    assert_eq!(s.counts_with(0..s.blocks(), dex), (cells, bins, dexterous), "portable, nb {nb}");
                 }
             }
+        }
+    }
+
+    /// A count split between threads equals the serial one and a count per
+    /// cell, on a set large enough to be split (with a partial last block
+    /// and a partial last task).
+    #[test]
+    fn parallel_counts_equal_serial() {
+        let mut rnd = vine_model::math::xorshift_unit(0x2545_f491_4f6c_dd1d);
+        let w = CellWindow { ix0: -200, iy0: -3, nx: 401, ny: 399 };
+        let nb = 72;
+        let mut set = PoseSet::new(w, nb);
+        assert!(set.words.len() >= PARALLEL_FROM_WORDS, "the test set must be split");
+        assert!(!(w.nx * w.ny).is_multiple_of(64) && !set.blocks().is_multiple_of(CHUNK_WORDS / nb));
+        for b in 0..set.len_bits() {
+            // Dense stretches and sparse ones: cells of many bins and of few.
+            let dense = (b / 100_000) % 7 == 0;
+            if rnd() < if dense { 0.3 } else { 0.002 } {
+                set.set(b);
+            }
+        }
+        // The trash bit is no cell's.
+        let trash = set.len_bits();
+        set.set(trash);
+        for dex in [1, 18] {
+            let per: Vec<u32> = (0..w.nx * w.ny).map(|c| count_bits(&set.words, c * nb, nb)).collect();
+            let cells = per.iter().filter(|&&n| n > 0).count() as u64;
+            let bins = per.iter().map(|&n| u64::from(n)).sum();
+            let dexterous = per.iter().filter(|&&n| n > 0 && n >= dex).count() as u64;
+            assert!(dexterous > 0 && (dex == 1 || dexterous < cells));
+            assert_eq!(set.counts_on(dex, true), (cells, bins, dexterous), "dex {dex}");
+            assert_eq!(set.counts_on(dex, false), (cells, bins, dexterous), "dex {dex}");
         }
     }
 }
