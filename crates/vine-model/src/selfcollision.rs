@@ -343,9 +343,9 @@ struct Circ {
     ey: f64,
     inside: f64,
     sin2: f64,
-    sq: f64,
     aq: f64,
-    /// The approximate half angle of the window, asin(sq) to within 1e-7.
+    /// The approximate half angle of the window, asin(sqrt(sin2)) to
+    /// within 1e-7.
     hq: f64,
     /// Where its first approximate window starts (infinite without one).
     first: f64,
@@ -603,9 +603,7 @@ impl SelfScreen {
             let r_minus_d = (qx * (2.0 * r - qx) - qy * qy) / (r + dist);
             let inside = lim * lim - r_minus_d * r_minus_d;
             let sin2 = inside / (4.0 * r * dist);
-            let sq = libm::sqrt(sin2.clamp(0.0, 1.0));
-            let cq = libm::sqrt((1.0 - sq) * (1.0 + sq));
-            Circ { ex, ey, inside, sin2, sq, aq: atan2_approx(ey, ex), hq: atan2_approx(sq, cq), first: 0.0 }
+            Circ { ex, ey, inside, sin2, aq: atan2_approx(ey, ex), hq: asin_sqrt_approx(sin2), first: 0.0 }
         }));
         let period = 2.0 * PI * r;
         let inv_p = 1.0 / period;
@@ -657,7 +655,7 @@ impl SelfScreen {
             if c.first >= blocked {
                 continue;
             }
-            let half = 2.0 * libm::asin(c.sq) * r;
+            let half = 2.0 * libm::asin(libm::sqrt(c.sin2.clamp(0.0, 1.0))) * r;
             let aq = libm::atan2(c.ey, c.ex); // 0 at the start point, increasing with t
             let centre = if aq < 0.0 { aq + 2.0 * PI } else { aq } * r;
             // Every turn whose window can meet [t0, len].
@@ -809,9 +807,6 @@ impl Chord {
             return t0 >= gap;
         }
         let x = gap * self.half_kappa;
-        if x >= 1.0 {
-            return false;
-        }
         // 2 R sin(t / 2 R) >= gap for t / 2 R in [asin x, pi - asin x], and
         // asin x <= x + (pi/2 - 1) x^3: asin x - x = sum of c_k x^(2k+1),
         // c_k > 0, so (asin x - x) / x^3 grows on [0, 1] to pi/2 - 1 at 1.
@@ -827,16 +822,7 @@ impl Chord {
 fn atan2_approx(y: f64, x: f64) -> f64 {
     use core::f64::consts::{FRAC_PI_2, PI};
     let (ax, ay) = (x.abs(), y.abs());
-    let a = ax.min(ay) / ax.max(ay);
-    let z = a * a;
-    let mut p = a
-        * (1.0
-            + z * (-0.333_331_452_8
-                + z * (0.199_935_508_5
-                    + z * (-0.142_088_994_4
-                        + z * (0.106_562_639_3
-                            + z * (-0.075_289_640_0
-                                + z * (0.042_909_613_8 + z * (-0.016_165_736_7 + z * 0.002_866_225_7))))))));
+    let mut p = atan_unit(ax.min(ay) / ax.max(ay));
     if ay > ax {
         p = FRAC_PI_2 - p;
     }
@@ -844,6 +830,32 @@ fn atan2_approx(y: f64, x: f64) -> f64 {
         p = PI - p;
     }
     if y < 0.0 { -p } else { p }
+}
+
+/// `asin(sqrt(s))` for `s` in [0, 1] (clamped there) to within 1e-7 rad,
+/// as `atan(sqrt(s / (1 - s)))` by [`atan_unit`] folded at s = 1/2: one
+/// square root and one division (`atan2_approx(sqrt s, sqrt(1 - s))` took
+/// two roots); NaN for NaN.
+#[inline(always)]
+fn asin_sqrt_approx(s: f64) -> f64 {
+    let s = s.clamp(0.0, 1.0);
+    let c = 1.0 - s;
+    let p = atan_unit(libm::sqrt(s.min(c) / s.max(c)));
+    if s > c { core::f64::consts::FRAC_PI_2 - p } else { p }
+}
+
+/// `atan(a)` for `a` in [0, 1] to within 2e-8 rad (Abramowitz and Stegun
+/// 4.4.49).
+#[inline(always)]
+fn atan_unit(a: f64) -> f64 {
+    let z = a * a;
+    a * (1.0
+        + z * (-0.333_331_452_8
+            + z * (0.199_935_508_5
+                + z * (-0.142_088_994_4
+                    + z * (0.106_562_639_3
+                        + z * (-0.075_289_640_0
+                            + z * (0.042_909_613_8 + z * (-0.016_165_736_7 + z * 0.002_866_225_7))))))))
 }
 
 /// The bounding box `[x_min, x_max, y_min, y_max]` of the arc of curvature
@@ -1138,12 +1150,20 @@ mod tests {
             }
         }
         assert!(worst < 3e-8, "{worst}");
-        // The half-window angle asin(s) as the screen computes it.
+        // The half-window angle asin(sqrt(sin2)) as the screen computes it,
+        // evenly in sin2 and in the angle, ends and the fold at 1/2
+        // included; out of range clamps, NaN stays NaN.
         for i in 0..=100_000 {
-            let s = i as f64 / 100_000.0;
-            let c = libm::sqrt((1.0 - s) * (1.0 + s));
-            assert!((atan2_approx(s, c) - libm::asin(s)).abs() < 3e-8, "{s}");
+            let even = i as f64 / 100_000.0;
+            let a = core::f64::consts::FRAC_PI_2 * even;
+            for s2 in [even, libm::sin(a) * libm::sin(a), 0.5 + (even - 0.5) * 1e-9] {
+                let want = libm::asin(libm::sqrt(s2));
+                assert!((asin_sqrt_approx(s2) - want).abs() < 3e-8, "{s2}");
+            }
         }
+        assert_eq!(asin_sqrt_approx(-0.1), 0.0);
+        assert_eq!(asin_sqrt_approx(1.5), core::f64::consts::FRAC_PI_2);
+        assert!(asin_sqrt_approx(f64::NAN).is_nan());
     }
 
     /// Points the ring test or the chord test drops are farther than lim
