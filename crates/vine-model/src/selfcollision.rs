@@ -630,8 +630,12 @@ impl SelfScreen {
                 c.first = f64::NEG_INFINITY; // no bound: exact
                 continue;
             }
-            // Every turn whose window can meet [t0, len], from one before.
-            let mut m = floor_to_i64((t0 - centre - half - err) * inv_p) as f64 - 1.0;
+            // Every turn whose window can meet [t0, len], from one before:
+            // m p <= t0 - centre - half - err for this m, so its window
+            // ends before t0 (the rounding of the floor's argument, a few
+            // ulps of the turn, is far below a turn: one more turn before
+            // never meets [t0, len]).
+            let mut m = floor_to_i64((t0 - centre - half - err) * inv_p) as f64;
             loop {
                 let mid = centre + m * period;
                 if mid - half - err > len {
