@@ -1682,13 +1682,7 @@ mod tests {
         let p = Problem::new(&robot, &scene, &s).unwrap();
         let t = Tables::new(&p, false, false);
         let mut rows: Vec<Vec<f64>> = (0..9).map(|m| t.ell[t.row(m) + 1..=t.row(m) + 40].to_vec()).collect();
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = vine_model::math::xorshift_unit(0x2545_f491_4f6c_dd1d);
         for _ in 0..300 {
             let n = 1 + (rnd() * 30.0) as usize;
             let mut v = 0.5 * rnd();

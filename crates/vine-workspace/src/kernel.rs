@@ -347,13 +347,7 @@ mod tests {
     #[test]
     fn instruction_sets_agree() {
         let k = KernelBins::new(0.005, 5.0, 72, CellWindow { ix0: -130, iy0: -130, nx: 264, ny: 264 }).unwrap();
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = vine_model::math::xorshift_unit(0x9e3779b97f4a7c15);
         let have = Isa::detect();
         let isas: Vec<Isa> = match have {
             Isa::Avx512 => vec![Isa::Avx512, Isa::Avx2, Isa::Baseline],
