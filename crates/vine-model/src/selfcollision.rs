@@ -815,6 +815,11 @@ impl Chord {
         // asin x <= x + (pi/2 - 1) x^3: asin x - x = sum of c_k x^(2k+1),
         // c_k > 0, so (asin x - x) / x^3 grows on [0, 1] to pi/2 - 1 at 1.
         let a = self.two_r * (x + (core::f64::consts::FRAC_PI_2 - 1.0) * x * x * x) * (1.0 + 1e-12) + 1e-12;
+        // No test of x >= 1 (a gap no chord reaches) is needed: then a
+        // exceeds pi R, half a turn, so a <= t0 <= len <= turn - a cannot
+        // hold, and for t0 > len the stretch is empty and the answer true
+        // either way. (The test was a branch the points mispredicted: the
+        // screen ran 1-3 % faster without it.)
         t0 >= a && len <= self.turn - a
     }
 }
