@@ -194,13 +194,13 @@ impl PoseSet {
 
     /// [`PoseSet::counts`], the blocks of 64 cells split between rayon's
     /// threads when `parallel` and the set is large (the count of a 1 mm
-    /// set takes 9-12 ms on one thread).
+    /// set took 5.2 ms on one thread of a 2-core Zen 2, 2.7 ms on two).
     pub fn counts_on(&self, dexterous_bins: u32, parallel: bool) -> (u64, u64, u64) {
         use rayon::prelude::*;
-        let blocks = self.blocks();
         if !parallel || self.words.len() < PARALLEL_FROM_WORDS {
             return self.counts(dexterous_bins);
         }
+        let blocks = self.blocks();
         // A block of 64 cells is nb words: tasks of about CHUNK_WORDS.
         let per = (CHUNK_WORDS / self.nb).max(1);
         (0..blocks.div_ceil(per))

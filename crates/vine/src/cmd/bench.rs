@@ -886,10 +886,10 @@ fn workspace(a: BenchArgs) -> Result<()> {
     // Each scene in turn with free space (the rows above time each case
     // on its own, minutes apart from some of the others).
     let free_label = format!("free k = 1, nl {}, nc {}", k1.nl, k1.nc);
-    let free = Scene::built_in("free").expect("built-in");
+    let built_in = |name: &str| Scene::built_in(name).expect("built-in");
+    let free = built_in("free");
     let p_free = Problem::new(&robot, &free, &k1)?;
     let mut ratios = Vec::new();
-    let built_in = |name: &str| Scene::built_in(name).expect("built-in");
     for (s, t) in [(built_in("wall_gap"), 1.3), (built_in("overhead"), 1.3), (vine_model::scene::clutter(160, 1), 3.0)]
     {
         let x = alternate(&Problem::new(&robot, &s, &k1)?, &p_free, paired)?;
@@ -912,7 +912,6 @@ fn workspace(a: BenchArgs) -> Result<()> {
     // Memory of six locks on the default propagation grid (the estimate
     // checked before a run allocates), against 1 GiB.
     let k6 = WorkspaceSpec { locks: 6, method: Method::Propagate, ..Default::default() };
-    let free = Scene::built_in("free").expect("built-in");
     let m6 = Problem::new(&robot, &free, &k6)?.memory(rayon::current_num_threads()).total() as f64;
     ratios.push(Ratio::new(
         "k = 6 propagation memory bound, default grid".into(),
