@@ -316,6 +316,11 @@ pub struct SelfScreen {
     /// The prepared body points that some arc of the block may reach, in
     /// body order.
     near: Vec<Near>,
+    /// With rows ([`SelfScreen::prepare_rows`]): the blocks of
+    /// [`BLOCK_ROWS`] rows, and for each the indices into `near` of the
+    /// points some arc of its rows may reach, in body order (`members`).
+    blocks: Vec<Block>,
+    members: Vec<u32>,
     /// The body's heading range and the pose's heading.
     headings: (f64, f64),
     phi: f64,
@@ -357,9 +362,10 @@ struct Circ {
 struct Near {
     /// Position in the new arc's frame (start at the origin heading +y).
     local: Point2,
-    /// Squared distance from the pose, and the distance.
+    /// Squared distance from the pose, and the distance plus lim as the
+    /// chord test takes it.
     d2: f64,
-    dist: f64,
+    gap: Gap,
     /// Arc-length activation: the new arc's points closer than this along
     /// it are less than pi R_min from this point along the body.
     t0: f64,
@@ -377,6 +383,31 @@ struct Near {
     /// for kappa > 0, -kappa t >= need_neg for kappa < 0.
     need_pos: f64,
     need_neg: f64,
+}
+
+/// Rows per block of a screen prepared with rows
+/// ([`SelfScreen::prepare_rows`]): the points that no arc of a block's rows
+/// can reach are dropped once per pose, not once per row. Eight rows span
+/// 0.1 of the curvature range at the default 81 fractions, narrow against
+/// the curvature window of most points (measured: 4, 8 and 16 rows per
+/// block ran within a few per cent of each other).
+pub const BLOCK_ROWS: usize = 8;
+
+/// What a block of rows of a prepared screen spans.
+#[derive(Clone, Copy, Debug)]
+struct Block {
+    /// The smallest and largest curvature of its rows.
+    k_min: f64,
+    k_max: f64,
+    /// Its longest arc (neutral length).
+    len: f64,
+    /// The largest turn kappa len of its rows with kappa > 0, and of
+    /// -kappa len of those with kappa < 0 (0 if none).
+    pos_turn: f64,
+    neg_turn: f64,
+    /// Its members, `members[start..end]`.
+    start: u32,
+    end: u32,
 }
 
 /// Pairs closer than pi R_min along the body never collide (Schur; the
@@ -441,7 +472,7 @@ impl SelfScreen {
             self.near.push(Near {
                 local,
                 d2,
-                dist: libm::sqrt(d2),
+                gap: Gap::new(libm::sqrt(d2) + lim),
                 t0,
                 t0_rest: t0,
                 k_lo,
@@ -458,10 +489,109 @@ impl SelfScreen {
         }
     }
 
+    /// Prepare to screen the arcs of `rows` from `pose` (the end of `body`)
+    /// against `body`: row r has curvature `rows[r].0` and arcs of neutral
+    /// length at most `rows[r].1`, sampled every `spacing`. Then
+    /// [`SelfScreen::screen_row`] screens a row with only the points some
+    /// arc of its block of [`BLOCK_ROWS`] rows may reach, found here once
+    /// by the tests `screen` makes per point (distance, arc-length
+    /// activation, turn, curvature window and chord) taken over the
+    /// block's curvature range and longest arc; every test is monotone in
+    /// those, so a point dropped for the block is dropped for each of its
+    /// rows, and the intervals are the ones `screen` finds.
+    pub fn prepare_rows<I>(&mut self, rule: &SelfRule, body: &Body, pose: Pose, rows: I, spacing: f64)
+    where
+        I: Iterator<Item = (f64, f64)> + Clone,
+    {
+        let (mut max_len, mut max_turn) = (0.0f64, 0.0f64);
+        for (kappa, len) in rows.clone() {
+            max_len = max_len.max(len);
+            max_turn = max_turn.max((kappa * len).abs());
+        }
+        self.prepare(rule, body, pose, max_len, max_turn, spacing);
+        self.blocks.clear();
+        self.members.clear();
+        let mut rows = rows.peekable();
+        while rows.peek().is_some() {
+            let mut b = Block {
+                k_min: f64::INFINITY,
+                k_max: f64::NEG_INFINITY,
+                len: 0.0,
+                pos_turn: 0.0,
+                neg_turn: 0.0,
+                start: self.members.len() as u32,
+                end: 0,
+            };
+            for (kappa, len) in rows.by_ref().take(BLOCK_ROWS) {
+                b.k_min = b.k_min.min(kappa);
+                b.k_max = b.k_max.max(kappa);
+                b.len = b.len.max(len);
+                if kappa > 0.0 {
+                    b.pos_turn = b.pos_turn.max(kappa * len);
+                } else if kappa < 0.0 {
+                    b.neg_turn = b.neg_turn.max(-kappa * len);
+                }
+            }
+            self.fill_block(rule, &b);
+            b.end = self.members.len() as u32;
+            self.blocks.push(b);
+        }
+    }
+
+    /// Push the points some arc of block `b` may reach onto `members`.
+    fn fill_block(&mut self, rule: &SelfRule, b: &Block) {
+        // The bounds `screen` uses, at their loosest over the block: each
+        // grows with len and |kappa| (the chord's a with |kappa|, its
+        // turn - a shrinks), so a point dropped here is dropped for every
+        // row of the block.
+        let lim = rule.two_w - EDGE;
+        let k_abs = b.k_max.abs().max(b.k_min.abs());
+        let ring_ok = k_abs * lim < 1.0 - 1e-9;
+        let (pos_hi, neg_hi) = (b.pos_turn * (1.0 + 1e-12), b.neg_turn * (1.0 + 1e-12));
+        let reach = b.len + lim;
+        let far = Chord::new(k_abs);
+        for (i, n) in self.near.iter().enumerate() {
+            // As in `screen`: t0 and need only grow along the body.
+            if n.t0_rest > b.len || (!n.wide && n.need_pos > pos_hi && n.need_neg > neg_hi) {
+                break;
+            }
+            let missed = ring_ok && !(b.k_max > n.k_lo && b.k_min < n.k_hi);
+            if missed || n.t0 > b.len || n.d2 >= reach * reach || far.keeps_away(n.gap, n.t0, b.len) {
+                continue;
+            }
+            self.members.push(i as u32);
+        }
+    }
+
     /// Screen the arc of curvature `kappa` and neutral length up to `len`
     /// (within the bounds given to [`SelfScreen::prepare`]).
     pub fn screen(&mut self, rule: &SelfRule, kappa: f64, len: f64) {
         debug_assert!(len <= self.max_len);
+        let near = core::mem::take(&mut self.near);
+        self.screen_points(rule, kappa, len, near.iter());
+        self.near = near;
+    }
+
+    /// Screen the arcs of row `row` of those given to
+    /// [`SelfScreen::prepare_rows`], of curvature `kappa` (the row's) and
+    /// neutral length up to `len` (at most the row's): the same intervals
+    /// as [`SelfScreen::screen`], from the points of the row's block.
+    pub fn screen_row(&mut self, rule: &SelfRule, row: usize, kappa: f64, len: f64) {
+        let b = self.blocks[row / BLOCK_ROWS];
+        debug_assert!(len <= b.len && kappa >= b.k_min && kappa <= b.k_max);
+        let near = core::mem::take(&mut self.near);
+        let members = core::mem::take(&mut self.members);
+        let points = members[b.start as usize..b.end as usize].iter().map(|&i| &near[i as usize]);
+        self.screen_points(rule, kappa, len, points);
+        self.near = near;
+        self.members = members;
+    }
+
+    /// [`SelfScreen::screen`] over `points` (prepared points, in body
+    /// order, that include every one some arc of the screen may reach).
+    #[inline(always)]
+    fn screen_points<'n>(&mut self, rule: &SelfRule, kappa: f64, len: f64, points: impl Iterator<Item = &'n Near>) {
+        let mut points = points.peekable();
         self.intervals.clear();
         self.clear_below = f64::INFINITY;
         self.blocked_from = f64::INFINITY;
@@ -470,7 +600,7 @@ impl SelfScreen {
         let phi = self.phi;
         let lo = h_lo.min(phi).min(phi + turn);
         let hi = h_hi.max(phi).max(phi + turn);
-        if self.near.is_empty() || !rule.may_collide(hi - lo) {
+        if points.peek().is_none() || !rule.may_collide(hi - lo) {
             return;
         }
         let lim = rule.two_w - EDGE;
@@ -482,8 +612,7 @@ impl SelfScreen {
         // need / kappa > len for every need above this (rounding included).
         let turn_hi = kappa.abs() * len * (1.0 + 1e-12);
         let inv_k = 1.0 / kappa.abs();
-        let mut near = core::mem::take(&mut self.near);
-        for n in &near {
+        for n in points {
             // The body must also turn through alpha_min between the two
             // points; the new arc's headings run monotonically from phi.
             // Along the body the heading range from a point to the end only
@@ -521,7 +650,7 @@ impl SelfScreen {
             if local.x < bx0 || local.x > bx1 || local.y < by0 || local.y > by1 {
                 continue; // farther than lim from the arc's bounding box
             }
-            if far.keeps_away(n.dist + lim, t0, len) {
+            if far.keeps_away(n.gap, t0, len) {
                 continue;
             }
             if kappa == 0.0 {
@@ -530,7 +659,6 @@ impl SelfScreen {
                 self.cand.push((if kappa > 0.0 { local.x } else { -local.x }, local.y, t0));
             }
         }
-        self.near = core::mem::take(&mut near);
         let mut blocked = f64::INFINITY;
         if !self.cand.is_empty() {
             blocked = self.push_circle(kappa, lim, len);
@@ -597,14 +725,13 @@ impl SelfScreen {
         let r = 1.0 / kappa.abs();
         let mut circ = core::mem::take(&mut self.circ);
         circ.clear();
-        circ.extend(self.cand.iter().map(|&(qx, qy, _)| {
-            let (ex, ey) = (r - qx, qy); // q relative to the centre, x negated
-            let dist = libm::sqrt(ex * ex + ey * ey);
-            let r_minus_d = (qx * (2.0 * r - qx) - qy * qy) / (r + dist);
-            let inside = lim * lim - r_minus_d * r_minus_d;
-            let sin2 = inside / (4.0 * r * dist);
-            Circ { ex, ey, inside, sin2, aq: atan2_approx(ey, ex), hq: asin_sqrt_approx(sin2), first: 0.0 }
-        }));
+        // Two at a time where the machine has two-lane arithmetic: the same
+        // operations in the same order, so the same bits (see `circ_pair`).
+        let mut pairs = self.cand.chunks_exact(2);
+        for p in &mut pairs {
+            circ.extend(circ_pair(r, lim, (p[0].0, p[0].1), (p[1].0, p[1].1)));
+        }
+        circ.extend(pairs.remainder().iter().map(|&(qx, qy, _)| circ_one(r, lim, qx, qy)));
         let period = 2.0 * PI * r;
         let inv_p = 1.0 / period;
         let wide = self.wide();
@@ -630,12 +757,15 @@ impl SelfScreen {
                 c.first = f64::NEG_INFINITY; // no bound: exact
                 continue;
             }
-            // Every turn whose window can meet [t0, len], from one before:
-            // m p <= t0 - centre - half - err for this m, so its window
-            // ends before t0 (the rounding of the floor's argument, a few
-            // ulps of the turn, is far below a turn: one more turn before
-            // never meets [t0, len]).
-            let mut m = floor_to_i64((t0 - centre - half - err) * inv_p) as f64;
+            // Every turn whose window can meet [t0, len]: the turn m of the
+            // floor has m p <= t0 - centre - half - err up to the rounding
+            // of the floor's argument (a few ulps of a turn), so its
+            // window, err included, ends before t0 but for those ulps, and
+            // its exact window, within the approximate one widened by the
+            // angles' error (3e-7 r), far less than err, ends before t0:
+            // it holds no point of [t0, len], and every earlier turn ends
+            // sooner. The first turn to look at is the next.
+            let mut m = floor_to_i64((t0 - centre - half - err) * inv_p) as f64 + 1.0;
             loop {
                 let mid = centre + m * period;
                 if mid - half - err > len {
@@ -738,6 +868,116 @@ impl SelfScreen {
     }
 }
 
+/// The circle quantities of the candidate point (qx, qy) (mirrored to
+/// kappa > 0) against the circle of radius `r` about (r, 0) (see
+/// `SelfScreen::push_circle`).
+#[inline(always)]
+fn circ_one(r: f64, lim: f64, qx: f64, qy: f64) -> Circ {
+    let (ex, ey) = (r - qx, qy); // q relative to the centre, x negated
+    let dist = libm::sqrt(ex * ex + ey * ey);
+    let r_minus_d = (qx * (2.0 * r - qx) - qy * qy) / (r + dist);
+    let inside = lim * lim - r_minus_d * r_minus_d;
+    let sin2 = inside / (4.0 * r * dist);
+    Circ { ex, ey, inside, sin2, aq: atan2_approx(ey, ex), hq: asin_sqrt_approx(sin2), first: 0.0 }
+}
+
+/// [`circ_one`] of two points at once.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+#[inline(always)]
+fn circ_pair(r: f64, lim: f64, a: (f64, f64), b: (f64, f64)) -> [Circ; 2] {
+    [circ_one(r, lim, a.0, a.1), circ_one(r, lim, b.0, b.1)]
+}
+
+/// [`circ_one`] of two points at once, in the two lanes of SSE2 registers:
+/// every operation is the scalar one's (IEEE, correctly rounded, in the
+/// same order; min and max differ from `f64::min` and `max` only for NaN,
+/// which the operands here are not, and the clamp keeps a NaN a NaN), so
+/// the results are the same bits (tested).
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn circ_pair(r: f64, lim: f64, a: (f64, f64), b: (f64, f64)) -> [Circ; 2] {
+    // SAFETY: the intrinsics need SSE2, which the cfg above requires of the
+    // target this is compiled for; they touch no memory.
+    unsafe { sse2::circ_pair(r, lim, a, b) }
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+mod sse2 {
+    use super::Circ;
+    use core::arch::x86_64::*;
+    use core::f64::consts::{FRAC_PI_2, PI};
+
+    /// Lane `i` of `v`.
+    #[target_feature(enable = "sse2")]
+    fn lane(v: __m128d, i: usize) -> f64 {
+        _mm_cvtsd_f64(if i == 0 { v } else { _mm_unpackhi_pd(v, v) })
+    }
+
+    /// `if mask { t } else { f }` lane by lane.
+    #[target_feature(enable = "sse2")]
+    fn select(mask: __m128d, t: __m128d, f: __m128d) -> __m128d {
+        _mm_or_pd(_mm_and_pd(mask, t), _mm_andnot_pd(mask, f))
+    }
+
+    /// `atan_unit` lane by lane (the same polynomial, the same order).
+    #[target_feature(enable = "sse2")]
+    fn atan_unit(a: __m128d) -> __m128d {
+        let z = _mm_mul_pd(a, a);
+        let c = |k: f64| _mm_set1_pd(k);
+        let mut p = c(0.002_866_225_7);
+        for k in [
+            -0.016_165_736_7,
+            0.042_909_613_8,
+            -0.075_289_640_0,
+            0.106_562_639_3,
+            -0.142_088_994_4,
+            0.199_935_508_5,
+            -0.333_331_452_8,
+            1.0,
+        ] {
+            p = _mm_add_pd(c(k), _mm_mul_pd(z, p));
+        }
+        _mm_mul_pd(a, p)
+    }
+
+    #[target_feature(enable = "sse2")]
+    pub(super) fn circ_pair(r: f64, lim: f64, a: (f64, f64), b: (f64, f64)) -> [Circ; 2] {
+        let (qx, qy) = (_mm_set_pd(b.0, a.0), _mm_set_pd(b.1, a.1));
+        let rv = _mm_set1_pd(r);
+        let (zero, one) = (_mm_setzero_pd(), _mm_set1_pd(1.0));
+        let sign = _mm_set1_pd(-0.0);
+        let ex = _mm_sub_pd(rv, qx);
+        let ey = qy;
+        let dist = _mm_sqrt_pd(_mm_add_pd(_mm_mul_pd(ex, ex), _mm_mul_pd(ey, ey)));
+        let num = _mm_sub_pd(_mm_mul_pd(qx, _mm_sub_pd(_mm_set1_pd(2.0 * r), qx)), _mm_mul_pd(qy, qy));
+        let r_minus_d = _mm_div_pd(num, _mm_add_pd(rv, dist));
+        let inside = _mm_sub_pd(_mm_set1_pd(lim * lim), _mm_mul_pd(r_minus_d, r_minus_d));
+        let sin2 = _mm_div_pd(inside, _mm_mul_pd(_mm_set1_pd(4.0 * r), dist));
+        // atan2_approx(ey, ex)
+        let (ax, ay) = (_mm_andnot_pd(sign, ex), _mm_andnot_pd(sign, ey));
+        let mut aq = atan_unit(_mm_div_pd(_mm_min_pd(ax, ay), _mm_max_pd(ax, ay)));
+        aq = select(_mm_cmpgt_pd(ay, ax), _mm_sub_pd(_mm_set1_pd(FRAC_PI_2), aq), aq);
+        aq = select(_mm_cmplt_pd(ex, zero), _mm_sub_pd(_mm_set1_pd(PI), aq), aq);
+        aq = _mm_xor_pd(aq, _mm_and_pd(_mm_cmplt_pd(ey, zero), sign));
+        // asin_sqrt_approx(sin2): the clamp with the operand order that
+        // returns a NaN operand (the second).
+        let s = _mm_max_pd(zero, _mm_min_pd(one, sin2));
+        let c = _mm_sub_pd(one, s);
+        let p = atan_unit(_mm_sqrt_pd(_mm_div_pd(_mm_min_pd(s, c), _mm_max_pd(s, c))));
+        let hq = select(_mm_cmpgt_pd(s, c), _mm_sub_pd(_mm_set1_pd(FRAC_PI_2), p), p);
+        let at = |i| Circ {
+            ex: lane(ex, i),
+            ey: lane(ey, i),
+            inside: lane(inside, i),
+            sin2: lane(sin2, i),
+            aq: lane(aq, i),
+            hq: lane(hq, i),
+            first: 0.0,
+        };
+        [at(0), at(1)]
+    }
+}
+
 /// Where arcs are blocked by `spans` (each inside a forbidden interval that
 /// is kept): the union of overlapping open spans is an open stretch of
 /// forbidden arc length, and a stretch (A, E) with E - A > `wide` blocks
@@ -783,38 +1023,48 @@ fn ring(q: Point2, d2: f64, lim: f64) -> (f64, f64) {
 /// of radius R, `t` on a straight line.
 #[derive(Clone, Copy)]
 struct Chord {
-    /// |kappa| / 2 (0 when straight).
-    half_kappa: f64,
-    /// 2 R, and one turn 2 pi R (infinite when straight).
-    two_r: f64,
+    /// kappa^2.
+    k2: f64,
+    /// One turn 2 pi R (infinite when straight).
     turn: f64,
+}
+
+/// A distance a [`Chord`] must reach, `gap` (plus 1 nm), with what its
+/// test needs of it that does not depend on the curvature.
+#[derive(Clone, Copy, Debug)]
+struct Gap {
+    /// gap + 1 nm, and (pi/2 - 1) / 4 of its cube.
+    g: f64,
+    cubic: f64,
+}
+
+impl Gap {
+    fn new(gap: f64) -> Gap {
+        let g = gap + 1e-9;
+        Gap { g, cubic: (core::f64::consts::FRAC_PI_2 - 1.0) / 4.0 * g * g * g }
+    }
 }
 
 impl Chord {
     fn new(kappa: f64) -> Chord {
         let k = kappa.abs();
-        if k == 0.0 {
-            Chord { half_kappa: 0.0, two_r: f64::INFINITY, turn: f64::INFINITY }
-        } else {
-            Chord { half_kappa: k / 2.0, two_r: 2.0 / k, turn: 2.0 * core::f64::consts::PI / k }
-        }
+        Chord { k2: k * k, turn: if k == 0.0 { f64::INFINITY } else { 2.0 * core::f64::consts::PI / k } }
     }
 
     /// Whether the chord is at least `gap` (plus 1 nm) for every t in
     /// `[t0, len]`: then a point at distance `gap - lim` from the start is
     /// farther than `lim` (by the 1 nm, far more than any rounding of the
     /// windows) from the arc there, by the triangle inequality.
-    #[inline]
-    fn keeps_away(&self, gap: f64, t0: f64, len: f64) -> bool {
-        let gap = gap + 1e-9;
-        if self.half_kappa == 0.0 {
-            return t0 >= gap;
-        }
-        let x = gap * self.half_kappa;
-        // 2 R sin(t / 2 R) >= gap for t / 2 R in [asin x, pi - asin x], and
-        // asin x <= x + (pi/2 - 1) x^3: asin x - x = sum of c_k x^(2k+1),
-        // c_k > 0, so (asin x - x) / x^3 grows on [0, 1] to pi/2 - 1 at 1.
-        let a = self.two_r * (x + (core::f64::consts::FRAC_PI_2 - 1.0) * x * x * x) * (1.0 + 1e-12) + 1e-12;
+    #[inline(always)]
+    fn keeps_away(&self, gap: Gap, t0: f64, len: f64) -> bool {
+        // With x = g / 2 R, 2 R sin(t / 2 R) >= g for t / 2 R in
+        // [asin x, pi - asin x], and asin x <= x + (pi/2 - 1) x^3:
+        // asin x - x = sum of c_k x^(2k+1), c_k > 0, so (asin x - x) / x^3
+        // grows on [0, 1] to pi/2 - 1 at 1. So t >= a with
+        // a = 2 R (x + (pi/2 - 1) x^3) = g + (pi/2 - 1) g^3 kappa^2 / 4
+        // suffices (the relative 1e-12 and the 1 pm cover the rounding);
+        // straight, a is g (plus the same pad) and `turn` infinite.
+        let a = (gap.g + gap.cubic * self.k2) * (1.0 + 1e-12) + 1e-12;
         // No test of x >= 1 (a gap no chord reaches) is needed: then a
         // exceeds pi R, half a turn, so a <= t0 <= len <= turn - a cannot
         // hold, and for t0 > len the stretch is empty and the answer true
@@ -1209,11 +1459,107 @@ mod tests {
                 assert!(far >= lim - 1e-6, "ring dropped q {q:?} k {k}: {far}");
                 ring_drops += 1;
             }
-            if Chord::new(k).keeps_away(libm::sqrt(d2) + lim, t0, len) {
+            if Chord::new(k).keeps_away(Gap::new(libm::sqrt(d2) + lim), t0, len) {
                 assert!(arc_min(t0, len, true) >= lim, "chord dropped q {q:?} k {k} t0 {t0} len {len}");
                 chord_drops += 1;
             }
         }
         assert!(ring_drops > 1000 && chord_drops > 1000, "{ring_drops} {chord_drops}");
+    }
+
+    /// A screen prepared with rows gives each row the very intervals (and
+    /// clear-below and blocked-from lengths) of a screen prepared for the
+    /// same bounds that looks at every point, for random bodies and random
+    /// rows: sorted curvatures as the workspace has them, a straight row
+    /// among them, and shuffled ones.
+    #[test]
+    fn row_blocks_keep_every_interval() {
+        let r = rule();
+        let kmax = RobotParams::ucsb2021().max_curvature();
+        let mut rnd = rng(0x0123_4567_89ab_cdef);
+        let (mut screens, mut with_intervals, mut blocked) = (0u32, 0u32, 0u32);
+        for case in 0..6000 {
+            let n_arcs = 1 + (rnd() * 3.0) as usize;
+            let (mut body, mut pose, mut arcs, mut used) = (Body::new(), Pose::BASE, Vec::new(), 0.0);
+            // Every fourth body turns through less than alpha_min, so only
+            // arcs that turn enough can touch it (the `need` bounds).
+            let gentle = case % 4 == 3;
+            for _ in 0..n_arcs {
+                let l = (0.6 - used) * rnd() * 0.7;
+                let k =
+                    if gentle { (2.0 * rnd() - 1.0) * 1.5 / (0.6 * n_arcs as f64) } else { kmax * (2.0 * rnd() - 1.0) };
+                used += l;
+                let a = Arc { bend: k * l, length: l };
+                arcs.push(a);
+                body.push(pose, a, 0.005);
+                pose = advance(pose, &a);
+            }
+            let n_rows = 1 + (rnd() * 40.0) as usize;
+            let max_len = 0.6 - used;
+            let mut rows: Vec<(f64, f64)> = (0..n_rows)
+                .map(|i| {
+                    let k = match case % 3 {
+                        0 => kmax * (2.0 * i as f64 / n_rows as f64 - 1.0),
+                        1 if i == n_rows / 2 => 0.0,
+                        _ => kmax * (2.0 * rnd() - 1.0),
+                    };
+                    (k, max_len * (0.2 + 0.8 * rnd()))
+                })
+                .collect();
+            if case % 3 == 1 {
+                rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+            }
+            let (mut len_max, mut turn_max) = (0.0f64, 0.0f64);
+            for &(k, l) in &rows {
+                len_max = len_max.max(l);
+                turn_max = turn_max.max((k * l).abs());
+            }
+            let mut blocks = SelfScreen::default();
+            blocks.prepare_rows(&r, &body, pose, rows.iter().copied(), 0.005);
+            let mut all = SelfScreen::default();
+            all.prepare(&r, &body, pose, len_max, turn_max, 0.005);
+            for (i, &(k, l)) in rows.iter().enumerate() {
+                let len = l * (0.5 + 0.5 * rnd());
+                blocks.screen_row(&r, i, k, len);
+                all.screen(&r, k, len);
+                assert_eq!(blocks.intervals, all.intervals, "row {i} of {rows:?}, arcs {arcs:?}");
+                assert_eq!(blocks.clear_below.to_bits(), all.clear_below.to_bits());
+                assert_eq!(blocks.blocked_from.to_bits(), all.blocked_from.to_bits());
+                screens += 1;
+                with_intervals += !all.intervals.is_empty() as u32;
+                blocked += all.blocked_from.is_finite() as u32;
+            }
+        }
+        assert!(screens > 10_000 && with_intervals > 1_000 && blocked > 500, "{screens} {with_intervals} {blocked}");
+    }
+
+    /// Two candidates at once give the bits of one at a time, for radii
+    /// from the tightest bend to nearly straight and points anywhere near,
+    /// at the centre included.
+    #[test]
+    fn paired_circles_equal_single_ones() {
+        let lim = rule().two_w - EDGE;
+        let mut rnd = rng(0x7f4a_7c15_9e37_79b9);
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        for i in 0..200_000 {
+            let r = 0.05 * libm::pow(2.0, 15.0 * rnd());
+            let mut q = [(0.0, 0.0); 2];
+            for p in &mut q {
+                *p = match i % 97 {
+                    0 => (r, 0.0),
+                    1 => (0.0, 0.0),
+                    _ => (1.4 * rnd() - 0.7, 1.4 * rnd() - 0.7),
+                };
+            }
+            let pair = circ_pair(r, lim, q[0], q[1]);
+            for (c, &(qx, qy)) in pair.iter().zip(&q) {
+                let one = circ_one(r, lim, qx, qy);
+                for (a, b) in [(c.ex, one.ex), (c.ey, one.ey), (c.inside, one.inside), (c.sin2, one.sin2)] {
+                    assert!(same(a, b), "r {r} q ({qx}, {qy}): {a} against {b}");
+                }
+                assert!(same(c.aq, one.aq) || c.aq == one.aq, "r {r} q ({qx}, {qy}): aq {} against {}", c.aq, one.aq);
+                assert!(same(c.hq, one.hq) || c.hq == one.hq, "r {r} q ({qx}, {qy}): hq {} against {}", c.hq, one.hq);
+            }
+        }
     }
 }

@@ -833,7 +833,8 @@ pub(crate) enum Obstacles<'c> {
 /// one.
 pub(crate) struct SelfRow<'s> {
     screen: &'s mut SelfScreen,
-    todo: Option<(f64, f64)>,
+    /// The row, its curvature and length.
+    todo: Option<(u32, f64, f64)>,
 }
 
 impl<'s> SelfRow<'s> {
@@ -845,14 +846,14 @@ impl<'s> SelfRow<'s> {
     /// A prepared screen to screen for row `trow` of `t` up to neutral
     /// length `len` when first needed.
     fn lazy(screen: &'s mut SelfScreen, t: &Tables, trow: u32, len: f64) -> Self {
-        SelfRow { screen, todo: Some((t.kappa[trow as usize], len)) }
+        SelfRow { screen, todo: Some((trow, t.kappa[trow as usize], len)) }
     }
 
     /// The screen, screened now if it was not.
     #[inline]
     fn get(&mut self, ctx: &Ctx) -> &SelfScreen {
-        if let (Some((kappa, len)), Some(rule)) = (self.todo.take(), &ctx.p.self_rule) {
-            self.screen.screen(rule, kappa, len);
+        if let (Some((trow, kappa, len)), Some(rule)) = (self.todo.take(), &ctx.p.self_rule) {
+            self.screen.screen_row(rule, trow as usize, kappa, len);
         }
         self.screen
     }
@@ -1182,14 +1183,8 @@ impl<'a> Ctx<'a> {
     #[inline]
     pub(crate) fn self_prepare(&self, sscreen: &mut SelfScreen, body: &Body, t: &Tables, pose: Pose, jmax: usize) {
         if let Some(rule) = &self.p.self_rule {
-            // The longest arc and the largest turn over the rows.
-            let (mut len, mut turn) = (0.0f64, 0.0f64);
-            for m in 0..t.kappa.len() as u32 {
-                let i = t.row(m) + jmax;
-                len = len.max(t.ell[i]);
-                turn = turn.max(t.th[i].abs());
-            }
-            sscreen.prepare(rule, body, pose, len, turn, self.p.spec.spacing);
+            let rows = (0..t.kappa.len() as u32).map(|m| (t.kappa[m as usize], t.ell[t.row(m) + jmax]));
+            sscreen.prepare_rows(rule, body, pose, rows, self.p.spec.spacing);
         }
     }
 
@@ -1198,7 +1193,7 @@ impl<'a> Ctx<'a> {
     #[inline]
     pub(crate) fn self_screen(&self, sscreen: &mut SelfScreen, t: &Tables, trow: u32, len: f64) {
         if let Some(rule) = &self.p.self_rule {
-            sscreen.screen(rule, t.kappa[trow as usize], len);
+            sscreen.screen_row(rule, trow as usize, t.kappa[trow as usize], len);
         }
     }
 
