@@ -340,20 +340,34 @@ pub struct SelfScreen {
 
 /// A candidate point against the new arc's circle (see
 /// `SelfScreen::push_circle`): q relative to the centre (x negated), the
-/// squared-distance margin, sin^2 of the half window, its root and an
-/// approximate angle.
+/// squared-distance margin, sin^2 of the half window, and its approximate
+/// window.
 #[derive(Clone, Copy, Debug, Default)]
 struct Circ {
     ex: f64,
     ey: f64,
     inside: f64,
     sin2: f64,
-    aq: f64,
-    /// The approximate half angle of the window, asin(sqrt(sin2)) to
-    /// within 1e-7.
-    hq: f64,
+    /// Half the approximate window's length, 2 r asin(sqrt(sin2)) to
+    /// within 2e-7 r.
+    half: f64,
+    /// The approximate middle of the window of the first turn that can
+    /// meet [t0, len].
+    mid: f64,
     /// Where its first approximate window starts (infinite without one).
     first: f64,
+}
+
+/// What the circle quantities of every candidate of one screen share:
+/// the circle's radius r and turn 2 pi r (with its reciprocal), lim, and
+/// the bound on the approximate windows' error.
+#[derive(Clone, Copy, Debug)]
+struct CircK {
+    r: f64,
+    lim: f64,
+    period: f64,
+    inv_p: f64,
+    err: f64,
 }
 
 /// A body point as [`SelfScreen::screen`] needs it: everything about it
@@ -550,13 +564,22 @@ impl SelfScreen {
         let (pos_hi, neg_hi) = (b.pos_turn * (1.0 + 1e-12), b.neg_turn * (1.0 + 1e-12));
         let reach = b.len + lim;
         let far = Chord::new(k_abs);
+        // A row's t0 is at least need / |kappa| (`screen` multiplies by
+        // 1 / |kappa|, and the rounded product only grows with it): at
+        // least need_pos / k_max over the rows with kappa > 0, and
+        // need_neg / -k_min over those with kappa < 0; straight rows take
+        // no point that is not wide.
+        let inv_pos = if b.k_max > 0.0 { 1.0 / b.k_max } else { f64::NAN };
+        let inv_neg = if b.k_min < 0.0 { 1.0 / -b.k_min } else { f64::NAN };
         for (i, n) in self.near.iter().enumerate() {
             // As in `screen`: t0 and need only grow along the body.
             if n.t0_rest > b.len || (!n.wide && n.need_pos > pos_hi && n.need_neg > neg_hi) {
                 break;
             }
+            // (f64::min ignores the NaN of a sign no row has.)
+            let t0 = if n.wide { n.t0 } else { n.t0.max((n.need_pos * inv_pos).min(n.need_neg * inv_neg)) };
             let missed = ring_ok && !(b.k_max > n.k_lo && b.k_min < n.k_hi);
-            if missed || n.t0 > b.len || n.d2 >= reach * reach || far.keeps_away(n.gap, n.t0, b.len) {
+            if missed || t0 > b.len || n.d2 >= reach * reach || far.keeps_away(n.gap, t0, b.len) {
                 continue;
             }
             self.members.push(i as u32);
@@ -723,26 +746,19 @@ impl SelfScreen {
     fn push_circle(&mut self, kappa: f64, lim: f64, len: f64) -> f64 {
         use core::f64::consts::PI;
         let r = 1.0 / kappa.abs();
-        let mut circ = core::mem::take(&mut self.circ);
-        circ.clear();
-        // Two at a time where the machine has two-lane arithmetic: the same
-        // operations in the same order, so the same bits (see `circ_pair`).
-        let mut pairs = self.cand.chunks_exact(2);
-        for p in &mut pairs {
-            circ.extend(circ_pair(r, lim, (p[0].0, p[0].1), (p[1].0, p[1].1)));
-        }
-        circ.extend(pairs.remainder().iter().map(|&(qx, qy, _)| circ_one(r, lim, qx, qy)));
         let period = 2.0 * PI * r;
-        let inv_p = 1.0 / period;
-        let wide = self.wide();
         // The approximate angles are within 1e-7 rad (3e-7 for centre plus
         // twice the half angle); the rest is rounding.
-        let err = r * 1e-6 + 1e-11 * (1.0 + len + period);
+        let k = CircK { r, lim, period, inv_p: 1.0 / period, err: r * 1e-6 + 1e-11 * (1.0 + len + period) };
+        let err = k.err;
+        let mut circ = core::mem::take(&mut self.circ);
+        circ.clear();
+        circ_into(&k, &self.cand, &mut circ);
+        let wide = self.wide();
         let mut inner = core::mem::take(&mut self.inner);
         inner.clear();
         let cand = core::mem::take(&mut self.cand);
         for (&(_, _, t0), c) in cand.iter().zip(circ.iter_mut()) {
-            c.first = f64::INFINITY;
             if c.inside <= 0.0 {
                 continue;
             }
@@ -751,36 +767,30 @@ impl SelfScreen {
                 inner.push((t0, len));
                 continue;
             }
-            let half = 2.0 * c.hq * r;
-            let centre = if c.aq < 0.0 { c.aq + 2.0 * PI } else { c.aq } * r;
-            if !(half.is_finite() && centre.is_finite() && err.is_finite()) {
+            let (half, mut mid) = (c.half, c.mid);
+            if !(half.is_finite() && mid.is_finite() && err.is_finite()) {
                 c.first = f64::NEG_INFINITY; // no bound: exact
                 continue;
             }
-            // Every turn whose window can meet [t0, len]: the turn m of the
-            // floor has m p <= t0 - centre - half - err up to the rounding
-            // of the floor's argument (a few ulps of a turn), so its
-            // window, err included, ends before t0 but for those ulps, and
-            // its exact window, within the approximate one widened by the
-            // angles' error (3e-7 r), far less than err, ends before t0:
-            // it holds no point of [t0, len], and every earlier turn ends
-            // sooner. The first turn to look at is the next.
-            let mut m = floor_to_i64((t0 - centre - half - err) * inv_p) as f64 + 1.0;
+            // Every turn whose window can meet [t0, len], from `mid`'s (see
+            // `circ_one`), one turn after another (the sums' rounding is far
+            // below err).
+            if mid - half - err > len {
+                continue;
+            }
+            c.first = (mid - half - err).max(t0);
             loop {
-                let mid = centre + m * period;
+                // The exact window holds (lo, hi), and is kept if lo is
+                // before the point where the arcs are blocked. (A window
+                // ending before t0 has hi < t0 <= lo.)
+                let (lo, hi) = ((mid - half + err).max(t0), mid + half - err);
+                if lo <= len && lo < hi {
+                    inner.push((lo, hi));
+                }
+                mid += period;
                 if mid - half - err > len {
                     break;
                 }
-                if mid + half + err > t0 {
-                    c.first = c.first.min((mid - half - err).max(t0));
-                    // The exact window holds (lo, hi), and is kept if lo is
-                    // before the point where the arcs are blocked.
-                    let (lo, hi) = ((mid - half + err).max(t0), mid + half - err);
-                    if lo <= len && lo < hi {
-                        inner.push((lo, hi));
-                    }
-                }
-                m += 1.0;
             }
         }
         let blocked = covered_from(&mut inner, wide);
@@ -868,42 +878,61 @@ impl SelfScreen {
     }
 }
 
-/// The circle quantities of the candidate point (qx, qy) (mirrored to
-/// kappa > 0) against the circle of radius `r` about (r, 0) (see
+/// The circle quantities of the candidate `(qx, qy, t0)` (mirrored to
+/// kappa > 0) against the circle of radius `k.r` about (r, 0) (see
 /// `SelfScreen::push_circle`).
+///
+/// `mid` is the middle of the approximate window of the turn after the
+/// floor's: the turn m of the floor has m p <= t0 - centre - half - err up
+/// to the rounding of the floor's argument (a few ulps of a turn), so its
+/// window, err included, ends before t0 but for those ulps, and its exact
+/// window, within the approximate one widened by the angles' error
+/// (3e-7 r), far less than err, ends before t0: it holds no point of
+/// [t0, len], and every earlier turn ends sooner. The argument is clamped
+/// to 1e9 turns either way (a turn is at least 2 pi R_min, and t0 is at
+/// most the robot's length), so that two-lane arithmetic can take its floor
+/// in 32 bits.
 #[inline(always)]
-fn circ_one(r: f64, lim: f64, qx: f64, qy: f64) -> Circ {
+fn circ_one(k: &CircK, (qx, qy, t0): (f64, f64, f64)) -> Circ {
+    use core::f64::consts::PI;
+    let (r, lim) = (k.r, k.lim);
     let (ex, ey) = (r - qx, qy); // q relative to the centre, x negated
     let dist = libm::sqrt(ex * ex + ey * ey);
     let r_minus_d = (qx * (2.0 * r - qx) - qy * qy) / (r + dist);
     let inside = lim * lim - r_minus_d * r_minus_d;
     let sin2 = inside / (4.0 * r * dist);
-    Circ { ex, ey, inside, sin2, aq: atan2_approx(ey, ex), hq: asin_sqrt_approx(sin2), first: 0.0 }
+    let aq = atan2_approx(ey, ex);
+    let half = 2.0 * asin_sqrt_approx(sin2) * r;
+    let centre = if aq < 0.0 { aq + 2.0 * PI } else { aq } * r;
+    let turns = ((t0 - centre - half - k.err) * k.inv_p).clamp(-1e9, 1e9);
+    let mid = centre + (floor_to_i64(turns) as f64 + 1.0) * k.period;
+    Circ { ex, ey, inside, sin2, half, mid, first: f64::INFINITY }
 }
 
-/// [`circ_one`] of two points at once.
+/// [`circ_one`] of every candidate, appended to `out`.
 #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-#[inline(always)]
-fn circ_pair(r: f64, lim: f64, a: (f64, f64), b: (f64, f64)) -> [Circ; 2] {
-    [circ_one(r, lim, a.0, a.1), circ_one(r, lim, b.0, b.1)]
+fn circ_into(k: &CircK, cand: &[(f64, f64, f64)], out: &mut Vec<Circ>) {
+    out.extend(cand.iter().map(|&c| circ_one(k, c)));
 }
 
-/// [`circ_one`] of two points at once, in the two lanes of SSE2 registers:
-/// every operation is the scalar one's (IEEE, correctly rounded, in the
-/// same order; min and max differ from `f64::min` and `max` only for NaN,
-/// which the operands here are not, and the clamp keeps a NaN a NaN), so
-/// the results are the same bits (tested).
+/// [`circ_one`] of every candidate, appended to `out`, two at a time in
+/// the two lanes of SSE2 registers: every operation is the scalar one's
+/// (IEEE, correctly rounded, in the same order; min and max differ from
+/// `f64::min` and `max` only for NaN, which the operands here are not, and
+/// the clamp keeps a NaN a NaN; the floor of a value within 1e9 is exact in
+/// 32 bits as in 64), so the results are the same bits (tested).
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-#[inline(always)]
-fn circ_pair(r: f64, lim: f64, a: (f64, f64), b: (f64, f64)) -> [Circ; 2] {
+fn circ_into(k: &CircK, cand: &[(f64, f64, f64)], out: &mut Vec<Circ>) {
     // SAFETY: the intrinsics need SSE2, which the cfg above requires of the
-    // target this is compiled for; they touch no memory.
-    unsafe { sse2::circ_pair(r, lim, a, b) }
+    // target this is compiled for; the only memory they touch is `out`'s,
+    // through `Vec::push`.
+    unsafe { sse2::circ_into(k, cand, out) }
 }
 
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod sse2 {
-    use super::Circ;
+    use super::{Circ, CircK};
+    use alloc::vec::Vec;
     use core::arch::x86_64::*;
     use core::f64::consts::{FRAC_PI_2, PI};
 
@@ -941,8 +970,23 @@ mod sse2 {
     }
 
     #[target_feature(enable = "sse2")]
-    pub(super) fn circ_pair(r: f64, lim: f64, a: (f64, f64), b: (f64, f64)) -> [Circ; 2] {
-        let (qx, qy) = (_mm_set_pd(b.0, a.0), _mm_set_pd(b.1, a.1));
+    pub(super) fn circ_into(k: &CircK, cand: &[(f64, f64, f64)], out: &mut Vec<Circ>) {
+        out.reserve(cand.len());
+        let mut pairs = cand.chunks_exact(2);
+        for p in &mut pairs {
+            let [a, b] = circ_pair(k, p[0], p[1]);
+            out.push(a);
+            out.push(b);
+        }
+        out.extend(pairs.remainder().iter().map(|&c| super::circ_one(k, c)));
+    }
+
+    /// Two candidates in the two lanes.
+    #[target_feature(enable = "sse2")]
+    #[inline]
+    fn circ_pair(k: &CircK, a: (f64, f64, f64), b: (f64, f64, f64)) -> [Circ; 2] {
+        let (qx, qy, t0) = (_mm_set_pd(b.0, a.0), _mm_set_pd(b.1, a.1), _mm_set_pd(b.2, a.2));
+        let (r, lim) = (k.r, k.lim);
         let rv = _mm_set1_pd(r);
         let (zero, one) = (_mm_setzero_pd(), _mm_set1_pd(1.0));
         let sign = _mm_set1_pd(-0.0);
@@ -965,14 +1009,24 @@ mod sse2 {
         let c = _mm_sub_pd(one, s);
         let p = atan_unit(_mm_sqrt_pd(_mm_div_pd(_mm_min_pd(s, c), _mm_max_pd(s, c))));
         let hq = select(_mm_cmpgt_pd(s, c), _mm_sub_pd(_mm_set1_pd(FRAC_PI_2), p), p);
+        let half = _mm_mul_pd(_mm_mul_pd(_mm_set1_pd(2.0), hq), rv);
+        let wrapped = select(_mm_cmplt_pd(aq, zero), _mm_add_pd(aq, _mm_set1_pd(2.0 * PI)), aq);
+        let centre = _mm_mul_pd(wrapped, rv);
+        let err = _mm_set1_pd(k.err);
+        let turns = _mm_mul_pd(_mm_sub_pd(_mm_sub_pd(_mm_sub_pd(t0, centre), half), err), _mm_set1_pd(k.inv_p));
+        let turns = _mm_max_pd(_mm_set1_pd(-1e9), _mm_min_pd(_mm_set1_pd(1e9), turns));
+        // floor: truncate, then one less where that rounded up.
+        let trunc = _mm_cvtepi32_pd(_mm_cvttpd_epi32(turns));
+        let floor = _mm_sub_pd(trunc, _mm_and_pd(_mm_cmplt_pd(turns, trunc), one));
+        let mid = _mm_add_pd(centre, _mm_mul_pd(_mm_add_pd(floor, one), _mm_set1_pd(k.period)));
         let at = |i| Circ {
             ex: lane(ex, i),
             ey: lane(ey, i),
             inside: lane(inside, i),
             sin2: lane(sin2, i),
-            aq: lane(aq, i),
-            hq: lane(hq, i),
-            first: 0.0,
+            half: lane(half, i),
+            mid: lane(mid, i),
+            first: f64::INFINITY,
         };
         [at(0), at(1)]
     }
@@ -1533,33 +1587,49 @@ mod tests {
         assert!(screens > 10_000 && with_intervals > 1_000 && blocked > 500, "{screens} {with_intervals} {blocked}");
     }
 
-    /// Two candidates at once give the bits of one at a time, for radii
+    /// Two candidates at once (and an odd one out) give the bits of one at
+    /// a time, for radii
     /// from the tightest bend to nearly straight and points anywhere near,
-    /// at the centre included.
+    /// at the centre and at the start included.
     #[test]
     fn paired_circles_equal_single_ones() {
         let lim = rule().two_w - EDGE;
         let mut rnd = rng(0x7f4a_7c15_9e37_79b9);
-        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        let same = |a: f64, b: f64| a == b || a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        let mut windows = 0u32;
         for i in 0..200_000 {
             let r = 0.05 * libm::pow(2.0, 15.0 * rnd());
-            let mut q = [(0.0, 0.0); 2];
+            let period = 2.0 * core::f64::consts::PI * r;
+            let len = 0.6 * rnd();
+            let k = CircK { r, lim, period, inv_p: 1.0 / period, err: r * 1e-6 + 1e-11 * (1.0 + len + period) };
+            let mut q = [(0.0, 0.0, 0.0); 2];
             for p in &mut q {
+                let t0 = len * rnd();
                 *p = match i % 97 {
-                    0 => (r, 0.0),
-                    1 => (0.0, 0.0),
-                    _ => (1.4 * rnd() - 0.7, 1.4 * rnd() - 0.7),
+                    0 => (r, 0.0, t0),
+                    1 => (0.0, 0.0, t0),
+                    _ => (1.4 * rnd() - 0.7, 1.4 * rnd() - 0.7, t0),
                 };
             }
-            let pair = circ_pair(r, lim, q[0], q[1]);
-            for (c, &(qx, qy)) in pair.iter().zip(&q) {
-                let one = circ_one(r, lim, qx, qy);
-                for (a, b) in [(c.ex, one.ex), (c.ey, one.ey), (c.inside, one.inside), (c.sin2, one.sin2)] {
-                    assert!(same(a, b), "r {r} q ({qx}, {qy}): {a} against {b}");
+            let mut out = Vec::new();
+            let n = 1 + i % 2; // a pair, or one alone (the remainder)
+            circ_into(&k, &q[..n], &mut out);
+            assert_eq!(out.len(), n);
+            for (c, &p) in out.iter().zip(&q) {
+                let one = circ_one(&k, p);
+                let fields =
+                    [(c.ex, one.ex), (c.ey, one.ey), (c.inside, one.inside), (c.sin2, one.sin2), (c.half, one.half)];
+                for (a, b) in fields {
+                    assert!(same(a, b), "r {r} q {p:?}: {a} against {b}");
                 }
-                assert!(same(c.aq, one.aq) || c.aq == one.aq, "r {r} q ({qx}, {qy}): aq {} against {}", c.aq, one.aq);
-                assert!(same(c.hq, one.hq) || c.hq == one.hq, "r {r} q ({qx}, {qy}): hq {} against {}", c.hq, one.hq);
+                // (Where half is NaN the candidate goes to the exact windows
+                // and mid is not looked at.)
+                if !one.half.is_nan() {
+                    assert!(same(c.mid, one.mid), "r {r} q {p:?}: mid {} against {}", c.mid, one.mid);
+                    windows += (one.inside > 0.0 && one.mid.is_finite()) as u32;
+                }
             }
         }
+        assert!(windows > 10_000, "{windows}");
     }
 }
