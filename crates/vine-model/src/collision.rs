@@ -32,7 +32,7 @@ use alloc::vec::Vec;
 use core::f64::consts::PI;
 
 use crate::kinematics::{Arc, sample_intervals};
-use crate::math::{Point2, Pose, sin_cos};
+use crate::math::{Point2, Pose, ceil_to_i64, floor_to_i64, sin_cos};
 use crate::scene::{Obstacle, ObstacleIndex, Scene, clearance_limit};
 
 /// Radius margin between the over- and under-approximations (m).
@@ -58,7 +58,7 @@ fn point_on(start: &Pose, s_phi: f64, c_phi: f64, kappa: f64, s: f64) -> Point2 
 /// All θ = base + 2πk in [0, theta_max], pushed as arc lengths θ / kappa.
 #[inline]
 fn push_angles(base: f64, theta_max: f64, kappa: f64, out: &mut Vec<f64>) {
-    let k0 = libm::ceil(-base / (2.0 * PI));
+    let k0 = ceil_to_i64(-base / (2.0 * PI)) as f64;
     let mut t = base + 2.0 * PI * k0;
     while t <= theta_max {
         if t >= 0.0 {
@@ -696,7 +696,7 @@ impl ArcScreen {
                 if a >= ell {
                     break;
                 }
-                let q = libm::ceil(a * qf / ell).max(0.0);
+                let q = (ceil_to_i64(a * qf / ell) as f64).max(0.0);
                 for q in [q - 1.0, q, q + 1.0] {
                     let at = ell * q / qf;
                     if q >= 0.0 && q <= qf && at > a && at < b {
@@ -710,7 +710,7 @@ impl ArcScreen {
                 break;
             }
             let (lo, hi) = if ell > 0.0 {
-                (libm::ceil(a * qf / ell).max(0.0), libm::floor(b * qf / ell).min(qf))
+                ((ceil_to_i64(a * qf / ell) as f64).max(0.0), (floor_to_i64(b * qf / ell) as f64).min(qf))
             } else {
                 (0.0, qf)
             };

@@ -264,8 +264,14 @@ pub fn body_pose(arcs: &[Arc], s: f64) -> Option<Pose> {
 /// are s = ell q / Q for q = 0..=Q.
 #[inline]
 pub fn sample_intervals(ell: f64, spacing: f64) -> u32 {
-    let q = libm::ceil(ell / spacing - 1e-9);
-    if q < 1.0 { 1 } else { q as u32 }
+    let x = ell / spacing - 1e-9;
+    // (No libm call: baseline x86-64 has no rounding instruction. A NaN
+    // length gives 0, as `NaN as u32` does.)
+    if x.is_nan() {
+        return 0;
+    }
+    let q = crate::math::ceil_to_i64(x);
+    if q < 1 { 1 } else { q.min(u32::MAX as i64) as u32 }
 }
 
 /// The reference sample points of one arc starting at `start`, in the

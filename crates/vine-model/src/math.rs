@@ -157,6 +157,14 @@ pub fn floor_to_i64(v: f64) -> i64 {
     t - ((v < t as f64) as i64)
 }
 
+/// `ceil(v)` as an integer, exact for |v| < 2^62, without a libm call
+/// (as [`floor_to_i64`]: NaN maps to 0, out-of-range values saturate).
+#[inline(always)]
+pub fn ceil_to_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t + ((v > t as f64) as i64)
+}
+
 /// The docs/MODEL.md section 7 binning rule: `floor(v + 1e-10)`, so that a value
 /// lying on a bin edge in exact arithmetic lands where exact arithmetic puts
 /// it despite rounding.
@@ -203,9 +211,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn floor_matches_libm() {
-        for &v in &[-2.5, -2.0, -1e-300, -0.0, 0.0, 0.3, 1.0, 7.999999, 1e12, -1e12] {
+    fn floor_and_ceil_match_libm() {
+        let mut rnd = xorshift_unit(0x1234_5678);
+        let random = (0..10_000).map(|i| (rnd() - 0.5) * [1.0, 10.0, 1e6, 1e15][i % 4]);
+        let edges = [-2.5, -2.0, -1e-300, -0.0, 0.0, 1e-300, 0.3, 1.0, 7.999999, 8.0, 1e12, -1e12, 4.5e15, -4.5e15];
+        for v in edges.into_iter().chain(random) {
             assert_eq!(floor_to_i64(v), libm::floor(v) as i64, "{v}");
+            assert_eq!(ceil_to_i64(v), libm::ceil(v) as i64, "{v}");
         }
     }
 
