@@ -403,8 +403,9 @@ struct Near {
 /// ([`SelfScreen::prepare_rows`]): the points that no arc of a block's rows
 /// can reach are dropped once per pose, not once per row. Eight rows span
 /// 0.1 of the curvature range at the default 81 fractions, narrow against
-/// the curvature window of most points (measured: 4, 8 and 16 rows per
-/// block ran within a few per cent of each other).
+/// the curvature window of most points. (Measured on the one-lock free-space
+/// run, medians of 11 alternating pairs: 4 rows per block 1 % slower,
+/// 16 rows 4 % slower.)
 pub const BLOCK_ROWS: usize = 8;
 
 /// What a block of rows of a prepared screen spans.
