@@ -932,7 +932,7 @@ fn circ_into(k: &CircK, cand: &[(f64, f64, f64)], out: &mut Vec<Circ>) {
 
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod sse2 {
-    use super::{Circ, CircK};
+    use super::{ATAN_UNIT, Circ, CircK};
     use alloc::vec::Vec;
     use core::arch::x86_64::*;
     use core::f64::consts::{FRAC_PI_2, PI};
@@ -949,23 +949,13 @@ mod sse2 {
         _mm_or_pd(_mm_and_pd(mask, t), _mm_andnot_pd(mask, f))
     }
 
-    /// `atan_unit` lane by lane (the same polynomial, the same order).
+    /// `atan_unit` lane by lane (the same coefficients, the same order).
     #[target_feature(enable = "sse2")]
     fn atan_unit(a: __m128d) -> __m128d {
         let z = _mm_mul_pd(a, a);
-        let c = |k: f64| _mm_set1_pd(k);
-        let mut p = c(0.002_866_225_7);
-        for k in [
-            -0.016_165_736_7,
-            0.042_909_613_8,
-            -0.075_289_640_0,
-            0.106_562_639_3,
-            -0.142_088_994_4,
-            0.199_935_508_5,
-            -0.333_331_452_8,
-            1.0,
-        ] {
-            p = _mm_add_pd(c(k), _mm_mul_pd(z, p));
+        let mut p = _mm_set1_pd(ATAN_UNIT[0]);
+        for &k in &ATAN_UNIT[1..] {
+            p = _mm_add_pd(_mm_set1_pd(k), _mm_mul_pd(z, p));
         }
         _mm_mul_pd(a, p)
     }
@@ -1158,18 +1148,30 @@ fn asin_sqrt_approx(s: f64) -> f64 {
     if s > c { core::f64::consts::FRAC_PI_2 - p } else { p }
 }
 
-/// `atan(a)` for `a` in [0, 1] to within 2e-8 rad (Abramowitz and Stegun
-/// 4.4.49).
+/// The coefficients of [`atan_unit`]'s polynomial in a^2, highest power
+/// first (Abramowitz and Stegun 4.4.49).
+const ATAN_UNIT: [f64; 9] = [
+    0.002_866_225_7,
+    -0.016_165_736_7,
+    0.042_909_613_8,
+    -0.075_289_640_0,
+    0.106_562_639_3,
+    -0.142_088_994_4,
+    0.199_935_508_5,
+    -0.333_331_452_8,
+    1.0,
+];
+
+/// `atan(a)` for `a` in [0, 1] to within 2e-8 rad: a times the polynomial
+/// [`ATAN_UNIT`] in a^2, by Horner's rule.
 #[inline(always)]
 fn atan_unit(a: f64) -> f64 {
     let z = a * a;
-    a * (1.0
-        + z * (-0.333_331_452_8
-            + z * (0.199_935_508_5
-                + z * (-0.142_088_994_4
-                    + z * (0.106_562_639_3
-                        + z * (-0.075_289_640_0
-                            + z * (0.042_909_613_8 + z * (-0.016_165_736_7 + z * 0.002_866_225_7))))))))
+    let mut p = ATAN_UNIT[0];
+    for &k in &ATAN_UNIT[1..] {
+        p = k + z * p;
+    }
+    a * p
 }
 
 /// The bounding box `[x_min, x_max, y_min, y_max]` of the arc of curvature
