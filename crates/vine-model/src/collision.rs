@@ -141,16 +141,19 @@ struct Keep {
     /// Edge start, unit direction and length (local frame); `None` keeps all.
     edge: Option<(Point2, Point2, f64)>,
     part: Part,
-    kappa: f64,
+    /// 1 / kappa (the radius; infinite on a straight arc, whose crossings
+    /// never ask [`Keep::angle`]).
+    radius: f64,
 }
 
 impl Keep {
-    const ALL: Keep = Keep { edge: None, part: Part::Line, kappa: 0.0 };
+    const ALL: Keep = Keep { edge: None, part: Part::Line, radius: f64::INFINITY };
 
-    /// For the edge from `a` along `d`, of length `l` = |d|.
-    fn new(a: Point2, d: Point2, l: f64, kappa: f64) -> Keep {
+    /// For the edge from `a` along `d`, of length `l` = |d|, and the arc's
+    /// curvature `kappa` and its reciprocal `radius`.
+    fn new(a: Point2, d: Point2, l: f64, kappa: f64, radius: f64) -> Keep {
         let usable = l > 0.0 && l.is_finite() && (kappa == 0.0 || kappa >= KEEP_ALL_BELOW);
-        Keep { edge: usable.then(|| (a, Point2::new(d.x / l, d.y / l), l)), part: Part::Line, kappa }
+        Keep { edge: usable.then(|| (a, Point2::new(d.x / l, d.y / l), l)), part: Part::Line, radius }
     }
 
     fn with(&self, part: Part) -> Keep {
@@ -170,10 +173,11 @@ impl Keep {
     }
 
     /// [`Keep::point`] for the curved arc's point at bend θ, from cos θ and
-    /// sin θ: ((1 - cos θ) / kappa, sin θ / kappa).
+    /// sin θ: ((1 - cos θ) / kappa, sin θ / kappa), taken as products with
+    /// the radius (an ulp from the quotients, far inside the tolerance).
     #[inline]
     fn angle(&self, c: f64, s: f64) -> bool {
-        self.edge.is_none() || self.point(Point2::new((1.0 - c) / self.kappa, s / self.kappa))
+        self.edge.is_none() || self.point(Point2::new((1.0 - c) * self.radius, s * self.radius))
     }
 }
 
@@ -357,11 +361,12 @@ impl ArcFrame {
     fn push_crossings<const FILTER: bool>(&self, o: &Obstacle, radii: &[f64], scratch: &mut [Vec<f64>]) {
         let (k, len) = (self.kappa.abs(), self.len);
         let filled = o.is_filled();
+        let radius = 1.0 / k;
         o.for_each_edge(|a, b| {
             let (la, lb) = (self.local(a), self.local(b));
             let d = Point2::new(lb.x - la.x, lb.y - la.y);
             let l = libm::hypot(d.x, d.y);
-            let keep = if FILTER { Keep::new(la, d, l, k) } else { Keep::ALL };
+            let keep = if FILTER { Keep::new(la, d, l, k, radius) } else { Keep::ALL };
             if l > 0.0 {
                 let n = Point2::new(-d.y / l, d.x / l);
                 let e0 = n.x * la.x + n.y * la.y;
@@ -689,6 +694,12 @@ impl ArcScreen {
         let qf = q_max as f64;
         let lim = clearance_limit(w);
         let (s, c) = self.sin_cos;
+        // Sample q sits at ell q / Q. Which q an interval holds is found
+        // with the reciprocals `per` and `step`, each an ulp from the
+        // quotients, so a position or a q differs from the reference's by
+        // a few ulps (below 1e-15 m on arcs under 10 m), far inside the
+        // margin S_PAD that padded and shrank the intervals.
+        let (per, step) = if ell > 0.0 { (qf / ell, ell / qf) } else { (0.0, 0.0) };
         // A sample point strictly inside a certain interval collides: the
         // reference's own rounding moves it far less than the margin.
         if ell > 0.0 {
@@ -696,9 +707,9 @@ impl ArcScreen {
                 if a >= ell {
                     break;
                 }
-                let q = (ceil_to_i64(a * qf / ell) as f64).max(0.0);
+                let q = (ceil_to_i64(a * per) as f64).max(0.0);
                 for q in [q - 1.0, q, q + 1.0] {
-                    let at = ell * q / qf;
+                    let at = q * step;
                     if q >= 0.0 && q <= qf && at > a && at < b {
                         return false;
                     }
@@ -709,8 +720,10 @@ impl ArcScreen {
             if a > ell {
                 break;
             }
+            // The q whose points may be in the padded interval; each point
+            // itself is placed exactly as the reference places it.
             let (lo, hi) = if ell > 0.0 {
-                ((ceil_to_i64(a * qf / ell) as f64).max(0.0), (floor_to_i64(b * qf / ell) as f64).min(qf))
+                ((ceil_to_i64(a * per) as f64).max(0.0), (floor_to_i64(b * per) as f64).min(qf))
             } else {
                 (0.0, qf)
             };
