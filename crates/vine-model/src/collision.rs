@@ -33,7 +33,7 @@ use core::f64::consts::PI;
 
 use crate::kinematics::{Arc, sample_intervals};
 use crate::math::{Point2, Pose, ceil_to_i64, floor_to_i64, sin_cos};
-use crate::scene::{Obstacle, ObstacleIndex, Scene, clearance_limit};
+use crate::scene::{NearQuery, Obstacle, ObstacleIndex, Scene, clearance_limit};
 
 /// Radius margin between the over- and under-approximations (m).
 const RADIUS_MARGIN: f64 = 1e-9;
@@ -496,10 +496,17 @@ pub struct ArcScreen {
     /// no other can come within w of any of its points.
     near: Vec<u32>,
     /// Scratch of the index query.
-    seen: (Vec<u32>, u32),
+    seen: NearQuery,
     /// Scratch: the near obstacles by how soon the arc can reach them.
     order: Vec<(f64, u32)>,
+    /// Scratch: the points along the arc the index is asked about.
+    points: Vec<Point2>,
 }
+
+/// Points along the arc whose disks [`ArcScreen::reset_among`] asks the
+/// index about at a time, before it looks at whether the obstacles found
+/// so far block every longer arc.
+const CHUNK_DISKS: usize = 2;
 
 impl ArcScreen {
     /// Screen the arcs of curvature `kappa` from `start` (robot frame) up
@@ -529,7 +536,11 @@ impl ArcScreen {
 
     /// [`ArcScreen::reset`] looking only at the obstacles `index` (built
     /// for `scene` with a padding of at least w + 1 um) lists near the
-    /// master arc's bounding disk; the same screen.
+    /// master arc's bounding disk or near points along it. Along the arc it
+    /// asks a stretch of [`CHUNK_DISKS`] points at a time and stops once the
+    /// obstacles found block every arc that reaches past the stretches
+    /// asked: the verdicts, and the intervals below where the arcs are
+    /// blocked, are the full screen's.
     #[allow(clippy::too_many_arguments)]
     pub fn reset_among(
         &mut self,
@@ -555,6 +566,10 @@ impl ArcScreen {
         let mid = frame.point(max_len / 2.0);
         let reach = max_len / 2.0 + outer;
         let mut near = core::mem::take(&mut self.near);
+        near.clear();
+        // Where the index is asked along the arc: (n, d), disks around the
+        // points d apart, in stretches of CHUNK_DISKS (see below).
+        let mut along = None;
         match index {
             Some(ix) => {
                 // The index lists an obstacle in every cell its box grown by
@@ -568,23 +583,18 @@ impl ArcScreen {
                 if ix.listings_near(reach) <= 8.0 * (n + 1) as f64 {
                     ix.near_disk(mid, reach, &mut near, &mut self.seen);
                 } else {
-                    let d = max_len / n as f64;
-                    ix.near_disks(frame.samples(n, d), d / 2.0 + 1e-6, &mut near, &mut self.seen);
+                    along = Some((n, max_len / n as f64));
                 }
             }
-            None => {
-                near.clear();
-                near.extend(0..scene.obstacles.len() as u32);
-            }
+            None => near.extend(0..scene.obstacles.len() as u32),
         }
         let bounds = |i: u32| index.map_or_else(|| scene.obstacles[i as usize].bounds(), |ix| ix.bounds(i));
-        near.retain(|&i| {
+        let keep = |i: u32| {
             let o = &scene.obstacles[i as usize];
             let b = bounds(i);
             (box_gap2(b, mid) <= reach * reach || (o.is_filled() && o.distance_squared(mid) == 0.0))
                 && !frame.circle_misses_box(b, outer)
-        });
-        self.near = near;
+        };
         // The obstacles nearest the start first: one whose bounding box is
         // d from the start point cannot come within `outer` of the arc
         // before arc length d - outer (a chord is never longer than its
@@ -594,9 +604,6 @@ impl ArcScreen {
         // screen answers "blocked" from `stop` on without them.
         let from = world.position();
         let mut order = core::mem::take(&mut self.order);
-        order.clear();
-        order.extend(self.near.iter().map(|&i| ((libm::sqrt(box_gap2(bounds(i), from)) - outer).max(0.0), i)));
-        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let (mut maybe, mut sure) = (core::mem::take(&mut self.maybe), core::mem::take(&mut self.sure));
         maybe.clear();
         sure.clear();
@@ -605,10 +612,28 @@ impl ArcScreen {
         // arc, always holds one of its sample points.
         let gap = spacing * (1.0 + 1e-6);
         let mut stop = f64::INFINITY;
-        if !(max_len.is_nan() || max_len < 0.0) {
-            let (outer2, inner2) = (outer * outer, inner * inner);
-            for &(lb, i) in &order {
-                if lb >= stop {
+        let (outer2, inner2) = (outer * outer, inner * inner);
+        // The intervals of the obstacles near[from_ix..] that pass `keep`
+        // (the others are dropped from `near`), nearest first, up to `stop`.
+        let mut screen_new = |near: &mut Vec<u32>, from_ix: usize, stop: &mut f64| {
+            let mut kept = from_ix;
+            for k in from_ix..near.len() {
+                let i = near[k];
+                if keep(i) {
+                    near[kept] = i;
+                    kept += 1;
+                }
+            }
+            near.truncate(kept);
+            if max_len.is_nan() || max_len < 0.0 {
+                return;
+            }
+            order.clear();
+            order
+                .extend(near[from_ix..].iter().map(|&i| ((libm::sqrt(box_gap2(bounds(i), from)) - outer).max(0.0), i)));
+            order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for &(lb, i) in order.iter() {
+                if lb >= *stop {
                     break;
                 }
                 let o = &scene.obstacles[i as usize];
@@ -620,11 +645,43 @@ impl ArcScreen {
                 frame.classify(&mut sc[1], |p| o.distance_squared(p) < inner2, &mut sure);
                 for &(a, b) in &sure[first..] {
                     if (b - S_PAD) - (a + S_PAD) > gap {
-                        stop = stop.min(b - S_PAD);
+                        *stop = stop.min(b - S_PAD);
                     }
                 }
             }
+        };
+        match (along, index) {
+            (Some((n, d)), Some(ix)) => {
+                // Along the arc a stretch at a time: the obstacles first
+                // listed by the disks of points past i d come within outer
+                // of no point of the arc before i d (each point is within
+                // d / 2 of one of the points from 0 to its own), so once
+                // `stop` is at most i d they can change no verdict and are
+                // not looked at (the arcs blocked early in clutter).
+                let mut points = core::mem::take(&mut self.points);
+                points.clear();
+                points.extend(frame.samples(n, d));
+                let r = d / 2.0 + 1e-6;
+                let mut i0 = 0;
+                while i0 <= n {
+                    let i1 = (i0 + CHUNK_DISKS - 1).min(n);
+                    let from_ix = near.len();
+                    if i0 == 0 {
+                        ix.near_disks(points[..=i1].iter().copied(), r, &mut near, &mut self.seen);
+                    } else {
+                        ix.near_disks_more(points[i0..=i1].iter().copied(), r, &mut near, &mut self.seen);
+                    }
+                    screen_new(&mut near, from_ix, &mut stop);
+                    if i1 == n || stop <= i1 as f64 * d {
+                        break;
+                    }
+                    i0 = i1 + 1;
+                }
+                self.points = points;
+            }
+            _ => screen_new(&mut near, 0, &mut stop),
         }
+        self.near = near;
         self.order = order;
         merge_intervals(&mut maybe);
         merge_intervals(&mut sure);
@@ -898,6 +955,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// In dense clutter the indexed screen goes along the arc a stretch at a
+    /// time and stops once the obstacles found block every longer arc: its
+    /// sampled verdicts are still the reference's at every length, and its
+    /// exact ones those of the screen that looks at every obstacle, below
+    /// where it says the arcs are blocked (and it is blocked from there on).
+    #[test]
+    fn indexed_screens_stop_early_and_keep_every_verdict() {
+        let (w, spacing) = (0.0125, 0.005);
+        let mut rnd = crate::math::xorshift_unit(0x5eed_c1a5);
+        let (mut stopped, mut arcs) = (0, 0);
+        for (n, seed) in [(400, 3), (1000, 8)] {
+            let scene = crate::scene::clutter(n, seed);
+            let ix = ObstacleIndex::new(&scene.obstacles, w + 1e-6, 2.0 * w);
+            let (mut screen, mut scratch) = (ArcScreen::default(), Vec::new());
+            for round in 0..3000 {
+                let start = Pose::new(0.3 * rnd() - 0.15, 0.3 * rnd() - 0.1, 3.0 * rnd() - 1.5);
+                let kappa = 12.0 * rnd() - 6.0;
+                let len = 0.1 + 0.5 * rnd();
+                let all = ArcScreen::new(&scene, start, kappa, len, w, spacing);
+                screen.reset_among(&scene, Some(&ix), start, kappa, len, w, spacing, &mut scratch);
+                arcs += 1;
+                stopped += usize::from(screen.near.len() < all.near.len());
+                let from = screen.blocked_from();
+                // Below that point, the very intervals of the full screen.
+                let below = |v: &[(f64, f64)]| -> Vec<(f64, f64)> {
+                    v.iter().filter(|iv| iv.0 < from).map(|&(a, b)| (a, b.min(from))).collect()
+                };
+                assert_eq!(below(&screen.maybe), below(&all.maybe), "maybe: n={n} kappa={kappa} len={len}");
+                assert_eq!(below(&screen.sure), below(&all.sure), "sure: n={n} kappa={kappa} len={len}");
+                if round % 20 != 0 {
+                    continue;
+                }
+                for j in 0..=60 {
+                    let ell = len * j as f64 / 60.0;
+                    let arc = Arc::new(kappa * ell, ell);
+                    let brute = arc_sample_points(start, arc, spacing)
+                        .all(|p| scene.point_clear(scene.base.transform_point(p), w));
+                    let got = screen.sampled_clear_among(&scene, Some(&ix), &arc, w, spacing);
+                    assert_eq!(got, brute, "n={n} start={start:?} kappa={kappa} len={len} ell={ell}");
+                    if ell < from {
+                        assert_eq!(screen.exact_clear(ell), all.exact_clear(ell), "exact, ell={ell}");
+                        assert_eq!(ell < screen.clear_below(), ell < all.clear_below(), "clear below, ell={ell}");
+                    } else {
+                        assert!(!brute, "blocked from {from}, clear at {ell}");
+                    }
+                }
+            }
+        }
+        // The early stop is taken (the stretches past it are not listed).
+        assert!(stopped * 4 > arcs, "stopped early in {stopped} of {arcs} screens");
     }
 }
 

@@ -405,7 +405,7 @@ mod tests {
             libm::sqrt(dx * dx + dy * dy)
         };
         let mut out = Vec::new();
-        let mut seen = (Vec::new(), 0);
+        let mut seen = NearQuery::default();
         for _ in 0..2000 {
             let p = Point2::new(3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5);
             let mut listed = Vec::new();
@@ -429,6 +429,27 @@ mod tests {
                     assert!(sorted.binary_search(&(i as u32)).is_ok(), "disk {p:?} {r} misses obstacle {i}");
                 }
             }
+        }
+        // A query continued disk by disk lists what one query of all the
+        // disks lists, each obstacle once over all the calls.
+        for _ in 0..300 {
+            let centres: Vec<Point2> =
+                (0..1 + (rnd() * 12.0) as usize).map(|_| Point2::new(3.0 * rnd() - 1.5, 3.0 * rnd() - 1.5)).collect();
+            let r = 0.1 * rnd();
+            ix.near_disks(centres.iter().copied(), r, &mut out, &mut seen);
+            let mut whole = out.clone();
+            let split = (rnd() * centres.len() as f64) as usize;
+            ix.near_disks(centres[..split].iter().copied(), r, &mut out, &mut seen);
+            for c in &centres[split..] {
+                ix.near_disks_more(core::iter::once(*c), r, &mut out, &mut seen);
+            }
+            let mut parts = out.clone();
+            whole.sort_unstable();
+            parts.sort_unstable();
+            let n = parts.len();
+            parts.dedup();
+            assert_eq!(parts.len(), n, "each once");
+            assert_eq!(parts, whole, "split at {split} of {}", centres.len());
         }
         // An early stop is reported.
         let p = match &obstacles[0] {
@@ -487,6 +508,14 @@ pub fn clutter(n: usize, seed: u64) -> Scene {
         obstacles.push(Obstacle::Segment { a: Point2::new(cx - dx, cy - dy), b: Point2::new(cx + dx, cy + dy) });
     }
     Scene { name: alloc::format!("clutter{n}"), base: Pose::BASE, obstacles, region: Region::All }
+}
+
+/// Scratch of the queries of an [`ObstacleIndex`]: a stamp per obstacle;
+/// the obstacles the current query has listed carry its tag.
+#[derive(Clone, Debug, Default)]
+pub struct NearQuery {
+    stamps: Vec<u32>,
+    tag: u32,
 }
 
 /// A uniform grid over the obstacles' bounding boxes, so that the loops
@@ -654,10 +683,10 @@ impl ObstacleIndex {
     }
 
     /// The obstacles whose bounding box is within `r` of `c` (and maybe some
-    /// farther), each once, into `out` (in no particular order). `seen` is
-    /// the caller's scratch: a stamp per obstacle and the last stamp used.
-    pub fn near_disk(&self, c: Point2, r: f64, out: &mut Vec<u32>, seen: &mut (Vec<u32>, u32)) {
-        self.near_disks(core::iter::once(c), r, out, seen);
+    /// farther), each once, into `out` (in no particular order). `query` is
+    /// the caller's scratch ([`NearQuery`]).
+    pub fn near_disk(&self, c: Point2, r: f64, out: &mut Vec<u32>, query: &mut NearQuery) {
+        self.near_disks(core::iter::once(c), r, out, query);
     }
 
     /// [`ObstacleIndex::near_disk`] for several disks of radius `r` at once:
@@ -667,19 +696,37 @@ impl ObstacleIndex {
         centres: impl IntoIterator<Item = Point2>,
         r: f64,
         out: &mut Vec<u32>,
-        seen: &mut (Vec<u32>, u32),
+        query: &mut NearQuery,
     ) {
         out.clear();
         out.extend_from_slice(&self.always);
-        let q = r.max(0.0);
-        let (stamps, last) = seen;
-        if stamps.len() != self.obstacles || *last == u32::MAX {
-            stamps.clear();
-            stamps.resize(self.obstacles, 0);
-            *last = 0;
+        if query.stamps.len() != self.obstacles || query.tag == u32::MAX {
+            query.stamps.clear();
+            query.stamps.resize(self.obstacles, 0);
+            query.tag = 0;
         }
-        *last += 1;
-        let tag = *last;
+        query.tag += 1;
+        self.near_disks_more(centres, r, out, query);
+    }
+
+    /// Go on with the query [`ObstacleIndex::near_disks`] last made with
+    /// `query`: append to `out` the obstacles near any of `centres` that it
+    /// (or a call of this since) has not listed yet, each once. On a fresh
+    /// `query` it is that first call.
+    pub fn near_disks_more(
+        &self,
+        centres: impl IntoIterator<Item = Point2>,
+        r: f64,
+        out: &mut Vec<u32>,
+        query: &mut NearQuery,
+    ) {
+        if query.stamps.len() != self.obstacles || query.tag == 0 {
+            // Nothing listed yet with this scratch.
+            self.near_disks(centres, r, out, query);
+            return;
+        }
+        let q = r.max(0.0);
+        let (stamps, tag) = (&mut query.stamps, query.tag);
         let mut visit = |row: usize, x0: usize, x1: usize| {
             for &i in &self.ids[self.starts[row + x0] as usize..self.starts[row + x1 + 1] as usize] {
                 let s = &mut stamps[i as usize];
