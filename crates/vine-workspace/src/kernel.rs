@@ -39,6 +39,8 @@ pub struct KernelBins {
     inv_h: f64,
     inv_delta: f64,
     nb: f64,
+    /// 1 / (nb - 1/2), the bins' wrap (see `index_of`).
+    inv_wrap: f64,
     half: f64,
     ix0: f64,
     iy0: f64,
@@ -68,6 +70,8 @@ impl KernelBins {
             inv_h: 1.0 / h,
             inv_delta: 1.0 / delta_deg,
             nb: nb as f64,
+            // (One bin: every bin is 0, fb - floor(fb) for fb in {-1, 0, 1}.)
+            inv_wrap: if nb == 1 { 1.0 } else { 1.0 / (nb as f64 - 0.5) },
             half: (nb / 2) as f64,
             ix0: window.ix0 as f64,
             iy0: window.iy0 as f64,
@@ -146,13 +150,18 @@ fn index_of<const BASE: bool, const REGION: bool, const FMA: bool>(
     let turns = ((deg + 180.0) * (1.0 / 360.0)).floor();
     // deg - 360 turns: 360 turns is exact, so a fused form rounds the same.
     let wrapped = if FMA { (-360.0f64).mul_add(turns, deg) } else { deg - 360.0 * turns };
-    let mut fb = (wrapped * k.inv_delta + BIN_EPSILON).floor() + k.half;
-    fb = if fb >= k.nb { fb - k.nb } else { fb };
-    fb = if fb < 0.0 { fb + k.nb } else { fb };
-    // The wrap leaves headings in [-180, 180] up to rounding, so one
-    // correction puts the bin in range; for a heading so large that the wrap
-    // has no precision left (or NaN) it may not, and the test below sends
-    // the tip to the trash bit rather than into a neighbouring cell.
+    let fb = (wrapped * k.inv_delta + BIN_EPSILON).floor() + k.half;
+    // The wrap leaves headings in [-180, 180] up to rounding, so the bin is
+    // in [-1, nb] and one correction by nb puts it in range, as `Binner`
+    // makes it. The correction's count floor(fb / (nb - 1/2)) is -1 from
+    // -(nb - 1) to -1, 0 up to nb - 1 and 1 from nb to 2 nb - 2, each a
+    // margin of 1 / (2 nb) from the next integer, far above the product's
+    // rounding, and nb times it is exact: three operations, no compare. For
+    // a heading so large that the wrap has no precision left (or NaN) the
+    // bin may stay out of range, and the test below sends the tip to the
+    // trash bit rather than into a neighbouring cell.
+    let turns_b = (fb * k.inv_wrap).floor();
+    let fb = if FMA { (-k.nb).mul_add(turns_b, fb) } else { fb - k.nb * turns_b };
     let mut ok = fx >= 0.0 && fx < k.nx && fy >= 0.0 && fy < k.ny && fb >= 0.0 && fb < k.nb;
     if REGION {
         let [x0, x1, y0, y1] =
@@ -341,6 +350,45 @@ pub fn tip_indices(isa: Isa, k: &KernelBins, at: &KernelPose, px: &[f64], py: &[
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The kernel's heading bin is `Binner::bin` for every heading a robot
+    /// reaches, at every bin width, at and around the bins' edges and the
+    /// wrap at 180 deg (one tip in a one-cell window: its index is its bin).
+    #[test]
+    fn heading_bins_equal_the_binner() {
+        let mut rnd = vine_model::math::xorshift_unit(0x0b1e_55ed);
+        for delta in [180.0, 120.0, 90.0, 60.0, 45.0, 10.0, 5.0, 2.0, 1.0, 0.5] {
+            let binner = crate::grid::Binner::new(0.01, delta);
+            let nb = binner.nb as usize;
+            let k = KernelBins::new(0.01, delta, nb, CellWindow { ix0: 0, iy0: 0, nx: 1, ny: 1 }).unwrap();
+            let mut headings = vec![];
+            for e in -(2 * nb as i64)..=(2 * nb as i64) {
+                let at = (e as f64 * delta).to_radians();
+                headings.extend([at, at.next_up(), at.next_down(), at + 1e-12, at - 1e-12]);
+            }
+            headings.extend((0..4000).map(|i| (rnd() * 2.0 - 1.0) * if i % 2 == 0 { 20.0 } else { 1e6 }));
+            let th: Vec<f64> = headings.iter().map(|&h| h - 0.25).collect();
+            let n = padded(th.len());
+            let (px, py) = (vec![0.0; n], vec![0.0; n]);
+            let mut th = th;
+            th.resize(n, 0.0);
+            let at = KernelPose {
+                start: Pose::new(0.005, 0.005, 0.25),
+                s: 0.25f64.sin(),
+                c: 0.25f64.cos(),
+                base: None,
+                region: None,
+            };
+            for isa in [Isa::detect(), Isa::Baseline] {
+                let mut got = vec![0i64; n];
+                tip_indices(isa, &k, &at, &px, &py, &th, &mut got);
+                for (i, &h) in headings.iter().enumerate() {
+                    let want = binner.bin(0.25 + th[i]);
+                    assert_eq!(got[i], want, "{isa:?} delta {delta} heading {h}");
+                }
+            }
+        }
+    }
 
     /// Every instruction set this CPU has gives the same indices as the
     /// baseline, for random poses and arcs (including headings that wrap).
