@@ -5,11 +5,14 @@
 //! values below 2^53 are exact, so cell and bin arithmetic in f64 is exact);
 //! the loop has no branches and the compiler vectorises it. The operations
 //! are the same, in the same order, as `Pose::transform_point_sc`,
-//! `Pose::compose` and [`crate::grid::Binner`], so the counts are identical
-//! to the reference loop's (the tests check). On x86-64 the loop is compiled
-//! three times (AVX-512, AVX2, baseline) and the widest the CPU supports is
-//! chosen at run time; IEEE arithmetic gives the same bits at every width
-//! (no fused multiply-add is formed).
+//! `Pose::compose` and [`crate::grid::Binner`] (only the heading bin's final
+//! wrap by nb is a floor and a multiply-add where `Binner` compares, on
+//! integers exactly), so the counts are identical to the reference loop's
+//! (the tests check, and one checks the bins against `Binner` at every bin
+//! edge). On x86-64 the loop is compiled three times (AVX-512, AVX2,
+//! baseline) and the widest the CPU supports is chosen at run time; IEEE
+//! arithmetic gives the same bits at every width (each fused multiply-add
+//! formed has an exact product, so it rounds as the separate operations).
 
 use vine_model::math::{BIN_EPSILON, Pose};
 
