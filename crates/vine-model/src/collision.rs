@@ -499,8 +499,6 @@ pub struct ArcScreen {
     seen: NearQuery,
     /// Scratch: the near obstacles by how soon the arc can reach them.
     order: Vec<(f64, u32)>,
-    /// Scratch: the points along the arc the index is asked about.
-    points: Vec<Point2>,
 }
 
 /// Points along the arc whose disks [`ArcScreen::reset_among`] asks the
@@ -658,26 +656,26 @@ impl ArcScreen {
                 // d / 2 of one of the points from 0 to its own), so once
                 // `stop` is at most i d they can change no verdict and are
                 // not looked at (the arcs blocked early in clutter).
-                let mut points = core::mem::take(&mut self.points);
-                points.clear();
-                points.extend(frame.samples(n, d));
+                // (The points are made as they are asked about: none past
+                // the stop.)
+                let mut points = frame.samples(n, d);
                 let r = d / 2.0 + 1e-6;
-                let mut i0 = 0;
-                while i0 <= n {
-                    let i1 = (i0 + CHUNK_DISKS - 1).min(n);
+                let mut asked = 0;
+                loop {
                     let from_ix = near.len();
-                    if i0 == 0 {
-                        ix.near_disks(points[..=i1].iter().copied(), r, &mut near, &mut self.seen);
+                    let stretch = points.by_ref().take(CHUNK_DISKS);
+                    if asked == 0 {
+                        ix.near_disks(stretch, r, &mut near, &mut self.seen);
                     } else {
-                        ix.near_disks_more(points[i0..=i1].iter().copied(), r, &mut near, &mut self.seen);
+                        ix.near_disks_more(stretch, r, &mut near, &mut self.seen);
                     }
+                    asked = (asked + CHUNK_DISKS).min(n + 1);
                     screen_new(&mut near, from_ix, &mut stop);
-                    if i1 == n || stop <= i1 as f64 * d {
+                    // Points 0 ..= asked - 1 have been asked about.
+                    if asked == n + 1 || stop <= (asked - 1) as f64 * d {
                         break;
                     }
-                    i0 = i1 + 1;
                 }
-                self.points = points;
             }
             _ => screen_new(&mut near, 0, &mut stop),
         }
