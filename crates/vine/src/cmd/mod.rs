@@ -9,6 +9,7 @@ mod fit;
 pub use export::Export;
 mod fk;
 mod hold;
+mod log;
 mod plan;
 mod robot;
 mod scene;
@@ -38,7 +39,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Jog(a) => device::jog(a),
         Command::Estop(a) => device::estop(a),
         Command::Terminal(a) => terminal::run(a),
-        Command::Log(c) => device::log(c),
+        Command::Log(c) => log::run(c),
         Command::Fit(c) => fit::run(c),
         Command::Data(c) => fit::data(c),
     }
