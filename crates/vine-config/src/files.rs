@@ -70,9 +70,13 @@ impl Source {
     }
 }
 
-/// Read a text file of `kind` ("robot", "scene", "segment") under `limit`
-/// bytes, refusing anything that is not a regular file.
-pub fn read_text(path: &Path, limit: u64, kind: &str) -> Result<String, ConfigError> {
+/// Open a file of `kind` ("robot", "scene", "telemetry log") for reading,
+/// refusing anything that is not a regular file (checked before it is
+/// opened, so a FIFO never blocks and `/dev/zero` is never read) or that is
+/// larger than `limit` bytes. Returns the file and its size; a reader that
+/// stops at the size (`Read::take`) never reads more than was checked,
+/// even from a file that grows meanwhile.
+pub fn open_regular(path: &Path, limit: u64, kind: &str) -> Result<(std::fs::File, u64), ConfigError> {
     let shown = || path.display().to_string();
     let io = |error| ConfigError::Io { path: shown(), what: "cannot read", error };
     let meta = std::fs::metadata(path).map_err(io)?;
@@ -88,17 +92,30 @@ pub fn read_text(path: &Path, limit: u64, kind: &str) -> Result<String, ConfigEr
             message: format!("is not a regular file (a device, FIFO or socket); a {kind} file is a regular file"),
         });
     }
-    let too_big = |len: u64| ConfigError::NotAFile {
-        path: shown(),
-        message: format!("is {len} bytes; a {kind} file may be at most {limit} bytes ({} MiB)", limit >> 20),
-    };
     if meta.len() > limit {
-        return Err(too_big(meta.len()));
+        return Err(too_big(path, meta.len(), limit, kind));
     }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    std::fs::File::open(path).map_err(io)?.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    let file = std::fs::File::open(path).map_err(io)?;
+    Ok((file, meta.len()))
+}
+
+fn too_big(path: &Path, len: u64, limit: u64, kind: &str) -> ConfigError {
+    ConfigError::NotAFile {
+        path: path.display().to_string(),
+        message: format!("is {len} bytes; a {kind} file may be at most {limit} bytes ({} MiB)", limit >> 20),
+    }
+}
+
+/// Read a text file of `kind` ("robot", "scene", "segment") under `limit`
+/// bytes, refusing anything that is not a regular file ([`open_regular`]).
+pub fn read_text(path: &Path, limit: u64, kind: &str) -> Result<String, ConfigError> {
+    let shown = || path.display().to_string();
+    let io = |error| ConfigError::Io { path: shown(), what: "cannot read", error };
+    let (file, len) = open_regular(path, limit, kind)?;
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 > limit {
-        return Err(too_big(bytes.len() as u64));
+        return Err(too_big(path, bytes.len() as u64, limit, kind));
     }
     String::from_utf8(bytes).map_err(|e| ConfigError::NotAFile {
         path: shown(),
