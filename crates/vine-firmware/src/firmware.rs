@@ -55,6 +55,8 @@ pub struct Firmware {
     pressures: [f32; 2],
     pressure_commands: [PressureCommand; 2],
     watchdog_armed: bool,
+    /// The highest sequence number heard in this session.
+    last_heard: u32,
     last_valid_us: u64,
     last_step_us: Option<u64>,
     next_telemetry_us: Option<u64>,
@@ -90,6 +92,7 @@ impl Firmware {
             pressures: [0.0; 2],
             pressure_commands: [PressureCommand::SetPa(0.0); 2],
             watchdog_armed: false,
+            last_heard: 0,
             last_valid_us: 0,
             last_step_us: None,
             next_telemetry_us: None,
@@ -192,11 +195,19 @@ impl Firmware {
             }
             msg => {
                 let in_session = self.session;
+                // A fresh frame (a number above any heard in the session)
+                // shows the host alive, applied or refused: a host whose
+                // commands are all refused (a reel at its travel) keeps the
+                // watchdog fed. A repeated or stale number (a copy, a link
+                // replaying old bytes) does not.
+                if in_session && seq > self.last_heard {
+                    self.last_heard = seq;
+                    self.last_valid_us = now_us;
+                }
                 match self.apply(seq, &msg) {
                     Ok(()) => {
                         if in_session {
                             self.last_applied = seq;
-                            self.last_valid_us = now_us;
                             self.watchdog_armed = true;
                         }
                         self.send(&mut out, DeviceMsg::Ack { seq });
@@ -212,6 +223,7 @@ impl Firmware {
         self.session = true;
         self.configured = false;
         self.last_applied = seq;
+        self.last_heard = seq;
         self.limits = self.hard;
         self.watchdog_armed = false;
         if matches!(self.state, DeviceState::Running | DeviceState::Holding) {

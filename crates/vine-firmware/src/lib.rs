@@ -148,7 +148,10 @@
 //!   further than `tracking_error_max_m` from its set point `TRACKING`, as
 //!   does a motor or regulator that refuses a command.
 //! - **Watchdog**: armed by the first frame applied after `Hello`, fed by
-//!   every frame applied. No frame applied for `watchdog_timeout_us`
+//!   every fresh frame of the session (a number above every number heard
+//!   since `Hello`), applied or refused: a host whose commands are refused
+//!   is alive, while a repeated or stale number (a copy, a link replaying
+//!   old bytes) proves nothing. No fresh frame for `watchdog_timeout_us`
 //!   (100 ms): `Fault` with `WATCHDOG` (reels held, main pressure below
 //!   P_g, locking pressure kept), latched until `ClearFault`.
 //! - **E-stop**: every motor disabled and both pressures vented at the next

@@ -122,9 +122,122 @@ pub fn main_floor(l: &Limits, d: f32) -> f32 {
     2.0 * (-d).max(0.0) / (1.0 - l.min_side_ratio)
 }
 
+/// Which safety rule a goal breaks ([`goal_breach`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rule {
+    /// A value is NaN or infinite (`Malformed`).
+    NotFinite,
+    /// A reel past the board's fitted ones is not 0 (`Malformed`).
+    Unfitted,
+    /// A reel outside its travel: a tendon outside [tendon minimum, 0],
+    /// the main or a locking reel outside [0, its travel].
+    Travel,
+    /// A locking reel past the main reel (a lock never passes the tip).
+    PastTip,
+    /// A tendon shorter than the side-arc limit -(1 - rho) L of the goal's
+    /// everted length L.
+    SideArc,
+    /// A pressure outside [0, its cap].
+    PressureCap,
+    /// The main pressure over the growth threshold without `grow`.
+    GrowthThreshold,
+}
+
+impl Rule {
+    /// The refusal the device answers for this rule.
+    pub fn nack(self) -> NackReason {
+        match self {
+            Rule::NotFinite | Rule::Unfitted => NackReason::Malformed,
+            _ => NackReason::Unsafe,
+        }
+    }
+}
+
+/// Where a goal breaks a rule, so a host can name it before it sends
+/// anything: the rule, the value and the allowed range `[min, max]` (SI).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Breach {
+    /// The rule.
+    pub rule: Rule,
+    /// What breaks it.
+    pub at: GoalItem,
+    /// Its value (m or Pa).
+    pub value: f32,
+    /// The least allowed.
+    pub min: f32,
+    /// The most allowed.
+    pub max: f32,
+}
+
+/// One value of a [`Goal`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GoalItem {
+    /// A reel by flat index (tendons, main, locking reels).
+    Reel(usize),
+    /// The main pressure.
+    MainPressure,
+    /// The locking pressure.
+    LockingPressure,
+}
+
+/// The first rule `g` breaks under `l`, in the order of [`check_goal`]'s
+/// list, or `None` when the goal is safe.
+pub fn goal_breach(g: &Goal, l: &Limits) -> Option<Breach> {
+    let (nt, nl) = (l.tendons as usize, l.locking_bodies as usize);
+    let n = nt + 1 + nl;
+    let breach = |rule, at, value, min, max| Some(Breach { rule, at, value, min, max });
+    for (i, &x) in g.reels.iter().enumerate() {
+        if !x.is_finite() {
+            return breach(Rule::NotFinite, GoalItem::Reel(i), x, f32::MIN, f32::MAX);
+        }
+    }
+    for (at, x) in [(GoalItem::MainPressure, g.main_pa), (GoalItem::LockingPressure, g.locking_pa)] {
+        if !x.is_finite() {
+            return breach(Rule::NotFinite, at, x, f32::MIN, f32::MAX);
+        }
+    }
+    if let Some(i) = (n..MAX_REELS).find(|&i| g.reels[i] != 0.0) {
+        return breach(Rule::Unfitted, GoalItem::Reel(i), g.reels[i], 0.0, 0.0);
+    }
+    let main = g.reels[nt];
+    if !(0.0..=l.main_reel_max_m).contains(&main) {
+        return breach(Rule::Travel, GoalItem::Reel(nt), main, 0.0, l.main_reel_max_m);
+    }
+    for i in nt + 1..n {
+        let p = g.reels[i];
+        if !(p >= 0.0 && p <= l.locking_reel_max_m) {
+            return breach(Rule::Travel, GoalItem::Reel(i), p, 0.0, l.locking_reel_max_m);
+        }
+        if p > main {
+            return breach(Rule::PastTip, GoalItem::Reel(i), p, 0.0, main);
+        }
+    }
+    let floor = tendon_floor(l, main);
+    for i in 0..nt {
+        let d = g.reels[i];
+        if !(d <= 0.0 && d >= l.tendon_min_m) {
+            return breach(Rule::Travel, GoalItem::Reel(i), d, l.tendon_min_m, 0.0);
+        }
+        if d < floor - SIDE_ARC_SLACK_M {
+            return breach(Rule::SideArc, GoalItem::Reel(i), d, floor, 0.0);
+        }
+    }
+    if !(g.main_pa >= 0.0 && g.main_pa <= l.main_pressure_max_pa) {
+        return breach(Rule::PressureCap, GoalItem::MainPressure, g.main_pa, 0.0, l.main_pressure_max_pa);
+    }
+    if !(g.locking_pa >= 0.0 && g.locking_pa <= l.locking_pressure_max_pa) {
+        return breach(Rule::PressureCap, GoalItem::LockingPressure, g.locking_pa, 0.0, l.locking_pressure_max_pa);
+    }
+    if !g.grow && g.main_pa > l.growth_threshold_pa {
+        return breach(Rule::GrowthThreshold, GoalItem::MainPressure, g.main_pa, 0.0, l.growth_threshold_pa);
+    }
+    None
+}
+
 /// Whether a goal is safe under `l`, as a whole:
 ///
-/// - every value finite, else `Malformed`;
+/// - every value finite, and every reel past the board's 0, else
+///   `Malformed`;
 /// - main reel in [0, main travel]; each locking reel in [0, locking
 ///   travel] and at most the main reel (a locking body never passes the
 ///   tip: both advance half their payout);
@@ -134,29 +247,12 @@ pub fn main_floor(l: &Limits, d: f32) -> f32 {
 /// - both pressures in [0, cap]; the main pressure at most the growth
 ///   threshold unless `grow`;
 ///
-/// else `Unsafe`.
+/// else `Unsafe`. [`goal_breach`] says which rule and value.
 pub fn check_goal(g: &Goal, l: &Limits) -> Result<(), NackReason> {
-    let n = l.tendons as usize + 1 + l.locking_bodies as usize;
-    if !g.reels.iter().all(|x| x.is_finite()) || !g.main_pa.is_finite() || !g.locking_pa.is_finite() {
-        return Err(NackReason::Malformed);
+    match goal_breach(g, l) {
+        None => Ok(()),
+        Some(b) => Err(b.rule.nack()),
     }
-    if g.reels[n..].iter().any(|&x| x != 0.0) {
-        return Err(NackReason::Malformed);
-    }
-    let nt = l.tendons as usize;
-    let main = g.reels[nt];
-    let mut ok = (0.0..=l.main_reel_max_m).contains(&main);
-    for &p in &g.reels[nt + 1..n] {
-        ok &= p >= 0.0 && p <= l.locking_reel_max_m && p <= main;
-    }
-    let floor = tendon_floor(l, main);
-    for &d in &g.reels[..nt] {
-        ok &= d <= 0.0 && d >= l.tendon_min_m && d >= floor - SIDE_ARC_SLACK_M;
-    }
-    ok &= g.main_pa >= 0.0 && g.main_pa <= l.main_pressure_max_pa;
-    ok &= g.locking_pa >= 0.0 && g.locking_pa <= l.locking_pressure_max_pa;
-    ok &= g.grow || g.main_pa <= l.growth_threshold_pa;
-    if ok { Ok(()) } else { Err(NackReason::Unsafe) }
 }
 
 /// A checked goal with each tendon target raised onto its floor where it was

@@ -556,13 +556,33 @@ fn watchdog_is_fed_by_frames_and_not_armed_by_hello() {
 }
 
 #[test]
-fn refused_frames_do_not_feed_the_watchdog() {
+fn stale_frames_do_not_feed_the_watchdog() {
     let mut r = ready();
     for _ in 0..3 {
         r.steps(40);
         r.send_seq(1, HostMsg::Heartbeat); // duplicate
     }
     assert_eq!(r.fw.faults() & faults::WATCHDOG, faults::WATCHDOG);
+}
+
+/// Fresh frames that are refused feed it (a controller whose jogs are all
+/// refused is alive); the same refused frame replayed does not.
+#[test]
+fn fresh_refused_frames_feed_the_watchdog_and_replays_do_not() {
+    let mut r = ready();
+    let out_of_travel = HostMsg::Jog(Jog { actuator: Actuator::Tendon(0), delta: 0.01 });
+    for _ in 0..20 {
+        r.steps(60);
+        assert_eq!(nack(&r.send(out_of_travel.clone())), Some(NackReason::Unsafe));
+    }
+    assert_eq!(r.fw.faults(), 0, "refused fresh frames every 60 ms keep it quiet");
+    let seq = r.seq - 1; // the last one sent
+    for _ in 0..3 {
+        r.steps(40);
+        assert!(nack(&r.send_seq(seq, out_of_travel.clone())).is_some());
+    }
+    r.steps(1);
+    assert_eq!(r.fw.faults() & faults::WATCHDOG, faults::WATCHDOG, "a replayed frame fed it");
 }
 
 // ----- e-stop ---------------------------------------------------------

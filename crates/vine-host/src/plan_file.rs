@@ -1,12 +1,32 @@
 //! Reading a plan document (`vine plan --json`, schema `vine-plan/1`) for
 //! execution, and what the host derives from it: the actuator targets of
 //! every step in protocol units, and the body a step predicts.
+//!
+//! A plan is checked whole before anything moves ([`PlanFile::check`]):
+//! every step's action, number, duration, predicted shape and set points,
+//! the set points by the firmware's own rules
+//! ([`vine_firmware::safety::goal_breach`]) under the limits in force. A
+//! plan that cannot run is refused with one line naming the step, the
+//! field, its value and what is allowed; nothing is clamped.
 
 use std::path::Path;
 
 use serde::Deserialize;
+use vine_firmware::safety::{Breach, Goal, GoalItem, Rule, goal_breach};
+use vine_model::error::{Clean, Quoted};
+use vine_model::units::number_text;
 use vine_model::{Arc, Pose, Segment, TendonDisplacement};
-use vine_protocol::{MAX_LOCKING, MAX_TENDONS, Targets};
+use vine_protocol::{Limits, MAX_LOCKING, MAX_TENDONS, Targets};
+
+/// Largest plan file read (bytes): 16 MiB (a plan of ten locks is 20 kB).
+pub const PLAN_FILE_LIMIT: u64 = 16 << 20;
+
+/// Longest step a plan may ask for (s): a day. A step's time limit is a
+/// multiple of its planned duration, so a plan cannot make a wait endless.
+pub const MAX_STEP_S: f64 = 86_400.0;
+
+/// The actions a host executes.
+pub const ACTIONS: [&str; 3] = ["steer", "grow", "lock"];
 
 /// The plan schema this host executes.
 pub const PLAN_SCHEMA: &str = "vine-plan/1";
@@ -28,6 +48,9 @@ pub struct PlanFile {
     pub pressures: PlanPressures,
     /// The steps, in order.
     pub steps: Vec<PlanStep>,
+    /// Where it was read from, for messages (not in the file).
+    #[serde(skip)]
+    pub origin: String,
 }
 
 /// The plan's pressures (kPa).
@@ -104,24 +127,19 @@ pub struct PlanPose {
 /// Why a plan file cannot be executed.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanFileError {
-    /// Unreadable.
-    #[error("plan {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
+    /// Unreadable, or not a regular file within [`PLAN_FILE_LIMIT`].
+    #[error("plan {0}")]
+    File(vine_config::ConfigError),
     /// Not a plan document.
-    #[error("plan {path}: not a plan document ({source}); write one with `vine plan --json FILE`")]
+    #[error("plan {}: not a plan document ({error}); write one with `vine plan --json FILE`", Clean(.path))]
     Json {
         /// The file.
         path: String,
         /// Why.
-        source: serde_json::Error,
+        error: serde_json::Error,
     },
     /// Another schema.
-    #[error("plan {path}: schema is {found:?}, this vine executes {PLAN_SCHEMA:?}")]
+    #[error("plan {}: schema is {}, this vine executes {PLAN_SCHEMA:?}", Clean(.path), Quoted(.found))]
     Schema {
         /// The file.
         path: String,
@@ -129,65 +147,244 @@ pub enum PlanFileError {
         found: String,
     },
     /// A refusal, not a plan.
-    #[error("plan {path}: the planner found no plan for this target (reachable: false); nothing to execute")]
+    #[error(
+        "plan {}: the planner found no plan for this target (reachable: false); nothing to execute",
+        Clean(.path)
+    )]
     Unreachable {
         /// The file.
         path: String,
     },
-    /// A value that is not a finite number.
-    #[error("plan {path}: step {step}: {field} is {value}, which is not a finite number")]
-    NotFinite {
+    /// A step that cannot run: its field, value and what is allowed.
+    #[error("plan {}: {at}: {field} is {value}; allowed {allowed}", Clean(.path))]
+    Step {
         /// The file.
         path: String,
-        /// The step.
-        step: usize,
-        /// The field.
-        field: &'static str,
-        /// Its value.
-        value: f64,
+        /// Which step ("step 3 (lock)", 1-based as runs count them).
+        at: String,
+        /// The field, as the file names it.
+        field: String,
+        /// Its value, in people's units.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+    /// A plan without steps.
+    #[error("plan {}: has no steps; nothing to execute", Clean(.path))]
+    Empty {
+        /// The file.
+        path: String,
     },
 }
 
+/// A length in mm for a message.
+fn mm(v: f64) -> String {
+    format!("{} mm", number_text(v * 1e3))
+}
+
+/// A pressure in kPa for a message (the plan's own unit).
+fn kpa(v: f64) -> String {
+    format!("{} kPa", number_text(v))
+}
+
 impl PlanFile {
-    /// Read and check a plan document.
+    /// Read a plan document: a regular file within [`PLAN_FILE_LIMIT`]
+    /// (a FIFO or a device is refused before it is opened, so a read never
+    /// blocks), parsed and checked as [`PlanFile::parse`] does.
     pub fn read(path: &Path) -> Result<Self, PlanFileError> {
-        let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| PlanFileError::Io { path: p.clone(), source })?;
-        Self::parse(&text, &p)
+        let text = vine_config::files::read_text(path, PLAN_FILE_LIMIT, "plan").map_err(PlanFileError::File)?;
+        Self::parse(&text, &path.display().to_string())
     }
 
-    /// Parse and check a plan document's text (`path` names it in errors).
+    /// Parse a plan document's text (`path` names it in errors) and check
+    /// what needs no limits: the schema, that it is a plan, and every
+    /// step's number, action, duration, shape and finite set points.
     pub fn parse(text: &str, path: &str) -> Result<Self, PlanFileError> {
-        let plan: PlanFile =
-            serde_json::from_str(text).map_err(|source| PlanFileError::Json { path: path.into(), source })?;
+        let mut plan: PlanFile =
+            serde_json::from_str(text).map_err(|error| PlanFileError::Json { path: path.into(), error })?;
+        plan.origin = path.into();
         if plan.schema != PLAN_SCHEMA {
             return Err(PlanFileError::Schema { path: path.into(), found: plan.schema });
         }
         if !plan.reachable {
             return Err(PlanFileError::Unreachable { path: path.into() });
         }
-        for s in &plan.steps {
+        if plan.steps.is_empty() {
+            return Err(PlanFileError::Empty { path: path.into() });
+        }
+        let err = |at: String, field: &str, value: String, allowed: &str| PlanFileError::Step {
+            path: path.into(),
+            at,
+            field: field.into(),
+            value,
+            allowed: allowed.into(),
+        };
+        let p = plan.pressures;
+        for (field, v) in [
+            ("pressures.hold_kpa", p.hold_kpa),
+            ("pressures.grow_kpa", p.grow_kpa),
+            ("pressures.locking_kpa", p.locking_kpa),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(err("the plan".into(), field, kpa(v), "a pressure of 0 kPa or more"));
+            }
+        }
+        for (i, s) in plan.steps.iter().enumerate() {
+            if s.index != i {
+                return Err(err(
+                    format!("the step at position {}", i + 1),
+                    "index",
+                    s.index.to_string(),
+                    &format!("{i} (steps are numbered from 0, in order)"),
+                ));
+            }
+            let at = s.describe();
+            if !ACTIONS.contains(&s.action.as_str()) {
+                return Err(err(at, "action", Quoted(&s.action).to_string(), "\"steer\", \"grow\" or \"lock\""));
+            }
+            if !(s.duration_s.is_finite() && (0.0..=MAX_STEP_S).contains(&s.duration_s)) {
+                return Err(err(
+                    at,
+                    "duration_s",
+                    format!("{} s", number_text(s.duration_s)),
+                    &format!("0 to {} s (a day)", number_text(MAX_STEP_S)),
+                ));
+            }
             let t = s.targets;
-            for (field, value) in [
-                ("tendon_a_m", t.tendon_a_m),
-                ("tendon_b_m", t.tendon_b_m),
-                ("main_reel_m", t.main_reel_m),
-                ("locking_reel_a_m", t.locking_reel_a_m),
-                ("locking_reel_b_m", t.locking_reel_b_m),
-                ("main_pressure_kpa", t.main_pressure_kpa),
-                ("locking_pressure_kpa", t.locking_pressure_kpa),
-                ("duration_s", s.duration_s),
+            for (field, v) in [
+                ("targets.tendon_a_m", t.tendon_a_m),
+                ("targets.tendon_b_m", t.tendon_b_m),
+                ("targets.main_reel_m", t.main_reel_m),
+                ("targets.locking_reel_a_m", t.locking_reel_a_m),
+                ("targets.locking_reel_b_m", t.locking_reel_b_m),
+                ("targets.main_pressure_kpa", t.main_pressure_kpa),
+                ("targets.locking_pressure_kpa", t.locking_pressure_kpa),
             ] {
-                if !value.is_finite() {
-                    return Err(PlanFileError::NotFinite { path: path.into(), step: s.index, field, value });
+                if !v.is_finite() {
+                    return Err(err(at, field, number_text(v), "a finite number"));
+                }
+            }
+            for (k, seg) in s.shape.iter().enumerate() {
+                let field = |name: &str| format!("shape[{k}].{name}");
+                if !(seg.material_length_m.is_finite() && seg.material_length_m >= 0.0) {
+                    return Err(err(at, &field("material_length_m"), mm(seg.material_length_m), "0 mm or more"));
+                }
+                for (name, d) in [("tendon_a_m", seg.tendon_a_m), ("tendon_b_m", seg.tendon_b_m)] {
+                    if !(d.is_finite() && d <= 0.0) {
+                        return Err(err(at, &field(name), mm(d), "0 mm or less (a tendon shortens)"));
+                    }
+                }
+            }
+            for (field, v) in [("tip.x_m", s.tip.x_m), ("tip.y_m", s.tip.y_m), ("tip.phi_deg", s.tip.phi_deg)] {
+                if !v.is_finite() {
+                    return Err(err(at, field, number_text(v), "a finite number"));
                 }
             }
         }
         Ok(plan)
     }
+
+    /// Check every step's set points against `limits` (the limits in
+    /// force on the device, or those a robot would configure) by the
+    /// firmware's own rules: the end targets of every step, and a grow
+    /// step's targets while it grows. The first that breaks a rule is
+    /// refused with its step, field, value and the allowed range.
+    pub fn check(&self, limits: &Limits) -> Result<(), PlanFileError> {
+        let path = self.origin.as_str();
+        for s in &self.steps {
+            let mut goals = vec![(s.protocol_targets(), false)];
+            if s.grows() {
+                goals.push((s.growing_targets(self.pressures.grow_kpa), true));
+            }
+            for (targets, growing) in goals {
+                let goal = Goal::from_targets(&targets, limits).map_err(|_| PlanFileError::Step {
+                    path: path.into(),
+                    at: s.describe(),
+                    field: "targets".into(),
+                    value: format!(
+                        "{} tendons and {} locking reels",
+                        targets.tendons_m.len(),
+                        targets.locking_reels_m.len()
+                    ),
+                    allowed: format!(
+                        "{} tendons and {} locking reels (the device's)",
+                        limits.tendons, limits.locking_bodies
+                    ),
+                })?;
+                if let Some(b) = goal_breach(&goal, limits) {
+                    return Err(self.breach(s, &b, growing, path));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The refusal for a breach, naming the plan's own field and value.
+    fn breach(&self, s: &PlanStep, b: &Breach, growing: bool, path: &str) -> PlanFileError {
+        let t = s.targets;
+        let (field, value, what) = match b.at {
+            GoalItem::Reel(0) => ("targets.tendon_a_m", mm(t.tendon_a_m), "tendon A"),
+            GoalItem::Reel(1) => ("targets.tendon_b_m", mm(t.tendon_b_m), "tendon B"),
+            GoalItem::Reel(2) => ("targets.main_reel_m", mm(t.main_reel_m), "the main reel"),
+            GoalItem::Reel(3) => ("targets.locking_reel_a_m", mm(t.locking_reel_a_m), "locking reel A"),
+            GoalItem::Reel(4) => ("targets.locking_reel_b_m", mm(t.locking_reel_b_m), "locking reel B"),
+            GoalItem::Reel(_) => ("targets", String::from("a reel past the device's"), "reels"),
+            GoalItem::MainPressure if growing => {
+                ("pressures.grow_kpa", kpa(self.pressures.grow_kpa), "the main pressure while growing")
+            }
+            GoalItem::MainPressure => ("targets.main_pressure_kpa", kpa(t.main_pressure_kpa), "the main pressure"),
+            GoalItem::LockingPressure => {
+                ("targets.locking_pressure_kpa", kpa(t.locking_pressure_kpa), "the locking pressure")
+            }
+        };
+        // A limit as the decimal its `f32` stands for (1.2, not 1.2000000477).
+        let dec = |v: f32| v.to_string().parse::<f64>().unwrap_or(v as f64);
+        let range = |lo: f32, hi: f32| match b.at {
+            GoalItem::MainPressure | GoalItem::LockingPressure => {
+                format!("{} to {} kPa", number_text(dec(lo) / 1e3), number_text(dec(hi) / 1e3))
+            }
+            GoalItem::Reel(_) => format!("{} to {} mm", number_text(dec(lo) * 1e3), number_text(dec(hi) * 1e3)),
+        };
+        let allowed = match b.rule {
+            Rule::NotFinite | Rule::Unfitted => "a finite number for every fitted reel".to_string(),
+            Rule::Travel => format!("{} ({what}'s travel in the limits in force)", range(b.min, b.max)),
+            Rule::PastTip => {
+                format!("{} (a locking body never passes the tip: at most the main reel)", range(b.min, b.max))
+            }
+            Rule::SideArc => format!(
+                "{} (the side-arc limit for the step's everted length, half the main reel)",
+                range(b.min, b.max)
+            ),
+            Rule::PressureCap => format!("{} ({what}'s cap in force)", range(b.min, b.max)),
+            Rule::GrowthThreshold => {
+                format!("{} (at most the growth threshold outside a grow step)", range(b.min, b.max))
+            }
+        };
+        PlanFileError::Step { path: path.into(), at: s.describe(), field: field.into(), value, allowed }
+    }
+}
+
+/// A plan's payout as the protocol sends it: a negative zero is sent as
+/// 0, anything else as it is (a negative payout is refused by the check,
+/// never clamped).
+pub(crate) fn payout(v: f64) -> f64 {
+    if v == 0.0 { 0.0 } else { v }
+}
+
+/// An `f64` set point as the protocol's `f32`: beyond the `f32` range it
+/// is the largest `f32` of its sign, so the check names it outside its
+/// range (the message quotes the plan's own value) rather than as an
+/// infinity.
+fn wire(v: f64) -> f32 {
+    if v.abs() > f32::MAX as f64 { (f32::MAX as f64).copysign(v) as f32 } else { v as f32 }
 }
 
 impl PlanStep {
+    /// "step 3 (lock)": the step as runs count them, from 1.
+    pub fn describe(&self) -> String {
+        format!("step {} ({})", self.index + 1, Clean(&self.action))
+    }
+
     /// Whether the step grows the body (the main pressure may then exceed
     /// the growth threshold).
     pub fn grows(&self) -> bool {
@@ -198,7 +395,7 @@ impl PlanStep {
     /// pressure `grow_kpa` with growth allowed (the end targets bring the
     /// pressure back to the hold pressure).
     pub fn growing_targets(&self, grow_kpa: f64) -> Targets {
-        Targets { main_pressure_pa: (grow_kpa * 1e3) as f32, grow: true, ..self.protocol_targets() }
+        Targets { main_pressure_pa: wire(grow_kpa * 1e3), grow: true, ..self.protocol_targets() }
     }
 
     /// The step's end targets in protocol units (SI, `f32`); growth is
@@ -208,16 +405,16 @@ impl PlanStep {
         let mut tendons = heapless::Vec::<f32, MAX_TENDONS>::new();
         let mut locking = heapless::Vec::<f32, MAX_LOCKING>::new();
         // Two of each: within the capacity.
-        let _ = tendons.push(t.tendon_a_m as f32);
-        let _ = tendons.push(t.tendon_b_m as f32);
-        let _ = locking.push(t.locking_reel_a_m.max(0.0) as f32);
-        let _ = locking.push(t.locking_reel_b_m.max(0.0) as f32);
+        let _ = tendons.push(wire(t.tendon_a_m));
+        let _ = tendons.push(wire(t.tendon_b_m));
+        let _ = locking.push(wire(payout(t.locking_reel_a_m)));
+        let _ = locking.push(wire(payout(t.locking_reel_b_m)));
         Targets {
             tendons_m: tendons,
-            main_reel_m: t.main_reel_m as f32,
+            main_reel_m: wire(t.main_reel_m),
             locking_reels_m: locking,
-            main_pressure_pa: (t.main_pressure_kpa * 1e3) as f32,
-            locking_pressure_pa: (t.locking_pressure_kpa * 1e3) as f32,
+            main_pressure_pa: wire(t.main_pressure_kpa * 1e3),
+            locking_pressure_pa: wire(t.locking_pressure_kpa * 1e3),
             grow: false,
         }
     }

@@ -12,7 +12,7 @@ use vine_protocol::{DeviceState, HostMsg, Limits, Telemetry};
 
 use crate::link::Link;
 use crate::log::ShapeKind;
-use crate::plan_file::{PlanFile, PlanStep, arcs, implied_segments};
+use crate::plan_file::{PlanFile, PlanStep, arcs, implied_segments, payout};
 use crate::session::{HostError, Session};
 
 /// How close the run must follow the plan.
@@ -137,7 +137,7 @@ pub const GROW_SETTLE: Duration = Duration::from_millis(500);
 
 fn reels_at(step: &PlanStep, t: &Telemetry, tol: &Tolerance) -> bool {
     let g = step.targets;
-    let want = [g.tendon_a_m, g.tendon_b_m, g.main_reel_m, g.locking_reel_a_m.max(0.0), g.locking_reel_b_m.max(0.0)];
+    let want = [g.tendon_a_m, g.tendon_b_m, g.main_reel_m, payout(g.locking_reel_a_m), payout(g.locking_reel_b_m)];
     let reels = reel_positions(t);
     reels.len() >= want.len() && want.iter().zip(&reels).all(|(w, r)| (w - r).abs() <= tol.reel_m)
 }
@@ -192,7 +192,7 @@ fn too_long_at(step: &PlanStep, limit: Duration, tol: &Tolerance, t: &Telemetry)
     let g = step.targets;
     let mut off = Vec::new();
     let names = ["tendon A", "tendon B", "main reel", "locking reel A", "locking reel B"];
-    let want = [g.tendon_a_m, g.tendon_b_m, g.main_reel_m, g.locking_reel_a_m.max(0.0), g.locking_reel_b_m.max(0.0)];
+    let want = [g.tendon_a_m, g.tendon_b_m, g.main_reel_m, payout(g.locking_reel_a_m), payout(g.locking_reel_b_m)];
     for ((name, w), r) in names.iter().zip(want).zip(reel_positions(t)) {
         if (w - r).abs() > tol.reel_m {
             off.push(format!("the {name} is at {:.1} mm against {:.1} mm", r * 1e3, w * 1e3));
@@ -250,8 +250,17 @@ pub fn run_plan_paused<L: Link>(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunReport, HostError> {
     let started = session.now();
-    session.hello()?;
-    session.configure(limits_of(params))?;
+    let hello = session.hello()?;
+    // The whole plan is checked against the limits the device will have
+    // in force (its hard limits tightened by this robot's) before the
+    // first command that moves anything.
+    let host = limits_of(params);
+    let in_force = vine_firmware::safety::tighten(&hello.limits, &host).map_err(|_| HostError::Counts {
+        device: (hello.limits.tendons, hello.limits.locking_bodies),
+        robot: (host.tendons, host.locking_bodies),
+    })?;
+    plan.check(&in_force)?;
+    session.configure(host)?;
     let r = params.tendon_offset;
     let width = params.body_diameter;
     let mut locked: Vec<Segment> = Vec::new();
@@ -275,7 +284,9 @@ pub fn run_plan_paused<L: Link>(
             rec.shape(at, ShapeKind::Predicted, base, &arcs(&step.segments(), r), width)?;
         }
         let t0 = session.now();
-        let limit = Duration::from_secs_f64(step.duration_s * tol.time_factor + tol.slack_s);
+        // Within a day and a few times that: `check` bounds the duration.
+        let limit = Duration::try_from_secs_f64(step.duration_s * tol.time_factor + tol.slack_s)
+            .map_err(|_| HostError::Diverged(format!("{}: its time limit is not a duration", step.describe())))?;
         if step.grows() {
             // Grow at the grow pressure until the main reel has paid out
             // (its rate limit is the eversion rate), then settle.

@@ -37,7 +37,7 @@ pub enum HostError {
     #[error("device link: {0}")]
     Io(#[from] std::io::Error),
     /// The log failed.
-    #[error("{0}")]
+    #[error(transparent)]
     Log(#[from] crate::log::LogError),
     /// No answer.
     #[error("the device did not answer {what} within {waited_ms} ms (is it connected and running vine firmware?)")]
@@ -87,6 +87,20 @@ pub enum HostError {
     /// The run diverged from the plan.
     #[error("{0}")]
     Diverged(String),
+    /// A plan that cannot run here (checked before anything moves).
+    #[error(transparent)]
+    Plan(#[from] crate::plan_file::PlanFileError),
+    /// The device and the robot file count different actuators.
+    #[error(
+        "the device has {} tendons and {} locking bodies, the robot {} and {}: give the robot file of this device",
+        .device.0, .device.1, .robot.0, .robot.1
+    )]
+    Counts {
+        /// The device's (tendons, locking bodies).
+        device: (u8, u8),
+        /// The robot's.
+        robot: (u8, u8),
+    },
 }
 
 /// The fault flags in words.

@@ -273,3 +273,37 @@ fn a_host_and_a_firmware_of_different_schemas_refuse_each_other() {
     assert_eq!(answers, vec![DeviceMsg::Nack { seq: 1, reason: NackReason::BadSchema }]);
     assert!(!dev.firmware().in_session());
 }
+
+/// A flood of refused commands is a host that is alive: the watchdog is fed
+/// by every frame the device reads in a session, applied or refused, so a
+/// controller whose jogs are all refused (a reel at its travel) never
+/// latches a watchdog fault however long it streams them.
+#[test]
+fn a_flood_of_refused_commands_keeps_the_link_alive() {
+    let robot = robot();
+    let mut link = SimLink::new(SimDevice::new(&robot).unwrap());
+    // Each answer comes back 3 ms after its command: 300 refused jogs take
+    // about a second of device time with no applied frame.
+    link.latency_us = 3_000;
+    let mut s = Session::new(link, None);
+    s.hello().unwrap();
+    s.configure(limits_of(&robot)).unwrap();
+    let start = s.now();
+    let mut refused = 0;
+    while s.now() < start + Duration::from_millis(1000) {
+        // A tendon lengthened past 0: outside its travel, refused.
+        match s.command(HostMsg::Jog(Jog { actuator: Actuator::Tendon(0), delta: 0.01 })) {
+            Err(HostError::Refused { reason: NackReason::Unsafe, .. }) => refused += 1,
+            other => panic!("after {refused} refusals: {other:?}"),
+        }
+    }
+    assert!(refused > 100, "{refused}");
+    s.poll(Duration::from_millis(20)).unwrap();
+    assert_eq!(
+        s.faults() & faults::WATCHDOG,
+        0,
+        "the watchdog latched: {}",
+        vine_host::session::fault_text(s.faults())
+    );
+    assert!(s.check_healthy().is_ok());
+}

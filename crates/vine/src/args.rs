@@ -195,6 +195,11 @@ pub struct RunArgs {
     /// shapes); default the plan's own scene name.
     #[arg(long)]
     pub scene: Option<String>,
+    /// Run a plan made for another robot than --robot (its steps are still
+    /// checked against this robot's limits); without it such a plan is
+    /// refused.
+    #[arg(long)]
+    pub other_robot: bool,
     /// No progress lines.
     #[arg(short, long)]
     pub quiet: bool,

@@ -25,9 +25,7 @@ fn main() -> ExitCode {
     match cmd::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // One line: the chain of causes joined, outermost first.
-            let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
-            eprintln!("error: {}", msg.join(": "));
+            eprintln!("error: {}", one_line(e.chain().map(|c| c.to_string())));
             if e.downcast_ref::<cmd::Unreachable>().is_some() {
                 ExitCode::from(cmd::UNREACHABLE)
             } else {
@@ -35,6 +33,25 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// The chain of causes as one line, outermost first, each cause said once:
+/// a cause whose text its outer message already holds (a library error
+/// that prints its source and also returns it from `source()`) is left
+/// out, and line breaks become spaces.
+fn one_line(chain: impl Iterator<Item = String>) -> String {
+    let mut line = String::new();
+    for cause in chain {
+        let cause = cause.split_whitespace().collect::<Vec<_>>().join(" ");
+        if cause.is_empty() || line.contains(&cause) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&cause);
+    }
+    line
 }
 
 /// Before anything runs: make a file-size limit (`ulimit -f`) an error that
@@ -55,5 +72,22 @@ fn prepare_process() {
             eprintln!("error: stdout is closed; vine prints its results there (redirect it to a file or /dev/null)");
             std::process::exit(1);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[test]
+    fn a_cause_is_said_once() {
+        let chain = |v: &[&str]| one_line(v.iter().map(|s| s.to_string()));
+        assert_eq!(
+            chain(&["plan p.json: Is a directory (os error 21)", "Is a directory (os error 21)"]),
+            "plan p.json: Is a directory (os error 21)"
+        );
+        assert_eq!(chain(&["out of memory", "out of memory"]), "out of memory");
+        assert_eq!(chain(&["reading x", "No such file"]), "reading x: No such file");
+        assert_eq!(chain(&["a\nb", "c"]), "a b: c");
     }
 }

@@ -12,6 +12,7 @@ use vine_host::plan_file::PlanFile;
 use vine_host::run::{Progress, Tolerance, run_plan};
 use vine_host::session::Session;
 use vine_model::RobotParams;
+use vine_model::error::{Clean, Quoted};
 use vine_model::units::{Dimension, parse_quantity};
 use vine_protocol::{Actuator, HostMsg, Jog};
 use vine_sim::SimDevice;
@@ -54,17 +55,36 @@ pub(crate) fn default_log_path() -> PathBuf {
 pub fn run(a: RunArgs) -> Result<()> {
     catch_interrupts();
     let (robot, _) = super::load_robot(&a.device.robot)?;
-    let plan = PlanFile::read(&a.plan)?;
     crate::output::note_input(&a.plan);
-    let scene_name = a.scene.clone().unwrap_or_else(|| plan.scene.clone());
-    let base = super::load_scene(&scene_name).map(|(s, _)| s.base).unwrap_or(vine_model::Pose::BASE);
-    if plan.robot != robot.name {
-        super::warn(&format!(
-            "the plan was made for robot {:?} and runs with robot {:?}: its limits configure the device",
-            plan.robot, robot.name
-        ));
+    let plan = PlanFile::read(&a.plan)?;
+    if plan.robot != robot.name && !a.other_robot {
+        bail!(
+            "plan {}: made for robot {}, and this run's robot (--robot) is {}; give the robot it was made for, \
+             or --other-robot to run it within this robot's limits",
+            Clean(&plan.origin),
+            Quoted(&plan.robot),
+            Quoted(&robot.name)
+        );
     }
+    // Checked whole against this robot's limits before anything opens; the
+    // run checks it again against the device's limits before it moves.
+    plan.check(&vine_host::run::limits_of(&robot))?;
+    let base = match &a.scene {
+        Some(scene) => super::load_scene(scene)?.0.base,
+        None => match super::load_scene(&plan.scene) {
+            Ok((scene, _)) => scene.base,
+            Err(_) => {
+                super::warn(&format!(
+                    "the plan's scene {} is not a built-in scene: its base is taken at the origin (give --scene FILE \
+                     for a scene file)",
+                    Quoted(&plan.scene)
+                ));
+                vine_model::Pose::BASE
+            }
+        },
+    };
     let log_path = a.log.clone().unwrap_or_else(default_log_path);
+    crate::output::check_output(&log_path)?;
     let recorder = Recorder::create(&log_path)?;
     let link = open_link(&a.device.device, &robot)?;
     let mut session = Session::new(link, Some(recorder));
