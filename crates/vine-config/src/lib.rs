@@ -59,6 +59,30 @@ pub use robot::{load_robot, parse_robot, robot_to_toml};
 pub use scene::{load_scene, parse_scene, scene_to_toml};
 pub use segments::{load_segments, parse_segments};
 
+/// Longest robot or scene name, in characters.
+pub const NAME_LIMIT: usize = 64;
+
+/// A robot's or scene's name is a label that reports, figures, plans and
+/// logs print: 1 to [`NAME_LIMIT`] characters, none of them a control
+/// character (an escape sequence in a name would reach the terminal of
+/// everyone who prints it).
+pub(crate) fn check_name(origin: &str, name: &str) -> Result<(), ConfigError> {
+    let n = name.chars().count();
+    let control = name.chars().any(char::is_control);
+    if n == 0 || n > NAME_LIMIT || control {
+        let what = if control { "has a control character".to_string() } else { format!("has {n} characters") };
+        return Err(ConfigError::Invalid {
+            origin: origin.into(),
+            field: "name".into(),
+            message: format!(
+                "{} {what}; allowed 1 to {NAME_LIMIT} characters, no control characters",
+                vine_model::error::Quoted(name)
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// One line from a TOML parse error: `origin:line:col: message`.
 pub(crate) fn toml_error_line(origin: &str, text: &str, err: &toml::de::Error) -> String {
     let msg = err.message().lines().next().unwrap_or("invalid TOML").trim().to_string();

@@ -49,6 +49,7 @@ pub fn parse_robot(text: &str, origin: &str) -> Result<RobotParams, ConfigError>
         None if from_preset => params.name,
         None => Path::new(origin).file_stem().map_or_else(|| origin.to_string(), |s| s.to_string_lossy().into()),
     };
+    crate::check_name(origin, &params.name)?;
     if !from_preset {
         // Start from nothing: every required field must be in the file.
         params.half_width = None;
@@ -151,7 +152,8 @@ fn read_value(origin: &str, spec: &FieldSpec, v: &Value) -> Result<f64, ConfigEr
 
 /// A complete robot file for `params` (every field, people's units).
 pub fn robot_to_toml(params: &RobotParams) -> String {
-    let mut out = format!("# vine robot file\nname = \"{}\"\n", params.name);
+    // A TOML string, quotes and backslashes in the name escaped.
+    let mut out = format!("# vine robot file\nname = {}\n", toml::Value::String(params.name.clone()));
     let mut section = "";
     for f in FIELDS {
         let (sec, key) = f.name.split_once('.').unwrap_or(("", f.name));

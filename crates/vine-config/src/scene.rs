@@ -103,6 +103,7 @@ pub fn parse_scene(text: &str, origin: &str) -> Result<Scene, ConfigError> {
         Some(v) => return Err(r.wrong_type("name", v, "a string")),
         None => Path::new(origin).file_stem().map_or_else(|| origin.to_string(), |s| s.to_string_lossy().into()),
     };
+    crate::check_name(origin, &name)?;
     let base = match table.get("base") {
         None => Pose::BASE,
         Some(Value::Table(t)) => r.base(t)?,

@@ -141,3 +141,34 @@ fn a_file_named_like_a_preset_does_not_shadow_it() {
     assert_eq!(p.name, "impostor");
     assert!(matches!(source, vine_config::Source::File(_)));
 }
+
+/// A name is a label every report prints: control characters (an escape
+/// sequence would reach the terminal of whoever prints it) and names over
+/// 64 characters are refused, and the refusal echoes them escaped and cut.
+#[test]
+fn names_are_labels() {
+    for (name, why) in
+        [("red\u{1b}[31m", "control character"), ("bell\u{7}", "control character"), ("", "0 characters")]
+    {
+        let text = format!("preset = \"ucsb2021\"\nname = {}\n", toml_string(name));
+        let e = err(&text);
+        assert!(e.contains("name") && e.contains(why) && e.contains("allowed 1 to 64 characters"), "{e}");
+        assert!(!e.chars().any(char::is_control), "{e:?}");
+    }
+    let long = "x".repeat(100_000);
+    let e = err(&format!("preset = \"ucsb2021\"\nname = \"{long}\"\n"));
+    assert!(e.contains("100000 characters") && e.len() < 300, "{} bytes", e.len());
+    // Quotes and backslashes are fine, and survive a round trip.
+    let p = parse_robot("preset = \"ucsb2021\"\nname = 'lab \"B\" \\ 2'\n", "r.toml").unwrap();
+    let back = parse_robot(&vine_config::robot_to_toml(&p), "back.toml").unwrap();
+    assert_eq!(back.name, "lab \"B\" \\ 2");
+}
+
+fn toml_string(s: &str) -> String {
+    let mut out = String::from("\"");
+    for c in s.chars() {
+        if c.is_control() { out.push_str(&format!("\\u{:04X}", c as u32)) } else { out.push(c) }
+    }
+    out.push('"');
+    out
+}

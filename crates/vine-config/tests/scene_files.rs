@@ -314,3 +314,13 @@ fn base_inside_an_obstacle_is_refused() {
     let e = err("[[obstacle]]\nkind = \"rectangle\"\nmin = [\"-10 mm\", \"-10 mm\"]\nmax = [\"10 mm\", \"10 mm\"]\n");
     assert!(e.contains("`base`") && e.contains("inside or on obstacle[0]"), "{e}");
 }
+
+/// Scene names follow the robot's rule: no control characters, at most 64.
+#[test]
+fn scene_names_are_labels() {
+    let e = vine_config::parse_scene("name = \"a\\u001B[2J\"\n", "s.toml").unwrap_err().to_string();
+    assert!(e.contains("s.toml") && e.contains("name") && e.contains("control character"), "{e}");
+    assert!(!e.chars().any(char::is_control), "{e:?}");
+    let e = vine_config::parse_scene(&format!("name = \"{}\"\n", "y".repeat(65)), "s.toml").unwrap_err().to_string();
+    assert!(e.contains("65 characters"), "{e}");
+}

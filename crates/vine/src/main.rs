@@ -54,10 +54,38 @@ fn one_line(chain: impl Iterator<Item = String>) -> String {
     line
 }
 
+/// Whether stdout (fd 1) was closed when the process started. The standard
+/// library's start-up reopens a closed fd 0-2 on /dev/null before `main`,
+/// so `main` cannot ask; [`PROBE_STDOUT`] runs earlier and records it.
+#[cfg(target_os = "linux")]
+static STDOUT_CLOSED_AT_START: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Runs before the standard library's start-up (an `.init_array`
+/// constructor; glibc and musl run them before `main` and the runtime's
+/// own initialisation, which happens in `main`).
+#[cfg(target_os = "linux")]
+#[used]
+// SAFETY: `.init_array` holds pointers to functions the loader calls once,
+// before `main`, on the main thread; this entry is such a function (it
+// takes no arguments, which the ABI allows, and only queries fd 1 and stores
+// to an atomic, with no allocation and no use of the not yet initialised
+// runtime).
+#[unsafe(link_section = ".init_array")]
+static PROBE_STDOUT: extern "C" fn() = {
+    extern "C" fn probe() {
+        // SAFETY: F_GETFD only queries the descriptor table; EBADF (-1) is
+        // the answer looked for.
+        if unsafe { libc::fcntl(1, libc::F_GETFD) } == -1 {
+            STDOUT_CLOSED_AT_START.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+    probe
+};
+
 /// Before anything runs: make a file-size limit (`ulimit -f`) an error that
 /// vine reports instead of a signal that kills it mid-write, and refuse a
-/// stdout that is closed (Rust's standard library would silently drop every
-/// line written to it).
+/// stdout that is closed (the standard library would have reopened it on
+/// /dev/null and every line written to it would vanish).
 fn prepare_process() {
     #[cfg(unix)]
     {
@@ -65,8 +93,11 @@ fn prepare_process() {
         // thread exists, has no preconditions; writes past the limit then
         // fail with EFBIG, which the atomic writer reports and cleans up.
         unsafe { libc::signal(libc::SIGXFSZ, libc::SIG_IGN) };
+        #[cfg(target_os = "linux")]
+        let closed = STDOUT_CLOSED_AT_START.load(std::sync::atomic::Ordering::Relaxed);
         // SAFETY: F_GETFD only queries the descriptor table; fd 1 needs no
         // validity for the query (EBADF is the answer we look for).
+        #[cfg(not(target_os = "linux"))]
         let closed = unsafe { libc::fcntl(1, libc::F_GETFD) } == -1;
         if closed {
             eprintln!("error: stdout is closed; vine prints its results there (redirect it to a file or /dev/null)");

@@ -156,10 +156,15 @@ impl Table {
     }
 }
 
-/// A value with 3 significant figures (engineering presentation).
+/// A value with 3 significant figures (engineering presentation);
+/// scientific below 1e-4 and from 1e9 on, so no value prints hundreds of
+/// digits.
 pub fn sig3(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
+    }
+    if v.abs() < 1e-4 || v.abs() >= 1e9 {
+        return format!("{v:.2e}");
     }
     let digits = 2 - v.abs().log10().floor() as i32;
     if digits > 0 { format!("{v:.*}", digits as usize) } else { format!("{}", v.round()) }
@@ -202,5 +207,8 @@ mod tests {
         assert_eq!(short(2.5), "2.5");
         assert_eq!(short(623_691_518.0), "6.24e8");
         assert_eq!(short(1e9), "1e9");
+        assert_eq!(sig3(1e-300), "1.00e-300");
+        assert_eq!(sig3(-2.5e300), "-2.50e300");
+        assert_eq!(sig3(0.000123), "0.000123");
     }
 }

@@ -309,13 +309,25 @@ fn a_file_size_limit_leaves_no_truncated_output() {
 #[cfg(unix)]
 #[test]
 fn closed_stdout_and_broken_pipes_are_errors() {
-    // stdout closed: an error exit, not 0.
+    // stdout closed: an error exit, not 0, for a command that would succeed
+    // (the runtime reopens a closed fd 1 on /dev/null before main).
+    for cmd in ["robot show ucsb2021", "hold --pressure 28kPa --bend 15deg --span 2cm"] {
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg(format!("exec '{}' {cmd} >&-", env!("CARGO_BIN_EXE_vine")))
+            .output()
+            .unwrap();
+        let e = assert_refused(&[cmd, ">&-"], &o);
+        assert_eq!(o.status.code(), Some(1), "{cmd}: {e}");
+        assert!(e.contains("stdout is closed"), "{cmd}: {e}");
+    }
+    // Redirected to /dev/null is not closed.
     let o = Command::new("sh")
         .arg("-c")
-        .arg(format!("exec '{}' robot show >&-", env!("CARGO_BIN_EXE_vine")))
+        .arg(format!("exec '{}' robot show ucsb2021 >/dev/null", env!("CARGO_BIN_EXE_vine")))
         .output()
         .unwrap();
-    assert_refused(&["robot", "show", ">&-"], &o);
+    assert!(o.status.success(), "{}", stderr(&o));
     // A reader that goes away: the conventional 141 (128 + SIGPIPE), quietly.
     let mut child = Command::new(env!("CARGO_BIN_EXE_vine"))
         .args(["fk", "--arc", "90deg,300mm", "--step", "0.01mm"])

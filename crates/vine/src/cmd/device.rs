@@ -23,14 +23,26 @@ use crate::args::{DeviceArgs, EstopArgs, JogArgs, RunArgs, SimDeviceArgs};
 pub(crate) static STOP: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_interrupt(_: libc::c_int) {
-    STOP.store(true, Ordering::Relaxed);
+    if STOP.swap(true, Ordering::Relaxed) {
+        // A second signal while the first is being handled: whatever vine
+        // is waiting for, it ends now (the device's watchdog stops the
+        // robot within 100 ms of the last frame).
+        const MSG: &[u8] = b"\nvine: second interrupt; exiting now (the device's watchdog stops the robot)\n";
+        // SAFETY: write(2) and _exit(2) are async-signal-safe; MSG is a
+        // valid buffer of its length.
+        unsafe {
+            libc::write(2, MSG.as_ptr().cast(), MSG.len());
+            libc::_exit(130);
+        }
+    }
 }
 
-/// Make Ctrl-C (SIGINT) and SIGTERM set [`STOP`] instead of killing vine.
+/// Make Ctrl-C (SIGINT) and SIGTERM set [`STOP`] instead of killing vine:
+/// the first one stops the robot and ends the session cleanly; a second one
+/// ends the process at once, so a signal always ends vine.
 pub(crate) fn catch_interrupts() {
-    // SAFETY: the handler only stores to an atomic, which is
-    // async-signal-safe; `signal` with a valid function pointer has no
-    // other precondition.
+    // SAFETY: the handler only uses an atomic and async-signal-safe calls;
+    // `signal` with a valid function pointer has no other precondition.
     unsafe {
         libc::signal(libc::SIGINT, on_interrupt as *const () as libc::sighandler_t);
         libc::signal(libc::SIGTERM, on_interrupt as *const () as libc::sighandler_t);
@@ -219,7 +231,8 @@ fn actuator(name: &str) -> Result<(Actuator, Dimension)> {
         "main-pressure" => (Actuator::MainPressure, Dimension::Pressure),
         "locking-pressure" => (Actuator::LockingPressure, Dimension::Pressure),
         other => bail!(
-            "actuator {other:?}: allowed tendon-a, tendon-b, main, locking-a, locking-b, main-pressure, locking-pressure"
+            "actuator {}: allowed tendon-a, tendon-b, main, locking-a, locking-b, main-pressure, locking-pressure",
+            Quoted(other)
         ),
     })
 }
@@ -227,6 +240,20 @@ fn actuator(name: &str) -> Result<(Actuator, Dimension)> {
 pub fn jog(a: JogArgs) -> Result<()> {
     let (act, dim) = actuator(&a.actuator)?;
     let delta = parse_quantity(&a.delta, dim).map_err(|e| anyhow::anyhow!("delta: {e}"))?;
+    // The device takes the delta as an f32 in m or Pa: a delta it cannot
+    // tell from 0 would be reported done and move nothing.
+    let (least, unit, scale) = match dim {
+        Dimension::Pressure => (1.0, "kPa", 1e-3),
+        _ => (1e-6, "mm", 1e3),
+    };
+    if delta.abs() < least {
+        bail!(
+            "delta {}: {} {unit} is too small to move anything; allowed at least {} {unit} either way",
+            Quoted(&a.delta),
+            vine_model::units::number_text(delta * scale),
+            vine_model::units::number_text(least * scale)
+        );
+    }
     let (mut s, robot) = session_for(&a.device)?;
     s.hello()?;
     s.configure(vine_host::run::limits_of(&robot))?;

@@ -38,6 +38,7 @@ pub fn run(a: TerminalArgs) -> Result<()> {
         bail!("sim-speed {}: only the simulated robot (--device sim) runs at another speed", a.sim_speed);
     }
     let log = a.log.clone().unwrap_or_else(default_log_path);
+    crate::output::check_output(&log)?;
     let opts = Options {
         robot,
         scene,
