@@ -5,6 +5,8 @@
 use std::io::{self, Read, Write};
 use std::time::Duration;
 
+use vine_model::error::Quoted;
+
 /// A byte link to a device.
 pub trait Link: Send {
     /// Send all of `bytes`.
@@ -58,22 +60,21 @@ impl std::str::FromStr for DeviceSpec {
         }
         let Some(rest) = s.strip_prefix("serial:") else {
             return Err(format!(
-                "device {s:?}: expected `sim` or `serial:PATH[@BAUD]`, e.g. serial:/dev/ttyACM0@115200"
+                "device {}: expected `sim` or `serial:PATH[@BAUD]`, e.g. serial:/dev/ttyACM0@115200",
+                Quoted(s)
             ));
         };
         let (path, baud) = match rest.rsplit_once('@') {
             Some((p, b)) => {
-                let baud = b
-                    .parse::<u32>()
-                    .ok()
-                    .filter(|&b| (300..=4_000_000).contains(&b))
-                    .ok_or_else(|| format!("device {s:?}: baud {b:?} is not a whole number from 300 to 4000000"))?;
+                let baud = b.parse::<u32>().ok().filter(|&b| (300..=4_000_000).contains(&b)).ok_or_else(|| {
+                    format!("device {}: baud {} is not a whole number from 300 to 4000000", Quoted(s), Quoted(b))
+                })?;
                 (p, baud)
             }
             None => (rest, DEFAULT_BAUD),
         };
         if path.is_empty() {
-            return Err(format!("device {s:?}: the serial path is empty; expected serial:PATH[@BAUD]"));
+            return Err(format!("device {}: the serial path is empty; expected serial:PATH[@BAUD]", Quoted(s)));
         }
         Ok(DeviceSpec::Serial { path: path.to_string(), baud })
     }

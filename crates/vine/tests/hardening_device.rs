@@ -144,3 +144,19 @@ fn a_jog_too_small_to_move_is_refused() {
     let e = refused(&o, "actuator \"main\\u{7}\"");
     assert!(!e.contains('\u{7}'));
 }
+
+/// User text in a device or listen address is echoed escaped and cut short.
+#[test]
+fn long_or_escaping_addresses_are_echoed_bounded() {
+    let dir = scratch("echo");
+    let long = format!("serial:{}@9", "x".repeat(100_000));
+    let o = vine_in(&dir, &["status", "--device", &long]);
+    let e = refused(&o, "baud");
+    assert!(e.len() < 400, "{} bytes echoed", e.len());
+    let o = vine_in(&dir, &["status", "--device", "usb\u{1b}[2J"]);
+    let e = refused(&o, "device \"usb\\u{1b}[2J\"");
+    assert!(!e.contains('\u{1b}'));
+    let o = vine_in(&dir, &["terminal", "--device", "sim", "--listen", &"9".repeat(100_000)]);
+    let e = refused(&o, "listen");
+    assert!(e.len() < 400, "{} bytes echoed", e.len());
+}

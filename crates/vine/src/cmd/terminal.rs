@@ -22,8 +22,8 @@ pub fn run(a: TerminalArgs) -> Result<()> {
     let device: DeviceSpec = a.device.device.parse().map_err(anyhow::Error::msg)?;
     let listen: SocketAddr = a.listen.parse().map_err(|_| {
         anyhow::anyhow!(
-            "listen {:?}: expected IP:PORT, e.g. 127.0.0.1:8080 (this computer only) or 0.0.0.0:8080 (the network)",
-            a.listen
+            "listen {}: expected IP:PORT, e.g. 127.0.0.1:8080 (this computer only) or 0.0.0.0:8080 (the network)",
+            vine_model::error::Quoted(&a.listen)
         )
     })?;
     if let Some(t) = &a.token
