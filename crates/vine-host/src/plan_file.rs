@@ -177,9 +177,10 @@ pub enum PlanFileError {
     },
 }
 
-/// A length in mm for a message.
+/// A length in mm for a message (in m where mm would overflow: a plan's
+/// 1e308 m is not "inf mm").
 fn mm(v: f64) -> String {
-    format!("{} mm", number_text(v * 1e3))
+    if (v * 1e3).is_finite() { format!("{} mm", number_text(v * 1e3)) } else { format!("{} m", number_text(v)) }
 }
 
 /// A pressure in kPa for a message (the plan's own unit).

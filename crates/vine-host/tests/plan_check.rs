@@ -84,6 +84,8 @@ fn set_points_outside_the_limits_are_refused_not_clamped() {
     assert!(e.contains("targets.locking_reel_a_m is -5000 mm; allowed 0 to 1200 mm"), "{e}");
     let e = refused(&edit(|v| v["steps"][0]["targets"]["main_pressure_kpa"] = 1e300.into()));
     assert!(e.contains("step 1 (steer): targets.main_pressure_kpa is 1e300 kPa; allowed 0 to"), "{e}");
+    let e = refused(&edit(|v| v["steps"][0]["targets"]["main_reel_m"] = 1e308.into()));
+    assert!(e.contains("targets.main_reel_m is 1e308 m; allowed 0 to"), "{e}");
     let e = refused(&edit(|v| v["steps"][0]["targets"]["tendon_a_m"] = 0.01.into()));
     assert!(e.contains("targets.tendon_a_m is 10 mm") && e.contains("travel"), "{e}");
     let e = refused(&edit(|v| v["pressures"]["grow_kpa"] = 300.0.into()));
