@@ -1,5 +1,7 @@
 //! Measurement files: CSV with the unit of every column in its header.
 //!
+//! # Format
+//!
 //! A header names each column `QUANTITY_UNIT`, the unit written with `_per_`
 //! for `/` and `per_` for `1/`: `pressure_kPa`, `pressure_psi`, `angle_deg`,
 //! `tension_N`, `curvature_per_m`, `curvature_per_mm`,
@@ -7,19 +9,75 @@
 //! quantity's kind that vine reads elsewhere is accepted (the list is in
 //! every unit error). Columns may come in any order; each kind's columns
 //! are all required (a shape file's `frame` is optional), and a column vine
-//! does not know is refused rather than ignored. Lines starting with `#` are
-//! comments; those before the header are kept (a synthetic file says so
-//! there). Cells are plain numbers; an empty, non-numeric or non-finite cell
-//! is refused with its line and column. Values are converted to SI on
-//! reading.
+//! does not know is refused rather than ignored. Values are converted to SI
+//! on reading.
+//!
+//! - A UTF-8 byte order mark at the start of the file is skipped.
+//! - Lines starting with `#` (after blanks) are comments, and blank lines
+//!   are skipped. The comments before the header are kept (the first
+//!   [`COMMENT_LINES`], each cut at [`COMMENT_CHARS`] characters; a
+//!   synthetic file says so there). After the header, a line whose first
+//!   cell is a spreadsheet's error value (`#N/A`, `#NUM!`, `#DIV/0!`,
+//!   `#VALUE!`, `#REF!`, `#NAME?`, `#NULL!`) is a data row, and refused as
+//!   not a number, not a comment silently dropped.
+//! - Cells are plain numbers; an empty, non-numeric or non-finite cell is
+//!   refused with its line and column, and so is a value outside what its
+//!   column allows (below). Every message is one line naming the file, the
+//!   line, the column as the header writes it, the cell as written and
+//!   what is allowed.
+//!
+//! # What each column allows
+//!
+//! Every value must also lie within its quantity's plausible range
+//! ([`vine_model::units::Dimension::max_magnitude`]: 10 MPa, 10 kN, 1e6 1/m,
+//! 10 m/s, 1 km).
+//!
+//! | kind | column | allowed | why |
+//! |---|---|---|---|
+//! | wrinkle | pressure | 0 or more | a gauge pressure (above ambient) inflating the body; T = pi r^2 P / 2 - K has no meaning for a vacuum, and a reading below zero is a sensor offset to remove |
+//! | wrinkle | angle | -360 to 360 deg | the body's bend either way, at most one turn |
+//! | wrinkle | tension | 0 or more | a tendon only pulls; a reading below zero is the load cell's offset |
+//! | friction | pressure | 0 or more | the locking body's gauge pressure, as above |
+//! | friction | curvature | either sign | the guide's curvature; g(kappa) uses \|kappa\|, so a guide bent either way derates alike |
+//! | friction | force_per_length | 0 or more | a slip force is a magnitude |
+//! | growth | pressure | 0 or more | the body's gauge pressure, as above |
+//! | growth | rate | either sign | the law has no negative rates, but a stalled body's measured rate scatters about zero (the synthetic file's do): censoring them would bias P_g; the fit warns of rates far below zero |
+//! | shape | frame | a whole number, 0 to 4294967295, increasing | frames in time order, each frame's markers on consecutive lines: a frame number met again, or lower than the one before, is refused (it would merge markers out of order) |
+//! | shape | x, y | any finite value | a coordinate in the base frame; a marker the tracker lost has no position, so its row is dropped, not written as NaN |
+//!
+//! # Reading
+//!
+//! [`read_text`] reads regular files only, at most [`FILE_LIMIT`] bytes, by
+//! `vine_config::files::read_text`'s rule (a directory, a device such as
+//! `/dev/zero`, a FIFO or a socket is refused before it is opened; the size
+//! is checked before reading and the read stops at the limit). The text is
+//! held while it is parsed; the parser keeps 32 bytes per data row
+//! ([`ROW_BYTES`]) and reserves them once, from [`row_bound`], so the memory
+//! a fit needs can be estimated from the text before any row is made.
 
+use std::collections::VecDeque;
+use std::io::Read;
 use std::path::Path;
 
 use serde::Serialize;
-use vine_model::units::{Dimension, parse_quantity, plausible};
+use vine_model::error::{Clean, Quoted};
+use vine_model::units::{Dimension, number_text, parse_quantity, plausible};
 
-/// The largest measurement file read (64 MiB), checked before reading.
+/// The largest measurement file read (64 MiB), checked before reading and
+/// while reading.
 pub const FILE_LIMIT: u64 = 64 << 20;
+
+/// Comment lines kept from before the header.
+pub const COMMENT_LINES: usize = 64;
+
+/// Characters kept of each comment line.
+pub const COMMENT_CHARS: usize = 1000;
+
+/// Heap bytes a data row takes in a [`Table`].
+pub const ROW_BYTES: usize = std::mem::size_of::<Row>();
+
+/// Columns a row holds at most (every kind has two or three).
+pub const MAX_COLUMNS: usize = 3;
 
 /// The kinds of measurement file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -36,6 +94,19 @@ pub enum Kind {
     Shape,
 }
 
+/// What values a column allows (beyond a finite, plausible number).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Allowed {
+    /// Any sign.
+    Any,
+    /// Zero or more.
+    NonNegative,
+    /// Magnitude at most this (SI).
+    AtMost(f64),
+    /// A frame number: a whole number from 0 to `u32::MAX`, increasing.
+    Frame,
+}
+
 /// One column a kind of file has.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ColumnSpec {
@@ -47,11 +118,24 @@ pub struct ColumnSpec {
     pub required: bool,
     /// How the header names it in vine's own files.
     pub header: &'static str,
+    /// The values it allows.
+    pub allowed: Allowed,
+    /// What the value is, for messages ("a gauge pressure").
+    pub meaning: &'static str,
 }
 
-const fn col(quantity: &'static str, dimension: Dimension, header: &'static str) -> ColumnSpec {
-    ColumnSpec { quantity, dimension: Some(dimension), required: true, header }
+const fn col(
+    quantity: &'static str,
+    dimension: Dimension,
+    header: &'static str,
+    allowed: Allowed,
+    meaning: &'static str,
+) -> ColumnSpec {
+    ColumnSpec { quantity, dimension: Some(dimension), required: true, header, allowed, meaning }
 }
+
+/// A full turn (rad).
+const TURN: f64 = core::f64::consts::TAU;
 
 impl Kind {
     /// Every kind, in the order the CLI lists them.
@@ -69,34 +153,59 @@ impl Kind {
 
     /// The kind's columns, in the order [`Row::values`] holds them.
     pub fn columns(self) -> &'static [ColumnSpec] {
+        use Allowed::*;
         use Dimension::*;
+        const GAUGE: &str = "a gauge pressure (above ambient); a reading below zero is a sensor offset to remove";
         match self {
             Kind::Wrinkle => {
                 const C: [ColumnSpec; 3] = [
-                    col("pressure", Pressure, "pressure_kPa"),
-                    col("angle", Angle, "angle_deg"),
-                    col("tension", Force, "tension_N"),
+                    col("pressure", Pressure, "pressure_kPa", NonNegative, GAUGE),
+                    col("angle", Angle, "angle_deg", AtMost(TURN), "the body's bend either way, at most one turn"),
+                    col(
+                        "tension",
+                        Force,
+                        "tension_N",
+                        NonNegative,
+                        "a tendon only pulls; a reading below zero is the load cell's offset",
+                    ),
                 ];
                 &C
             }
             Kind::Friction => {
                 const C: [ColumnSpec; 3] = [
-                    col("pressure", Pressure, "pressure_kPa"),
-                    col("curvature", Curvature, "curvature_per_m"),
-                    col("force_per_length", ForcePerLength, "force_per_length_N_per_cm"),
+                    col("pressure", Pressure, "pressure_kPa", NonNegative, GAUGE),
+                    col("curvature", Curvature, "curvature_per_m", Any, "the guide's curvature"),
+                    col(
+                        "force_per_length",
+                        ForcePerLength,
+                        "force_per_length_N_per_cm",
+                        NonNegative,
+                        "a slip force per length is a magnitude",
+                    ),
                 ];
                 &C
             }
             Kind::Growth => {
-                const C: [ColumnSpec; 2] =
-                    [col("pressure", Pressure, "pressure_kPa"), col("rate", Speed, "rate_mm_per_s")];
+                const C: [ColumnSpec; 2] = [
+                    col("pressure", Pressure, "pressure_kPa", NonNegative, GAUGE),
+                    col("rate", Speed, "rate_mm_per_s", Any, "the measured growth rate"),
+                ];
                 &C
             }
             Kind::Shape => {
+                const LOST: &str =
+                    "a marker's coordinate in the base frame; a marker the tracker lost has no position: drop its row";
                 const C: [ColumnSpec; 3] = [
-                    ColumnSpec { quantity: "frame", dimension: None, required: false, header: "frame" },
-                    col("x", Length, "x_mm"),
-                    col("y", Length, "y_mm"),
+                    ColumnSpec {
+                        quantity: "frame",
+                        dimension: None,
+                        required: false,
+                        header: "frame",
+                        allowed: Frame,
+                        meaning: "frames in time order, each frame's markers on consecutive lines",
+                    },
+                    col("x", Length, "x_mm", Any, LOST),
+                    col("y", Length, "y_mm", Any, LOST),
                 ];
                 &C
             }
@@ -107,16 +216,23 @@ impl Kind {
     pub fn header(self) -> String {
         self.columns().iter().map(|c| c.header).collect::<Vec<_>>().join(",")
     }
+
+    /// The fewest bytes a data line of this kind can take with `width`
+    /// columns: one character a cell, a comma between, a newline.
+    pub fn min_line_bytes(width: usize) -> usize {
+        2 * width.max(1)
+    }
 }
 
 /// A data row: its line in the file and its values in SI, in the order of
-/// [`Kind::columns`] (an absent optional column reads 0).
-#[derive(Clone, Debug, PartialEq)]
+/// [`Kind::columns`] (an absent optional column, and the columns past a
+/// kind's last, read 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Row {
     /// 1-based line number in the file.
     pub line: u64,
     /// Values (SI).
-    pub values: Vec<f64>,
+    pub values: [f64; MAX_COLUMNS],
 }
 
 /// A measurement file, read and converted.
@@ -129,7 +245,8 @@ pub struct Table {
     /// The header's column names as written, in the kind's column order
     /// (an absent optional column is `None`).
     pub headers: Vec<Option<String>>,
-    /// The comment lines before the header, without the `#`.
+    /// The comment lines before the header, without the `#` (at most
+    /// [`COMMENT_LINES`]).
     pub comments: Vec<String>,
     /// The data rows.
     pub rows: Vec<Row>,
@@ -153,7 +270,7 @@ impl Table {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum DataError {
     /// The file could not be read.
-    #[error("{origin}: {message}")]
+    #[error("{}: {message}", Clean(.origin))]
     File {
         /// The file.
         origin: String,
@@ -161,7 +278,7 @@ pub enum DataError {
         message: String,
     },
     /// A problem at a line (and a column).
-    #[error("{origin} line {line}{}: {message}", column.as_ref().map(|c| format!(", column {c}")).unwrap_or_default())]
+    #[error("{} line {line}{}: {message}", Clean(.origin), column.as_ref().map(|c| format!(", column {}", Clean(c))).unwrap_or_default())]
     At {
         /// The file.
         origin: String,
@@ -174,28 +291,38 @@ pub enum DataError {
     },
 }
 
-/// Read and parse a measurement file of `kind`, refusing one over
-/// [`FILE_LIMIT`] before reading it.
+/// The text of a measurement file: a regular file (not a directory,
+/// device, FIFO or socket) of at most [`FILE_LIMIT`] bytes, checked before
+/// and while reading, in UTF-8.
+pub fn read_text(path: &Path) -> Result<String, DataError> {
+    use vine_config::ConfigError;
+    vine_config::files::read_text(path, FILE_LIMIT, "measurement").map_err(|e| {
+        let origin = path.display().to_string();
+        match e {
+            ConfigError::Io { what, error, .. } => DataError::File { origin, message: format!("{what}: {error}") },
+            ConfigError::NotAFile { message, .. } => DataError::File { origin, message },
+            other => DataError::File { origin, message: other.to_string() },
+        }
+    })
+}
+
+/// Read and parse a measurement file of `kind` ([`read_text`], then
+/// [`parse`]).
 pub fn read(path: &Path, kind: Kind) -> Result<Table, DataError> {
-    let origin = path.display().to_string();
-    let file_err = |message: String| DataError::File { origin: origin.clone(), message };
-    let meta = std::fs::metadata(path).map_err(|e| file_err(format!("cannot read: {e}")))?;
-    if meta.is_dir() {
-        return Err(file_err("is a directory, not a CSV file".into()));
+    let text = read_text(path)?;
+    parse(&text, &path.display().to_string(), kind)
+}
+
+/// The most data rows `text` can hold: its lines that are neither blank
+/// nor comments, less the header. Counted without allocating, so that what
+/// a fit needs can be estimated before the rows are made.
+pub fn row_bound(text: &str) -> usize {
+    let mut lines = DataLines::new(strip_bom(text));
+    let mut n = 0usize;
+    while lines.next_data_line().is_some() {
+        n += 1;
     }
-    if meta.len() > FILE_LIMIT {
-        return Err(file_err(format!(
-            "is {} bytes; measurement files are limited to {} MiB",
-            meta.len(),
-            FILE_LIMIT >> 20
-        )));
-    }
-    let bytes = std::fs::read(path).map_err(|e| file_err(format!("cannot read: {e}")))?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        let line = 1 + e.as_bytes()[..e.utf8_error().valid_up_to()].iter().filter(|b| **b == b'\n').count() as u64;
-        DataError::At { origin: origin.clone(), line, column: None, message: "is not UTF-8 text".into() }
-    })?;
-    parse(&text, &origin, kind)
+    n.saturating_sub(1)
 }
 
 /// The unit text of a header suffix: `_per_` is `/`, a leading `per_` is
@@ -208,10 +335,12 @@ fn unit_of(suffix: &str) -> String {
     s.replace("_per_", "/")
 }
 
-/// Where each of the kind's columns is in the file, and its factor to SI.
+/// Where each of the kind's columns is in the file, its factor to SI and
+/// its unit as written.
 struct Layout {
-    /// Per kind column: (file column index, factor), `None` if absent.
-    cols: Vec<Option<(usize, f64)>>,
+    /// Per kind column: (file column index, factor, unit text), `None` if
+    /// absent.
+    cols: Vec<Option<(usize, f64, String)>>,
     width: usize,
 }
 
@@ -219,7 +348,7 @@ struct Layout {
 fn read_header(kind: Kind, header: &csv::StringRecord, origin: &str, line: u64) -> Result<Layout, DataError> {
     let specs = kind.columns();
     let at = |column: Option<String>, message: String| DataError::At { origin: origin.into(), line, column, message };
-    let mut cols: Vec<Option<(usize, f64)>> = vec![None; specs.len()];
+    let mut cols: Vec<Option<(usize, f64, String)>> = vec![None; specs.len()];
     let expected = || {
         format!(
             "a {} file has the columns {} (units may differ: pressure_psi, curvature_per_mm, ...)",
@@ -240,13 +369,13 @@ fn read_header(kind: Kind, header: &csv::StringRecord, origin: &str, line: u64) 
             })
             .max_by_key(|(_, s)| s.quantity.len());
         let Some((k, spec)) = found else {
-            return Err(at(Some(name.into()), format!("unknown column {name:?}; {}", expected())));
+            return Err(at(Some(name.into()), format!("unknown column {}; {}", Quoted(name), expected())));
         };
         if cols[k].is_some() {
             return Err(at(Some(name.into()), format!("a second {} column", spec.quantity)));
         }
-        let factor = match spec.dimension {
-            None => 1.0,
+        let (factor, unit) = match spec.dimension {
+            None => (1.0, String::new()),
             Some(dim) => {
                 let suffix = &name[spec.quantity.len() + 1..];
                 if suffix.is_empty() {
@@ -256,18 +385,20 @@ fn read_header(kind: Kind, header: &csv::StringRecord, origin: &str, line: u64) 
                     ));
                 }
                 let unit = unit_of(suffix);
-                parse_quantity(&format!("1 {unit}"), dim).map_err(|_| {
+                let factor = parse_quantity(&format!("1 {unit}"), dim).map_err(|_| {
                     at(
                         Some(name.into()),
                         format!(
-                            "unknown unit {suffix:?} for {dim}; it takes one of: {} (written with _per_ for /)",
+                            "unknown unit {} for {dim}; it takes one of: {} (written with _per_ for /)",
+                            Quoted(suffix),
                             dim.accepted()
                         ),
                     )
-                })?
+                })?;
+                (factor, unit)
             }
         };
-        cols[k] = Some((i, factor));
+        cols[k] = Some((i, factor, unit));
     }
     for (k, spec) in specs.iter().enumerate() {
         if spec.required && cols[k].is_none() {
@@ -277,51 +408,153 @@ fn read_header(kind: Kind, header: &csv::StringRecord, origin: &str, line: u64) 
     Ok(Layout { cols, width: header.len() })
 }
 
+/// `text` without a UTF-8 byte order mark at its start.
+fn strip_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
+/// A spreadsheet's error value, which starts with `#` but is a cell.
+fn spreadsheet_error(line: &str) -> bool {
+    let first = line.split(',').next().unwrap_or("").trim().trim_matches('"').to_ascii_uppercase();
+    ["#N/A", "#NUM!", "#DIV/0!", "#VALUE!", "#REF!", "#NAME?", "#NULL!"].contains(&first.as_str())
+}
+
+/// The data lines of a text (neither blank nor comments), as a byte
+/// stream for the CSV reader, with the physical line of each: the reader
+/// sees only the data lines, and a record's byte offset maps back to its
+/// line through `starts` (entries for the lines handed out and not yet
+/// passed, so it stays as short as the reader's buffer).
+struct DataLines<'a> {
+    rest: &'a str,
+    /// Physical number of the next line in `rest`.
+    next_line: u64,
+    /// The part of the current data line not yet handed out.
+    pending: &'a [u8],
+    /// Whether the current data line's `\n` is still to be handed out.
+    newline_pending: bool,
+    /// Bytes handed out so far.
+    emitted: u64,
+    /// (offset in the stream, physical line) of the data lines handed out.
+    starts: VecDeque<(u64, u64)>,
+    /// Whether the header (the first data line) has been met.
+    header_seen: bool,
+    /// The comments before the header.
+    comments: Vec<String>,
+}
+
+impl<'a> DataLines<'a> {
+    fn new(text: &'a str) -> Self {
+        DataLines {
+            rest: text,
+            next_line: 1,
+            pending: &[],
+            newline_pending: false,
+            emitted: 0,
+            starts: VecDeque::new(),
+            header_seen: false,
+            comments: Vec::new(),
+        }
+    }
+
+    /// The next data line (without its line end) and its physical number;
+    /// comments before the header are kept on the way. A line ends at
+    /// `\n`, `\r\n` or a lone `\r`.
+    fn next_data_line(&mut self) -> Option<(&'a str, u64)> {
+        while !self.rest.is_empty() {
+            let (line, rest) = match self.rest.find(['\n', '\r']) {
+                Some(i) => {
+                    let skip = if self.rest[i..].starts_with("\r\n") { 2 } else { 1 };
+                    (&self.rest[..i], &self.rest[i + skip..])
+                }
+                None => (self.rest, ""),
+            };
+            self.rest = rest;
+            let number = self.next_line;
+            self.next_line += 1;
+            let t = line.trim();
+            if t.is_empty() {
+                continue;
+            }
+            if let Some(c) = t.strip_prefix('#')
+                && !(self.header_seen && spreadsheet_error(t))
+            {
+                if !self.header_seen && self.comments.len() < COMMENT_LINES {
+                    self.comments.push(c.trim().chars().take(COMMENT_CHARS).collect());
+                }
+                continue;
+            }
+            self.header_seen = true;
+            return Some((line, number));
+        }
+        None
+    }
+
+    /// The physical line of the data byte at stream offset `byte` (at or
+    /// after every offset asked before).
+    fn line_at(&mut self, byte: u64) -> u64 {
+        while self.starts.len() > 1 && self.starts[1].0 <= byte {
+            self.starts.pop_front();
+        }
+        self.starts.front().map_or(0, |s| s.1)
+    }
+}
+
+impl Read for DataLines<'_> {
+    /// The data lines, each ended by one `\n`.
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let mut n = 0;
+        while n < buf.len() {
+            if self.pending.is_empty() {
+                if self.newline_pending {
+                    buf[n] = b'\n';
+                    n += 1;
+                    self.emitted += 1;
+                    self.newline_pending = false;
+                    continue;
+                }
+                let Some((line, number)) = self.next_data_line() else { break };
+                self.starts.push_back((self.emitted, number));
+                self.pending = line.as_bytes();
+                self.newline_pending = true;
+            }
+            let k = self.pending.len().min(buf.len() - n);
+            buf[n..n + k].copy_from_slice(&self.pending[..k]);
+            self.pending = &self.pending[k..];
+            self.emitted += k as u64;
+            n += k;
+        }
+        Ok(n)
+    }
+}
+
 /// Parse measurement-file text of `kind`; `origin` names it in errors.
 pub fn parse(text: &str, origin: &str, kind: Kind) -> Result<Table, DataError> {
-    let mut comments = Vec::new();
-    for l in text.lines() {
-        match l.trim_start().strip_prefix('#') {
-            Some(c) => comments.push(c.trim().to_string()),
-            None if l.trim().is_empty() => continue,
-            None => break,
-        }
-    }
-    // The reader sees only the data lines (comments and blank lines are
-    // dropped here, since its own line count skips blank lines); `lines`
-    // maps its line numbers back to the file's.
-    let mut kept = String::with_capacity(text.len());
-    let mut lines: Vec<u64> = Vec::new();
-    for (i, l) in text.lines().enumerate() {
-        if l.trim().is_empty() || l.trim_start().starts_with('#') {
-            continue;
-        }
-        kept.push_str(l);
-        kept.push('\n');
-        lines.push(i as u64 + 1);
-    }
-    let physical = |p: Option<&csv::Position>| {
-        p.and_then(|p| lines.get(p.line().saturating_sub(1) as usize)).copied().unwrap_or(0)
-    };
-    let mut reader =
-        csv::ReaderBuilder::new().has_headers(false).flexible(true).trim(csv::Trim::All).from_reader(kept.as_bytes());
+    let capacity = row_bound(text);
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(DataLines::new(strip_bom(text)));
     let mut layout: Option<Layout> = None;
-    let mut headers = Vec::new();
-    let mut rows = Vec::new();
+    let mut headers: Vec<Option<String>> = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
     let mut record = csv::StringRecord::new();
+    // The frame of the rows so far and the line it started on.
+    let mut frame: Option<(u32, u64)> = None;
     loop {
         let more = reader.read_record(&mut record).map_err(|e| {
-            let line = physical(e.position());
+            let line = e.position().map_or(0, |p| reader.get_mut().line_at(p.byte()));
             DataError::At { origin: origin.into(), line, column: None, message: format!("not CSV: {e}") }
         })?;
         if !more {
             break;
         }
-        let line = physical(record.position());
+        let line = reader.get_mut().line_at(record.position().map_or(0, |p| p.byte()));
         let Some(lay) = layout.as_ref() else {
             let l = read_header(kind, &record, origin, line)?;
-            headers = l.cols.iter().map(|c| c.map(|(i, _)| record[i].trim().to_string())).collect();
+            headers = l.cols.iter().map(|c| c.as_ref().map(|(i, ..)| record[*i].trim().to_string())).collect();
             layout = Some(l);
+            rows.reserve_exact(capacity);
             continue;
         };
         if record.len() != lay.width {
@@ -332,42 +565,34 @@ pub fn parse(text: &str, origin: &str, kind: Kind) -> Result<Table, DataError> {
                 message: format!("has {} fields but the header has {}", record.len(), lay.width),
             });
         }
-        let mut values = Vec::with_capacity(lay.cols.len());
+        let mut values = [0.0; MAX_COLUMNS];
         for (k, c) in lay.cols.iter().enumerate() {
             let spec = &kind.columns()[k];
-            let Some((i, factor)) = *c else {
-                values.push(0.0);
-                continue;
-            };
-            let cell = record[i].trim();
+            let Some((i, factor, unit)) = c else { continue };
             let at = |message: String| DataError::At {
                 origin: origin.into(),
                 line,
                 column: Some(headers[k].clone().unwrap_or_default()),
                 message,
             };
-            if cell.is_empty() {
-                return Err(at("the cell is empty; a number is required".into()));
-            }
-            let v: f64 = cell.parse().map_err(|_| at(format!("{cell:?} is not a number")))?;
-            if !v.is_finite() {
-                return Err(at(format!("{cell:?} is not finite; a finite number is required")));
-            }
-            let v = match spec.dimension {
-                None => {
-                    if v < 0.0 || v.fract() != 0.0 || v > u32::MAX as f64 {
-                        return Err(at(format!("{cell:?} is not a frame number (a whole number from 0)")));
-                    }
-                    v
+            values[k] = cell(record[*i].trim(), spec, *factor, unit).map_err(at)?;
+        }
+        if kind == Kind::Shape && lay.cols[0].is_some() {
+            let f = values[0] as u32;
+            match frame {
+                Some((prev, _)) if f == prev => {}
+                Some((prev, from)) if f < prev => {
+                    return Err(DataError::At {
+                        origin: origin.into(),
+                        line,
+                        column: headers[0].clone(),
+                        message: format!(
+                            "frame {f} after frame {prev} (from line {from}); frames are numbered in increasing order, each frame's markers on consecutive lines"
+                        ),
+                    });
                 }
-                Some(dim) => plausible(v * factor, dim).map_err(|_| {
-                    at(format!(
-                        "{cell:?} is outside the plausible range of {dim} (magnitude at most {})",
-                        dim.max_magnitude().1
-                    ))
-                })?,
-            };
-            values.push(v);
+                _ => frame = Some((f, line)),
+            }
         }
         rows.push(Row { line, values });
     }
@@ -380,7 +605,56 @@ pub fn parse(text: &str, origin: &str, kind: Kind) -> Result<Table, DataError> {
     if rows.is_empty() {
         return Err(DataError::File { origin: origin.into(), message: "has a header but no data rows".into() });
     }
+    let comments = std::mem::take(&mut reader.get_mut().comments);
     Ok(Table { kind, origin: origin.into(), headers, comments, rows })
+}
+
+/// One cell of a column as SI, or what is wrong with it and what the
+/// column allows.
+fn cell(text: &str, spec: &ColumnSpec, factor: f64, unit: &str) -> Result<f64, String> {
+    let with_unit = |v: f64| if unit.is_empty() { number_text(v) } else { format!("{} {unit}", number_text(v)) };
+    let allowed = || match (spec.allowed, spec.dimension) {
+        (Allowed::Frame, _) => format!("a whole number from 0 to {} ({})", u32::MAX, spec.meaning),
+        (Allowed::NonNegative, _) => format!("{} or more ({})", with_unit(0.0), spec.meaning),
+        (Allowed::AtMost(max), _) => {
+            format!("{} to {} ({})", with_unit(-max / factor), with_unit(max / factor), spec.meaning)
+        }
+        (Allowed::Any, Some(dim)) => {
+            format!("a finite number of either sign, magnitude at most {} ({})", dim.max_magnitude().1, spec.meaning)
+        }
+        (Allowed::Any, None) => format!("a finite number ({})", spec.meaning),
+    };
+    if text.is_empty() {
+        return Err(format!("the cell is empty; allowed: {}", allowed()));
+    }
+    let Ok(v) = text.parse::<f64>() else {
+        return Err(format!("{} is not a number; allowed: {}", Quoted(text), allowed()));
+    };
+    if !v.is_finite() {
+        return Err(format!("{} is not finite; allowed: {}", Quoted(text), allowed()));
+    }
+    let Some(dim) = spec.dimension else {
+        // A frame number.
+        if v < 0.0 || v.fract() != 0.0 || v > u32::MAX as f64 {
+            return Err(format!("{} is not a frame number; allowed: {}", Quoted(text), allowed()));
+        }
+        return Ok(v);
+    };
+    let si = plausible(v * factor, dim).map_err(|_| {
+        format!(
+            "{} is outside the plausible range of {dim} (magnitude at most {}); allowed: {}",
+            Quoted(text),
+            dim.max_magnitude().1,
+            allowed()
+        )
+    })?;
+    match spec.allowed {
+        Allowed::NonNegative if si < 0.0 => Err(format!("{} is below zero; allowed: {}", Quoted(text), allowed())),
+        Allowed::AtMost(max) if si.abs() > max * (1.0 + 1e-12) => {
+            Err(format!("{} is not allowed; allowed: {}", Quoted(text), allowed()))
+        }
+        _ => Ok(si),
+    }
 }
 
 /// Write a table of `kind` in vine's own units (the kind's header), with
@@ -438,10 +712,39 @@ mod tests {
         )
         .unwrap();
         assert!(t.synthetic());
+        assert_eq!(t.comments, ["synthetic: test", "more"]);
         assert_eq!(t.rows.len(), 2);
-        assert_eq!(t.rows[0].values, vec![28_000.0, 10f64.to_radians(), 5.0]);
+        assert_eq!(t.rows[0].values, [28_000.0, 10f64.to_radians(), 5.0]);
         assert_eq!(t.rows[0].line, 5);
         assert_eq!(t.rows[1].line, 7);
+    }
+
+    /// Line numbers are the file's, past blank lines, comments, CRLF line
+    /// ends and a quoted cell that spans two lines, and far past the CSV
+    /// reader's buffer.
+    #[test]
+    fn line_numbers_are_the_files() {
+        let mut text = String::from("# c\n\npressure_kPa,rate_mm_per_s\r\n");
+        let mut want = Vec::new();
+        for i in 0..3000 {
+            want.push(text.matches(['\n', '\r']).count() as u64 - text.matches("\r\n").count() as u64 + 1);
+            text.push_str(&match i % 4 {
+                0 => format!("{i},1\r\n"),
+                1 => format!("  {i} , 2\n"),
+                2 => format!("\"{i}\",3\n\n# note\n"),
+                _ if i % 8 == 3 => format!("{i},4\r   \r"),
+                _ => format!("{i},4\n   \n"),
+            });
+        }
+        let t = parse(&text, "g.csv", Kind::Growth).unwrap();
+        let got: Vec<u64> = t.rows.iter().map(|r| r.line).collect();
+        assert_eq!(got, want);
+        assert_eq!(row_bound(&text), 3000);
+        // A quoted cell over two lines is one row, at its first line.
+        let t = parse("pressure_kPa,rate_mm_per_s\n1,\"2\n\"\n3,4\n", "g.csv", Kind::Growth).unwrap();
+        assert_eq!(t.rows.iter().map(|r| r.line).collect::<Vec<_>>(), [2, 4]);
+        let e = err("pressure_kPa,rate_mm_per_s\n1,2\n1,\"x\ny\"\n3,4\n", Kind::Growth);
+        assert!(e.contains("line 3, column rate_mm_per_s") && e.contains("is not a number"), "{e}");
     }
 
     fn err(text: &str, kind: Kind) -> String {
@@ -476,6 +779,92 @@ mod tests {
         assert!(e.contains("column frame") && e.contains("whole number"), "{e}");
         let e = err("pressure_kPa,rate_mm_per_s\n1e300,2\n", Kind::Growth);
         assert!(e.contains("plausible"), "{e}");
+    }
+
+    /// A byte order mark before a leading comment (as spreadsheets write)
+    /// is skipped; one before the header too.
+    #[test]
+    fn a_byte_order_mark_is_skipped() {
+        for text in
+            ["\u{feff}# synthetic\npressure_kPa,rate_mm_per_s\n40,10\n", "\u{feff}pressure_kPa,rate_mm_per_s\n40,10\n"]
+        {
+            let t = parse(text, "g.csv", Kind::Growth).unwrap();
+            assert_eq!(t.rows.len(), 1);
+            assert_eq!(t.rows[0].line, if text.contains('#') { 3 } else { 2 });
+            assert_eq!(t.headers[0].as_deref(), Some("pressure_kPa"));
+        }
+        assert!(
+            parse("\u{feff}# synthetic\npressure_kPa,rate_mm_per_s\n40,10\n", "g", Kind::Growth).unwrap().synthetic()
+        );
+    }
+
+    /// Every column's rule, at its edges, with the line, the column, the
+    /// cell as written and what is allowed.
+    #[test]
+    fn each_column_allows_what_its_quantity_can_be() {
+        let w = "pressure_kPa,angle_deg,tension_N\n";
+        let e = err(&format!("{w}14,5,3\n-14,5,3\n"), Kind::Wrinkle);
+        assert!(e.contains("line 3, column pressure_kPa: \"-14\" is below zero; allowed: 0 kPa or more"), "{e}");
+        assert!(e.contains("gauge pressure"), "{e}");
+        let e = err(&format!("{w}14,5,-0.5\n"), Kind::Wrinkle);
+        assert!(e.contains("column tension_N: \"-0.5\" is below zero; allowed: 0 N or more"), "{e}");
+        let e = err(&format!("{w}14,361,3\n"), Kind::Wrinkle);
+        assert!(e.contains("column angle_deg: \"361\" is not allowed; allowed: -360 deg to 360 deg"), "{e}");
+        let e = err("pressure_kPa,angle_rad,tension_N\n14,-7,3\n", Kind::Wrinkle);
+        assert!(e.contains("allowed: -6.283185307 rad to 6.283185307 rad"), "{e}");
+        // The edges are allowed, and -0.
+        let t = parse(&format!("{w}0,360,0\n-0,-360,-0\n"), "w", Kind::Wrinkle).unwrap();
+        assert_eq!(t.rows.len(), 2);
+        let f = "pressure_kPa,curvature_per_m,force_per_length_N_per_cm\n";
+        let e = err(&format!("{f}-1,0,2\n"), Kind::Friction);
+        assert!(e.contains("column pressure_kPa") && e.contains("below zero"), "{e}");
+        let e = err(&format!("{f}1,0,-2\n"), Kind::Friction);
+        assert!(e.contains("column force_per_length_N_per_cm: \"-2\" is below zero; allowed: 0 N/cm or more"), "{e}");
+        assert_eq!(parse(&format!("{f}1,-5,2\n"), "f", Kind::Friction).unwrap().rows[0].values[1], -5.0);
+        let e = err("pressure_psi,rate_mm_per_s\n-2,1\n", Kind::Growth);
+        assert!(e.contains("allowed: 0 psi or more"), "{e}");
+        assert_eq!(
+            parse("pressure_kPa,rate_mm_per_s\n20,-1.5\n", "g", Kind::Growth).unwrap().rows[0].values[1],
+            -1.5e-3
+        );
+        // Shape: NaN-like text, a lost marker's spreadsheet error value,
+        // frames out of order or met again.
+        for bad in ["nan", "NaN", "-inf", "Infinity", "1e999", "NA", "N/A", "null", "-", "#N/A"] {
+            let e = err(&format!("frame,x_mm,y_mm\n0,1,2\n0,{bad},3\n"), Kind::Shape);
+            assert!(e.contains("line 3, column x_mm") && e.contains("drop its row"), "{bad}: {e}");
+        }
+        let e = err("x_mm,y_mm\n1,2\n#N/A,#N/A\n", Kind::Shape);
+        assert!(e.contains("line 3, column x_mm: \"#N/A\" is not a number"), "{e}");
+        let e = err("frame,x_mm,y_mm\n3,1,2\n3,1,3\n4,1,2\n3,1,4\n", Kind::Shape);
+        assert!(e.contains("line 5, column frame: frame 3 after frame 4 (from line 4)"), "{e}");
+        let e = err("frame,x_mm,y_mm\n-1,1,2\n", Kind::Shape);
+        assert!(e.contains("not a frame number; allowed: a whole number from 0 to 4294967295"), "{e}");
+        let e = err("frame,x_mm,y_mm\n1e10,1,2\n", Kind::Shape);
+        assert!(e.contains("not a frame number"), "{e}");
+        let t = parse("frame,x_mm,y_mm\n0,1,2\n0,-1,3\n7,1,2\n4294967295,1,1\n", "s", Kind::Shape).unwrap();
+        assert_eq!(t.rows.len(), 4);
+    }
+
+    /// User text in messages is escaped and cut short.
+    #[test]
+    fn messages_escape_and_cut_user_text() {
+        let long = "9".repeat(400);
+        let e = err(&format!("pressure_kPa,rate_mm_per_s\n1,{long}x\n"), Kind::Growth);
+        assert!(e.len() < 400, "{e}");
+        let e = err("pressure_kPa,rate_mm_per_s\n1,\"\u{1b}[31m\"\n", Kind::Growth);
+        assert!(!e.contains('\u{1b}') && e.contains("\\u{1b}"), "{e}");
+        let e = parse("p\u{7},rate_mm_per_s\n", "a\u{1b}b.csv", Kind::Growth).unwrap_err().to_string();
+        assert!(!e.contains('\u{1b}') && !e.contains('\u{7}'), "{e}");
+    }
+
+    #[test]
+    fn only_the_first_comments_are_kept() {
+        let mut text: String = (0..1000).map(|i| format!("# {i} {}\n", "x".repeat(2000))).collect();
+        text.push_str("pressure_kPa,rate_mm_per_s\n1,2\n");
+        let t = parse(&text, "g", Kind::Growth).unwrap();
+        assert_eq!(t.comments.len(), COMMENT_LINES);
+        assert!(t.comments.iter().all(|c| c.chars().count() == COMMENT_CHARS));
+        assert_eq!(t.rows[0].line, 1002);
     }
 
     #[test]
