@@ -27,8 +27,9 @@
 use nalgebra::DMatrix;
 use serde::Serialize;
 
-use crate::stats::{Estimate, Fit, Model, distinct, linear, nonlinear};
+use crate::stats::{Estimate, Fit, Model, distinct, linear_rows, nonlinear};
 use crate::{FitError, data};
+use vine_model::units::number_text;
 
 /// One measurement (SI): locking pressure (Pa), guide curvature (1/m),
 /// slip force per body length (N/m).
@@ -151,7 +152,7 @@ impl FrictionFit {
 
 struct Joint<'a> {
     pts: &'a [Point],
-    y: Vec<f64>,
+    y: &'a [f64],
     form: Form,
     d: f64,
 }
@@ -163,7 +164,7 @@ impl Model for Joint<'_> {
         vec!["locking.friction_mu", "locking.friction_c", "locking.curvature_beta"]
     }
     fn observed(&self) -> &[f64] {
-        &self.y
+        self.y
     }
     fn predict(&self, p: &[f64]) -> Vec<f64> {
         let (mu, c, beta) = (p[0], p[1] * 1e3, p[2] * 1e-2);
@@ -191,7 +192,7 @@ impl Model for Joint<'_> {
 /// `body_diameter` is the locking body's diameter d_l (m).
 pub fn fit(points: &[Point], body_diameter: f64) -> Result<FrictionFit, FitError> {
     let area = core::f64::consts::PI * body_diameter;
-    let straight: Vec<(usize, &Point)> = points.iter().enumerate().filter(|(_, p)| p.curvature == 0.0).collect();
+    let straight: Vec<usize> = (0..points.len()).filter(|&i| points[i].curvature == 0.0).collect();
     let mut warnings = Vec::new();
     let curvatures = distinct(points.iter().map(|p| p.curvature.abs()));
     if straight.is_empty() {
@@ -200,23 +201,26 @@ pub fn fit(points: &[Point], body_diameter: f64) -> Result<FrictionFit, FitError
             why: "no row is on a straight guide (curvature 0); mu and C are fitted there".into(),
         });
     }
-    let sp = distinct(straight.iter().map(|(_, p)| p.pressure));
+    let sp = distinct(straight.iter().map(|&i| points[i].pressure));
     if sp.len() < 2 {
         return Err(FitError::NotIdentifiable {
             names: "locking.friction_mu and locking.friction_c".into(),
             why: format!(
-                "every straight-guide row is at one locking pressure ({:.1} kPa); two or more are needed",
-                sp[0] / 1e3
+                "every straight-guide row is at one locking pressure ({} kPa); two or more are needed",
+                number_text(sp[0] / 1e3)
             ),
         });
     }
-    let x = DMatrix::from_fn(straight.len(), 2, |i, c| if c == 0 { straight[i].1.pressure } else { 1.0 });
-    let y: Vec<f64> = straight.iter().map(|(_, p)| p.force_per_length / area).collect();
-    let f = linear(&x, &y, &["locking.friction_mu", "locking.friction_c"])?;
-    // Back to N/m for residuals and R^2.
-    let straight_fit = Fit { residuals: f.residuals.iter().map(|r| r * area).collect(), ..f.clone() };
-    let mu = f.estimate(0);
-    let c = f.estimate(1);
+    let mut straight_fit = linear_rows(straight.len(), 2, &["locking.friction_mu", "locking.friction_c"], |i, x| {
+        let p = &points[straight[i]];
+        x[0] = p.pressure;
+        x[1] = 1.0;
+        p.force_per_length / area
+    })?;
+    let mu = straight_fit.estimate(0);
+    let c = straight_fit.estimate(1);
+    // Back to N/m for residuals.
+    straight_fit.residuals.iter_mut().for_each(|r| *r *= area);
     if sp.len() == 2 {
         warnings.push("only two straight-guide pressures: the straight-line model cannot be checked".into());
     }
@@ -240,21 +244,16 @@ pub fn fit(points: &[Point], body_diameter: f64) -> Result<FrictionFit, FitError
             }
             let beta0 =
                 if den > 0.0 { (num / den).clamp(0.0, 0.9 / curvatures.last().copied().unwrap_or(1.0)) } else { 0.0 };
-            let model = Joint { pts: points, y: y.clone(), form, d: body_diameter };
+            let model = Joint { pts: points, y: &y, form, d: body_diameter };
             match nonlinear(&model, &[mu.value, c.value / 1e3, beta0 * 1e2]) {
-                Ok(jf) => {
+                Ok(mut fit) => {
                     let n = points.len() as f64;
-                    let ssr: f64 = jf.residuals.iter().map(|r| r * r).sum();
+                    let ssr: f64 = fit.residuals.iter().map(|r| r * r).sum();
                     let aic = n * (ssr.max(f64::MIN_POSITIVE) / n).ln() + 2.0 * 3.0;
-                    let fit = Fit { residuals: jf.residuals.iter().map(|r| r * 100.0).collect(), ..jf.clone() };
-                    curvature.push(CurvatureFit {
-                        form,
-                        mu: jf.estimate(0),
-                        c: jf.estimate(1).scaled(1e3),
-                        beta: jf.estimate(2).scaled(1e-2),
-                        fit,
-                        aic,
-                    });
+                    let (mu, c, beta) = (fit.estimate(0), fit.estimate(1).scaled(1e3), fit.estimate(2).scaled(1e-2));
+                    // Back to N/m.
+                    fit.residuals.iter_mut().for_each(|r| *r *= 100.0);
+                    curvature.push(CurvatureFit { form, beta, mu, c, fit, aic });
                 }
                 Err(e) => warnings.push(format!("the {} form could not be fitted: {e}", form.name())),
             }
@@ -271,7 +270,7 @@ pub fn fit(points: &[Point], body_diameter: f64) -> Result<FrictionFit, FitError
         mu,
         c,
         straight: straight_fit,
-        straight_rows: straight.iter().map(|(i, _)| *i).collect(),
+        straight_rows: straight,
         curvature,
         preferred,
         body_diameter,

@@ -13,8 +13,9 @@
 
 use nalgebra::DMatrix;
 
-use crate::stats::{Estimate, Fit, Model, distinct, linear, nonlinear};
+use crate::stats::{Estimate, Fit, Model, distinct, linear_rows, nonlinear};
 use crate::{FitError, data};
+use vine_model::units::number_text;
 
 /// One measurement (SI): body pressure (Pa), growth rate (m/s).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -85,8 +86,8 @@ pub fn fit(points: &[Point]) -> Result<GrowthFit, FitError> {
         return Err(FitError::NotIdentifiable {
             names: "growth.threshold_pressure and growth.rate".into(),
             why: format!(
-                "every row is at one pressure ({:.1} kPa); the law needs two or more pressures above the threshold",
-                pressures.first().copied().unwrap_or(0.0) / 1e3
+                "every row is at one pressure ({} kPa); the law needs two or more pressures above the threshold",
+                number_text(pressures.first().copied().unwrap_or(0.0) / 1e3)
             ),
         });
     }
@@ -94,11 +95,15 @@ pub fn fit(points: &[Point]) -> Result<GrowthFit, FitError> {
     let mut rates: Vec<f64> = points.iter().map(|p| p.rate).collect();
     rates.sort_by(f64::total_cmp);
     let median = rates[rates.len() / 2];
+    drop(rates);
     let upper: Vec<&Point> = points.iter().filter(|p| p.rate >= median && p.rate > 0.0).collect();
     let (g0, pg0) = if distinct(upper.iter().map(|p| p.pressure)).len() >= 2 && upper.len() >= 3 {
-        let x = DMatrix::from_fn(upper.len(), 2, |i, c| if c == 0 { upper[i].pressure / 1e3 } else { 1.0 });
-        let y: Vec<f64> = upper.iter().map(|p| p.rate * 1e3).collect();
-        match linear(&x, &y, &["slope", "intercept"]) {
+        let line = linear_rows(upper.len(), 2, &["slope", "intercept"], |i, x| {
+            x[0] = upper[i].pressure / 1e3;
+            x[1] = 1.0;
+            upper[i].rate * 1e3
+        });
+        match line {
             Ok(f) if f.coef[0] > 0.0 => (f.coef[0], -f.coef[1] / f.coef[0]),
             _ => (1.0, pressures[0] / 1e3),
         }
@@ -117,7 +122,10 @@ pub fn fit(points: &[Point]) -> Result<GrowthFit, FitError> {
     if above < 2 {
         return Err(FitError::NotIdentifiable {
             names: "growth.rate (G)".into(),
-            why: format!("only {above} row is above the fitted threshold; the slope needs two or more"),
+            why: format!(
+                "only {above} row{} above the fitted threshold; the slope needs two or more",
+                if above == 1 { " is" } else { "s are" }
+            ),
         });
     }
     let mut warnings = Vec::new();
@@ -126,8 +134,22 @@ pub fn fit(points: &[Point]) -> Result<GrowthFit, FitError> {
             "no row is below the fitted threshold: P_g is extrapolated from the line above it, and its interval assumes the law holds down to it".into(),
         );
     }
-    let fit = Fit { residuals: f.residuals.iter().map(|r| r * 1e-3).collect(), ..f.clone() };
-    Ok(GrowthFit { gain: f.estimate(0).scaled(1e-6), threshold: f.estimate(1).scaled(1e3), fit, warnings })
+    // Rates far below zero are not the scatter of a stalled body.
+    let sd = f.sigma2.sqrt() * 1e-3;
+    let low: Vec<&Point> = points.iter().filter(|p| p.rate < -4.0 * sd).collect();
+    if let Some(lowest) = low.iter().min_by(|a, b| a.rate.total_cmp(&b.rate)) {
+        warnings.push(format!(
+            "{} rate{} more than 4 residual standard deviations below zero (the lowest {} mm/s at {} kPa): the growth law has no retraction (was the tail wound back?)",
+            low.len(),
+            if low.len() == 1 { " lies" } else { "s lie" },
+            number_text(lowest.rate * 1e3),
+            number_text(lowest.pressure / 1e3)
+        ));
+    }
+    let (gain, threshold) = (f.estimate(0).scaled(1e-6), f.estimate(1).scaled(1e3));
+    let mut fit = f;
+    fit.residuals.iter_mut().for_each(|r| *r *= 1e-3);
+    Ok(GrowthFit { gain, threshold, fit, warnings })
 }
 
 #[cfg(test)]
@@ -153,6 +175,6 @@ mod tests {
     fn one_pressure_is_refused() {
         let pts = [Point { pressure: 40e3, rate: 0.01 }, Point { pressure: 40e3, rate: 0.011 }];
         let e = fit(&pts).unwrap_err().to_string();
-        assert!(e.contains("one pressure") && e.contains("40.0 kPa"), "{e}");
+        assert!(e.contains("one pressure") && e.contains("(40 kPa)"), "{e}");
     }
 }

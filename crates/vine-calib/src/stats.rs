@@ -127,21 +127,91 @@ fn r_squared(y: &[f64], residuals: &[f64]) -> f64 {
     }
 }
 
+/// The R factor of the QR decomposition of a tall matrix given a row at a
+/// time (Householder on blocks of [`QR_BLOCK`] rows stacked under the R so
+/// far), with the sums of squares of its columns. R^T R is the matrix's
+/// J^T J and R has its singular values, so the checks and the covariance
+/// below need R only: a fit holds no n x p matrix of its own.
+pub struct RowQr {
+    width: usize,
+    /// The first `width` rows hold R; the rows below, the block being filled.
+    block: DMatrix<f64>,
+    filled: usize,
+    rows: usize,
+    sumsq: Vec<f64>,
+}
+
+/// Rows a [`RowQr`] takes between two factorisations.
+pub const QR_BLOCK: usize = 256;
+
+impl RowQr {
+    /// An empty factorisation of a matrix `width` columns wide.
+    pub fn new(width: usize) -> Self {
+        RowQr { width, block: DMatrix::zeros(width + QR_BLOCK, width), filled: 0, rows: 0, sumsq: vec![0.0; width] }
+    }
+
+    /// Add a row (`width` values).
+    pub fn push(&mut self, row: &[f64]) {
+        debug_assert_eq!(row.len(), self.width);
+        let at = self.width + self.filled;
+        for (c, v) in row.iter().enumerate() {
+            self.block[(at, c)] = *v;
+            self.sumsq[c] += v * v;
+        }
+        self.filled += 1;
+        self.rows += 1;
+        if self.filled == QR_BLOCK {
+            self.reduce();
+        }
+    }
+
+    /// Fold the filled rows into R.
+    fn reduce(&mut self) {
+        if self.filled == 0 {
+            return;
+        }
+        let w = self.width;
+        let rows = w + self.filled;
+        let r = self.block.rows(0, rows).clone_owned().qr().r();
+        self.block.fill(0.0);
+        self.block.view_mut((0, 0), (w, w)).copy_from(&r);
+        self.filled = 0;
+    }
+
+    /// Rows added.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// The Euclidean norm of every column.
+    pub fn column_norms(&self) -> Vec<f64> {
+        self.sumsq.iter().map(|s| s.sqrt()).collect()
+    }
+
+    /// R (`width` x `width`, upper triangular).
+    pub fn r(mut self) -> DMatrix<f64> {
+        self.reduce();
+        let w = self.width;
+        self.block.view((0, 0), (w, w)).clone_owned()
+    }
+}
+
 /// Checks shared by both fits: enough points, and columns that can be told
-/// apart. Returns (J^T J)^-1 computed from the SVD of the column-scaled J.
-fn inverse_normal(j: &DMatrix<f64>, names: &[&str]) -> Result<DMatrix<f64>, FitError> {
-    let (n, p) = j.shape();
+/// apart. Returns (J^T J)^-1 from the SVD of the column-scaled R of J
+/// (n rows, column norms `scale`), which has the singular values of the
+/// column-scaled J.
+fn inverse_normal(r: &DMatrix<f64>, scale: &[f64], n: usize, names: &[&str]) -> Result<DMatrix<f64>, FitError> {
+    let p = r.ncols();
     if n <= p {
         return Err(FitError::TooFewPoints { points: n, parameters: p, names: names.join(", ") });
     }
-    let scale: Vec<f64> = (0..p).map(|c| j.column(c).norm()).collect();
     if let Some(c) = scale.iter().position(|s| !s.is_finite() || *s <= 0.0) {
         return Err(FitError::NotIdentifiable {
             names: names[c].to_string(),
             why: "the data do not depend on it (its column is zero)".into(),
         });
     }
-    let mut scaled = j.clone();
+    let mut scaled = r.clone();
     for (c, s) in scale.iter().enumerate() {
         scaled.column_mut(c).scale_mut(1.0 / s);
     }
@@ -163,15 +233,30 @@ fn inverse_normal(j: &DMatrix<f64>, names: &[&str]) -> Result<DMatrix<f64>, FitE
             ),
         });
     }
-    // (J^T J)^-1 with J = U S V^T D (D the column scales): D^-1 V S^-2 V^T D^-1.
+    // (J^T J)^-1 with J D^-1 = Q U S V^T (D the column scales):
+    // D^-1 V S^-2 V^T D^-1.
     let s_inv2 = DMatrix::from_diagonal(&svd.singular_values.map(|s| 1.0 / (s * s)));
     let d_inv = DMatrix::from_diagonal(&DVector::from_iterator(p, scale.iter().map(|s| 1.0 / s)));
     let inv = &d_inv * (v_t.transpose() * s_inv2 * v_t) * &d_inv;
     Ok(inv)
 }
 
-fn finish(coef: Vec<f64>, j: &DMatrix<f64>, inv: DMatrix<f64>, y: &[f64], residuals: Vec<f64>) -> Fit {
+/// (J^T J)^-1 of an n x p matrix through [`RowQr`].
+fn inverse_normal_of(j: &DMatrix<f64>, names: &[&str]) -> Result<DMatrix<f64>, FitError> {
     let (n, p) = j.shape();
+    let mut qr = RowQr::new(p);
+    let mut row = vec![0.0; p];
+    for i in 0..n {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = j[(i, c)];
+        }
+        qr.push(&row);
+    }
+    let scale = qr.column_norms();
+    inverse_normal(&qr.r(), &scale, n, names)
+}
+
+fn finish(coef: Vec<f64>, n: usize, p: usize, inv: DMatrix<f64>, y: &[f64], residuals: Vec<f64>) -> Fit {
     let dof = n - p;
     let ssr: f64 = residuals.iter().map(|r| r * r).sum();
     let sigma2 = ssr / dof as f64;
@@ -181,13 +266,67 @@ fn finish(coef: Vec<f64>, j: &DMatrix<f64>, inv: DMatrix<f64>, y: &[f64], residu
 /// Ordinary least squares y ~ X b. `names` label the columns in errors.
 pub fn linear(x: &DMatrix<f64>, y: &[f64], names: &[&str]) -> Result<Fit, FitError> {
     assert_eq!(x.nrows(), y.len(), "one observation per design row");
-    assert_eq!(x.ncols(), names.len(), "one name per column");
-    let inv = inverse_normal(x, names)?;
-    let yv = DVector::from_column_slice(y);
-    let b = &inv * (x.transpose() * &yv);
-    let fitted = x * &b;
-    let residuals: Vec<f64> = (0..y.len()).map(|i| y[i] - fitted[i]).collect();
-    Ok(finish(b.iter().copied().collect(), x, inv, y, residuals))
+    linear_rows(x.nrows(), x.ncols(), names, |i, row| {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = x[(i, c)];
+        }
+        y[i]
+    })
+}
+
+/// Ordinary least squares of `n` observations on `p` columns, the design
+/// given by rows: `row(i, x)` fills row i of the design into `x` and
+/// returns observation i. The rows are asked for twice (the
+/// factorisation, then the residuals); nothing of size n is held but the
+/// residuals.
+pub fn linear_rows(
+    n: usize,
+    p: usize,
+    names: &[&str],
+    row: impl Fn(usize, &mut [f64]) -> f64,
+) -> Result<Fit, FitError> {
+    assert_eq!(p, names.len(), "one name per column");
+    if n <= p {
+        return Err(FitError::TooFewPoints { points: n, parameters: p, names: names.join(", ") });
+    }
+    // [X | y], so R's last column holds Q^T y.
+    let mut qr = RowQr::new(p + 1);
+    let mut x = vec![0.0; p + 1];
+    let mut y_sum = 0.0;
+    for i in 0..n {
+        let y = row(i, &mut x[..p]);
+        x[p] = y;
+        y_sum += y;
+        qr.push(&x);
+    }
+    let scale = qr.column_norms();
+    let r_aug = qr.r();
+    let r = r_aug.view((0, 0), (p, p)).clone_owned();
+    let inv = inverse_normal(&r, &scale[..p], n, names)?;
+    // X^T y = R^T (Q^T y).
+    let qty = r_aug.view((0, p), (p, 1)).clone_owned();
+    let b = &inv * (r.transpose() * qty);
+    let coef: Vec<f64> = b.iter().copied().collect();
+    let mean = y_sum / n as f64;
+    let mut residuals = Vec::with_capacity(n);
+    let mut sst = 0.0;
+    for i in 0..n {
+        let y = row(i, &mut x[..p]);
+        let fitted: f64 = x[..p].iter().zip(&coef).map(|(a, b)| a * b).sum();
+        residuals.push(y - fitted);
+        sst += (y - mean) * (y - mean);
+    }
+    let dof = n - p;
+    let ssr: f64 = residuals.iter().map(|r| r * r).sum();
+    let sigma2 = ssr / dof as f64;
+    let r_squared = if sst > 0.0 {
+        1.0 - ssr / sst
+    } else if ssr == 0.0 {
+        1.0
+    } else {
+        0.0
+    };
+    Ok(Fit { coef, cov: inv * sigma2, sigma2, dof, residuals, r_squared })
 }
 
 /// A nonlinear least-squares model: residuals observed - model(p) and
@@ -234,9 +373,64 @@ impl<M: Model> levenberg_marquardt::LeastSquaresProblem<f64, Dyn, Dyn> for Probl
     }
 }
 
+/// When Levenberg-Marquardt stops (MINPACK's tests): the relative step
+/// `xtol`, the relative reduction of the sum of squares `ftol`, the cosine
+/// between the residuals and the Jacobian's columns `gtol`, and at most
+/// `patience * (p + 1)` evaluations of the residuals.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stop {
+    /// Relative step.
+    pub xtol: f64,
+    /// Relative reduction of the sum of squares.
+    pub ftol: f64,
+    /// Orthogonality of the residuals to the Jacobian.
+    pub gtol: f64,
+    /// Evaluations allowed per parameter (plus one).
+    pub patience: usize,
+}
+
+impl Stop {
+    /// The model fits' tests: tight (a fit ends at the solution to rounding).
+    pub const TIGHT: Stop = Stop { xtol: 1e-12, ftol: 1e-14, gtol: 1e-14, patience: 100 };
+}
+
 /// Fit `model` from the start `p0` by Levenberg-Marquardt, then the
 /// covariance from the Jacobian at the solution.
 pub fn nonlinear<M: Model>(model: &M, p0: &[f64]) -> Result<Fit, FitError> {
+    nonlinear_with(model, p0, Stop::TIGHT)
+}
+
+/// [`nonlinear`] with the stopping tests `stop`: a run that ends on
+/// `stop.patience` is a [`FitError::NoConvergence`].
+pub fn nonlinear_with<M: Model>(model: &M, p0: &[f64], stop: Stop) -> Result<Fit, FitError> {
+    let s = solve(model, p0, stop)?;
+    if !s.converged {
+        return Err(FitError::NoConvergence { names: model.names().join(", "), why: s.why });
+    }
+    fit_at(model, s.p)
+}
+
+/// Where a Levenberg-Marquardt run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    /// The best parameters it reached.
+    pub p: Vec<f64>,
+    /// Their sum of squared residuals.
+    pub ssr: f64,
+    /// Whether it met a convergence test (else it ran out of evaluations).
+    pub converged: bool,
+    /// Residual evaluations spent.
+    pub evaluations: usize,
+    /// The solver's reason for stopping.
+    pub why: String,
+}
+
+/// Minimise `model`'s sum of squares from `p0` by Levenberg-Marquardt
+/// under `stop`. A run that ends on its evaluations is a [`Solution`] that
+/// has not converged (its parameters the best reached); a numerical failure
+/// (residuals or Jacobian not finite) is a [`FitError::NoConvergence`].
+pub fn solve<M: Model>(model: &M, p0: &[f64], stop: Stop) -> Result<Solution, FitError> {
+    use levenberg_marquardt::TerminationReason;
     let names = model.names();
     let n = model.observed().len();
     if n <= p0.len() {
@@ -244,20 +438,35 @@ pub fn nonlinear<M: Model>(model: &M, p0: &[f64]) -> Result<Fit, FitError> {
     }
     let problem = Problem { model, p: DVector::from_column_slice(p0) };
     let (solved, report) = levenberg_marquardt::LevenbergMarquardt::new()
-        .with_xtol(1e-12)
-        .with_ftol(1e-14)
-        .with_gtol(1e-14)
+        .with_xtol(stop.xtol)
+        .with_ftol(stop.ftol)
+        .with_gtol(stop.gtol)
+        .with_patience(stop.patience)
         .minimize(problem);
-    if !report.termination.was_successful() {
-        return Err(FitError::NoConvergence { names: names.join(", "), why: format!("{:?}", report.termination) });
+    let converged = report.termination.was_successful();
+    let why = format!("{:?}", report.termination);
+    if !converged && report.termination != TerminationReason::LostPatience {
+        return Err(FitError::NoConvergence { names: names.join(", "), why });
     }
-    let p: Vec<f64> = solved.p.iter().copied().collect();
-    let j = model.jacobian(&p);
-    let inv = inverse_normal(&j, &names)?;
-    let pred = model.predict(&p);
+    Ok(Solution {
+        p: solved.p.iter().copied().collect(),
+        ssr: 2.0 * report.objective_function,
+        converged,
+        evaluations: report.number_of_evaluations,
+        why,
+    })
+}
+
+/// The fit at parameters `p` (a solution): residuals and the covariance
+/// sigma^2 (J^T J)^-1 from the Jacobian there.
+pub fn fit_at<M: Model>(model: &M, p: Vec<f64>) -> Result<Fit, FitError> {
+    let names = model.names();
+    let n = model.observed().len();
+    let inv = inverse_normal_of(&model.jacobian(&p), &names)?;
     let y = model.observed();
-    let residuals: Vec<f64> = y.iter().zip(&pred).map(|(y, m)| y - m).collect();
-    Ok(finish(p, &j, inv, y, residuals))
+    let residuals: Vec<f64> = y.iter().zip(model.predict(&p)).map(|(y, m)| y - m).collect();
+    let k = p.len();
+    Ok(finish(p, n, k, inv, y, residuals))
 }
 
 #[cfg(test)]
@@ -289,6 +498,56 @@ mod tests {
         // se(intercept)^2 = sigma^2 (1/n + xbar^2 / Sxx).
         assert!((f.estimate(0).stderr - (0.016f64 * (0.25 + 2.25 / 5.0)).sqrt()).abs() < 1e-12);
         assert_eq!(f.dof, 2);
+    }
+
+    /// The row-by-row factorisation against the whole design at once
+    /// (SVD of the column-scaled n x p matrix, as the fits did before they
+    /// streamed rows): the same coefficients, covariance, residuals and
+    /// R^2 to rounding, over several blocks of rows and badly scaled
+    /// columns; and the same refusal of collinear columns.
+    #[test]
+    fn rows_by_blocks_agree_with_the_whole_design() {
+        let mut rng = crate::synth::Noise::new(3);
+        for (n, p) in [(3, 2), (257, 3), (1000, 3), (5 * QR_BLOCK + 7, 4)] {
+            let x = DMatrix::from_fn(n, p, |i, c| match c {
+                0 => 1.0,
+                1 => 1e4 * (i as f64).sin(),
+                2 => 1e-3 * rng.gauss(),
+                _ => (i % 7) as f64,
+            });
+            let y: Vec<f64> = (0..n).map(|i| 2.0 + x[(i, 1)] * 3e-4 - x.row(i).sum() * 0.1 + rng.gauss()).collect();
+            let f = linear(&x, &y, &["a", "b", "c", "d"][..p]).unwrap();
+            // The whole design: scaled, SVD, (X^T X)^-1 X^T y.
+            let scale: Vec<f64> = (0..p).map(|c| x.column(c).norm()).collect();
+            let mut xs = x.clone();
+            for (c, s) in scale.iter().enumerate() {
+                xs.column_mut(c).scale_mut(1.0 / s);
+            }
+            let svd = xs.svd(true, true);
+            let b_scaled = svd.solve(&DVector::from_column_slice(&y), 0.0).unwrap();
+            let v_t = svd.v_t.as_ref().unwrap();
+            let s_inv2 = DMatrix::from_diagonal(&svd.singular_values.map(|s| 1.0 / (s * s)));
+            let d_inv = DMatrix::from_diagonal(&DVector::from_iterator(p, scale.iter().map(|s| 1.0 / s)));
+            let inv = &d_inv * (v_t.transpose() * s_inv2 * v_t) * &d_inv;
+            for (c, s) in scale.iter().enumerate() {
+                let b = b_scaled[c] / s;
+                assert!((f.coef[c] - b).abs() <= 1e-9 * b.abs().max(1e-9), "n {n} coef {c}: {} vs {b}", f.coef[c]);
+                for d in 0..p {
+                    let want = inv[(c, d)] * f.sigma2;
+                    let tol = 1e-8 * (inv[(c, c)] * inv[(d, d)]).sqrt() * f.sigma2;
+                    assert!((f.cov[(c, d)] - want).abs() <= tol, "n {n} cov {c},{d}");
+                }
+            }
+            let fitted = &x * DVector::from_iterator(p, f.coef.iter().copied());
+            for i in 0..n {
+                assert!((f.residuals[i] - (y[i] - fitted[i])).abs() < 1e-9);
+            }
+            assert!((f.r_squared - r_squared(&y, &f.residuals)).abs() < 1e-12);
+        }
+        let x = DMatrix::from_fn(600, 3, |i, c| [1.0, i as f64, 2.0 * i as f64 - 5.0][c]);
+        let y: Vec<f64> = (0..600).map(|i| i as f64).collect();
+        let e = linear(&x, &y, &["u", "v", "w"]).unwrap_err().to_string();
+        assert!(e.contains("cannot tell them apart"), "{e}");
     }
 
     #[test]

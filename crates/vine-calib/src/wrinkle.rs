@@ -13,11 +13,11 @@
 //!   tested by adding a slope in angle to the same model: its t statistic,
 //!   two-sided p-value and a verdict at the 5 % level.
 
-use nalgebra::DMatrix;
 use serde::Serialize;
 
-use crate::stats::{Estimate, Fit, distinct, linear, t_p_value};
+use crate::stats::{Estimate, Fit, distinct, linear_rows, t_p_value};
 use crate::{FitError, data};
+use vine_model::units::number_text;
 
 /// One measurement (SI): body pressure (Pa), bend angle (rad), tendon
 /// tension (N).
@@ -42,8 +42,9 @@ pub fn points(t: &data::Table) -> Vec<Point> {
 pub struct AngleTest {
     /// The slope dT/d(angle) (N/rad).
     pub slope: Estimate,
-    /// Its t statistic slope / se.
-    pub t: f64,
+    /// Its t statistic slope / se; `None` when it is unbounded (a slope
+    /// with no scatter about it, p = 0).
+    pub t: Option<f64>,
     /// Two-sided p-value on `dof` degrees of freedom.
     pub p_value: f64,
     /// Residual degrees of freedom.
@@ -90,14 +91,16 @@ pub fn fit(points: &[Point], r: f64, fit_r: bool) -> Result<WrinkleFit, FitError
             return Err(FitError::NotIdentifiable {
                 names: "body.tendon_offset (r)".into(),
                 why: format!(
-                    "every row is at one pressure ({:.1} kPa); fitting r needs two or more pressures",
-                    pressures[0] / 1e3
+                    "every row is at one pressure ({} kPa); fitting r needs two or more pressures",
+                    number_text(pressures[0] / 1e3)
                 ),
             });
         }
-        let x = DMatrix::from_fn(n, 2, |i, c| if c == 0 { points[i].pressure } else { -1.0 });
-        let y: Vec<f64> = points.iter().map(|p| p.tension).collect();
-        let f = linear(&x, &y, &["body.tendon_offset (r)", "wrinkle.offset (K)"])?;
+        let f = linear_rows(n, 2, &["body.tendon_offset (r)", "wrinkle.offset (K)"], |i, x| {
+            x[0] = points[i].pressure;
+            x[1] = -1.0;
+            points[i].tension
+        })?;
         let a = f.estimate(0);
         if a.value <= 0.0 {
             return Err(FitError::NotIdentifiable {
@@ -117,17 +120,17 @@ pub fn fit(points: &[Point], r: f64, fit_r: bool) -> Result<WrinkleFit, FitError
         }
         (f.estimate(1), Some(r_est), r, f)
     } else {
-        let x = DMatrix::from_element(n, 1, -1.0);
-        let y: Vec<f64> = points.iter().map(|p| p.tension - half_area(r) * p.pressure).collect();
-        let f = linear(&x, &y, &["wrinkle.offset (K)"])?;
+        let f = linear_rows(n, 1, &["wrinkle.offset (K)"], |i, x| {
+            x[0] = -1.0;
+            points[i].tension - half_area(r) * points[i].pressure
+        })?;
         (f.estimate(0), None, r, f)
     };
     // R^2 against the tension itself (the fit above may be on a shifted
     // response), so it says how much of the tension's spread the model
     // explains.
-    let tensions: Vec<f64> = points.iter().map(|p| p.tension).collect();
-    let mean = tensions.iter().sum::<f64>() / n as f64;
-    let sst: f64 = tensions.iter().map(|t| (t - mean) * (t - mean)).sum();
+    let mean = points.iter().map(|p| p.tension).sum::<f64>() / n as f64;
+    let sst: f64 = points.iter().map(|p| (p.tension - mean) * (p.tension - mean)).sum();
     let ssr: f64 = fit.residuals.iter().map(|e| e * e).sum();
     let fit = Fit { r_squared: if sst > 0.0 { 1.0 - ssr / sst } else { fit.r_squared }, ..fit };
 
@@ -136,24 +139,19 @@ pub fn fit(points: &[Point], r: f64, fit_r: bool) -> Result<WrinkleFit, FitError
         warnings.push("every row is at one bend angle: independence of angle cannot be tested".into());
         None
     } else {
-        let (x, y, names): (DMatrix<f64>, Vec<f64>, Vec<&str>) = if fit_r {
-            (
-                DMatrix::from_fn(n, 3, |i, c| match c {
-                    0 => points[i].pressure,
-                    1 => -1.0,
-                    _ => points[i].angle,
-                }),
-                tensions.clone(),
-                vec!["r", "K", "angle slope"],
-            )
+        let names: &[&str] = if fit_r { &["r", "K", "angle slope"] } else { &["K", "angle slope"] };
+        let test = if fit_r {
+            linear_rows(n, 3, names, |i, x| {
+                x.copy_from_slice(&[points[i].pressure, -1.0, points[i].angle]);
+                points[i].tension
+            })
         } else {
-            (
-                DMatrix::from_fn(n, 2, |i, c| if c == 0 { -1.0 } else { points[i].angle }),
-                points.iter().map(|p| p.tension - half_area(r) * p.pressure).collect(),
-                vec!["K", "angle slope"],
-            )
+            linear_rows(n, 2, names, |i, x| {
+                x.copy_from_slice(&[-1.0, points[i].angle]);
+                points[i].tension - half_area(r) * points[i].pressure
+            })
         };
-        match linear(&x, &y, &names) {
+        match test {
             Ok(f) => {
                 let slope = f.estimate(names.len() - 1);
                 let t = if slope.stderr > 0.0 {
@@ -164,6 +162,7 @@ pub fn fit(points: &[Point], r: f64, fit_r: bool) -> Result<WrinkleFit, FitError
                     f64::INFINITY.copysign(slope.value)
                 };
                 let p_value = t_p_value(t, f.dof);
+                let t = t.is_finite().then_some(t);
                 Some(AngleTest { slope, t, p_value, dof: f.dof, independent: p_value >= 0.05 })
             }
             Err(e) => {

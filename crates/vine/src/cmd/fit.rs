@@ -258,11 +258,11 @@ fn fit_wrinkle(a: &FitCommon, fit_r: bool) -> Result<()> {
         ));
         if let Some(at) = &f.angle_test {
             s.push_str(&format!(
-                "  angle test: slope {} N per 10 deg (95 % {} .. {}), t = {:.2}, p = {:.3} on {} dof: {}\n",
+                "  angle test: slope {} N per 10 deg (95 % {} .. {}), t = {}, p = {:.3} on {} dof: {}\n",
                 short(at.slope.value * 10f64.to_radians()),
                 short(at.slope.ci95[0] * 10f64.to_radians()),
                 short(at.slope.ci95[1] * 10f64.to_radians()),
-                at.t,
+                at.t.map_or("unbounded (no scatter)".into(), |t| format!("{t:.2}")),
                 at.p_value,
                 at.dof,
                 if at.independent {
