@@ -71,27 +71,40 @@
 //! more segments the fit is also started with every inner boundary moved a
 //! third of a piece toward the base and toward the tip, and from the fit of
 //! n - 1 segments with each of its segments in turn split in half (so a fit
-//! of n segments fits 1, ..., n - 1 first). The start giving the least SSR
-//! wins.
+//! of n segments fits 1, ..., n - 1 first).
 //!
-//! # Choosing the number of segments
+//! # Running the starts: screen, then polish
 //!
-//! [`Segments::Auto`] fits 1, 2, ... up to `max` segments, stopping before
-//! a count the markers cannot fit with an error estimate (m + 1 <= 2n), and
-//! keeps the least BIC = N ln(SSR / N) + 2n ln N. N is the number of
-//! independent residuals, m + 1 (one normal distance per marker, two
-//! coordinates at the tip): the 2m coordinate residuals less the m - 1 that
-//! the fitted marker arc lengths absorb (counting all 2m would double the
-//! log-likelihood gain of every extra segment against the same penalty).
-//! So that noise-free markers choose the fewest segments that reproduce
-//! them, SSR is floored at N (1e-9 L)^2 (1 nm of RMS for a 1 m body).
-//! Counts whose fit fails are listed with an infinite BIC and a warning.
-//! A breakpoint is a free parameter, so a superfluous segment gains more
-//! than a chi-square on 2 degrees of freedom: on the tests' one-, two- and
-//! three-segment bodies (1 mm noise, markers every 10 mm, up to 5 segments,
-//! 300 seeds each) the BIC chose one segment too many 3 %, 4 % and 6 % of
-//! the time, and never too few.
+//! Every start is run for a few Levenberg-Marquardt evaluations (at most
+//! 5 (2n + 1), or until the SSR falls by less than 1e-8 of itself), and the
+//! starts are ranked by the SSR they reached. The best is run on with the
+//! tight tests (a relative SSR reduction of 1e-14) for at most 20 (2n + 1)
+//! evaluations; if it folds (below), fails or cannot be told apart, the
+//! next. Running every start to the tight tests, as this fit once did, cost
+//! about 17 times as much: over-parameterised counts (four segments on a
+//! two-segment body) crawl along flat valleys for up to 100 (2n + 1)
+//! evaluations a start, and a crawl that ran out was thrown away although
+//! it was often the best start. On the tests' one-, two- and three-segment
+//! bodies (300 seeds each, up to 5 segments: 4500 counts) the ranked starts
+//! gave a lower BIC than running them all out in 1340 counts (of the 523
+//! that way could not fit at all, all but 13), a higher one in 53, none of
+//! them a count the BIC chose; the choice changed in 2 of the 900 frames,
+//! each to a better fit of more segments.
 //!
+//! A best start still crawling after its 20 (2n + 1) evaluations is kept as
+//! it stands: its SSR is an upper bound of the one it would reach. Only if
+//! its count is the one the BIC chooses (or the count asked for) is it run
+//! to convergence (at most 100 (2n + 1) evaluations a start, then the
+//! starts behind it), which only lowers its BIC; a count that then fails
+//! is set aside for the next. The BIC listed for a count not chosen may
+//! therefore be such an upper bound.
+//!
+//! The foot search and the derivatives take what every marker shares from
+//! the chain once per evaluation (each segment's trig, its searched range
+//! and end points, its integral and end tangent), skip a segment whose
+//! bounding disc is farther than the best foot so far, and the feet found
+//! for the residuals are kept for the Jacobian at the same parameters: an
+//! evaluation costs about half what it did, with the same feet bit for bit.
 //! # Refusals and warnings
 //!
 //! Too few markers for the segment count (m + 1 <= 2n), a marker that is not
@@ -118,8 +131,9 @@ use vine_model::math::{rotate_cw, sin_cos};
 use vine_model::{Arc, Point2, Pose, body_pose, tip_pose};
 
 use crate::FitError;
-use crate::stats::{Estimate, Model, nonlinear};
+use crate::stats::{Estimate, Model, Solution, Stop, fit_at, solve};
 use crate::synth::Noise;
+use vine_model::units::number_text;
 
 /// How many segments to fit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -206,6 +220,15 @@ const LENGTH: [&str; 16] = [
     "length_16",
 ];
 
+/// How each start is run before they are ranked: to a relative reduction
+/// of the SSR of 1e-8 (a change of the BIC by N 1e-8), or at most 5 (2n + 1)
+/// evaluations.
+const SCREEN: Stop = Stop { xtol: 1e-8, ftol: 1e-8, gtol: 1e-10, patience: 5 };
+
+/// How the best start is run on: [`Stop::TIGHT`]'s tests, at most
+/// 20 (2n + 1) evaluations.
+const POLISH: Stop = Stop { patience: 20, ..Stop::TIGHT };
+
 /// Below this RMS per unit body length, the SSR in the BIC counts as zero.
 const RMS_FLOOR: f64 = 1e-9;
 
@@ -217,7 +240,7 @@ pub fn fit_shape(markers: &[Point2], segments: Segments) -> Result<ShapeFit, Fit
     match segments {
         Segments::Count(n) => {
             check_count(markers.len(), n)?;
-            let one = ladder(markers, n).pop().expect("one fit per count")?;
+            let one = finish(markers, n, ladder(markers, n).pop().expect("one fit per count")?)?;
             let bic = one.bic;
             let mut fit = one.into_fit(markers);
             fit.criterion = vec![(n, bic)];
@@ -241,25 +264,42 @@ fn fit_auto(markers: &[Point2], max: usize) -> Result<ShapeFit, FitError> {
     let top = max.min(feasible);
     let mut criterion = Vec::new();
     let mut warnings = Vec::new();
-    let mut best: Option<OneFit> = None;
+    let mut trials: Vec<Option<Trial>> = Vec::new();
     let mut first_error = None;
     for (n, fit) in (1..=top).zip(ladder(markers, top)) {
         match fit {
-            Ok(f) => {
-                criterion.push((n, f.bic));
-                if best.as_ref().is_none_or(|b| f.bic < b.bic) {
-                    best = Some(f);
-                }
+            Ok(t) => {
+                criterion.push((n, t.bic(markers.len())));
+                trials.push(Some(t));
             }
             Err(e) => {
                 criterion.push((n, f64::INFINITY));
                 warnings.push(format!("the {n}-segment fit failed: {e}"));
                 first_error.get_or_insert(e);
+                trials.push(None);
             }
         }
     }
-    let Some(best) = best else {
-        return Err(first_error.expect("at least one count was tried"));
+    // The least BIC; a count whose fit stopped on its budget is run to
+    // convergence now (its SSR only falls, so it stays the least), and one
+    // that then fails is set aside for the next.
+    let best = loop {
+        let Some(i) =
+            (0..top).filter(|&i| trials[i].is_some()).min_by(|&a, &b| criterion[a].1.total_cmp(&criterion[b].1))
+        else {
+            return Err(first_error.expect("at least one count was tried"));
+        };
+        let n = i + 1;
+        match finish(markers, n, trials[i].take().expect("filtered")) {
+            Ok(f) => {
+                criterion[i].1 = f.bic;
+                break f;
+            }
+            Err(e) => {
+                criterion[i].1 = f64::INFINITY;
+                warnings.push(format!("the {n}-segment fit failed: {e}"));
+            }
+        }
     };
     let n = best.arcs.len();
     if top < max {
@@ -351,9 +391,14 @@ fn local_point(kappa: f64, v: f64) -> Point2 {
 /// first turn at or after `lo` that it falls on (every turn gives the same
 /// point).
 fn nearest_on_arc(q: Point2, kappa: f64, lo: f64, hi: f64) -> (f64, f64) {
+    nearest_on_arc_ends(q, kappa, lo, hi, local_point(kappa, lo), local_point(kappa, hi))
+}
+
+/// [`nearest_on_arc`] with the local points at `lo` and `hi` given.
+fn nearest_on_arc_ends(q: Point2, kappa: f64, lo: f64, hi: f64, p_lo: Point2, p_hi: Point2) -> (f64, f64) {
     use core::f64::consts::TAU;
     let at = |v: f64| q.distance(local_point(kappa, v));
-    let (d_lo, d_hi) = (at(lo), at(hi));
+    let (d_lo, d_hi) = (q.distance(p_lo), q.distance(p_hi));
     let mut best = if d_hi < d_lo { (hi, d_hi) } else { (lo, d_lo) };
     let reach = lo.abs().max(hi.abs()).max(q.x.abs()).max(q.y.abs());
     let foot = if (kappa * reach).abs() < 1e-12 {
@@ -369,9 +414,11 @@ fn nearest_on_arc(q: Point2, kappa: f64, lo: f64, hi: f64) -> (f64, f64) {
         let v = (beta + TAU * turn) / kappa;
         if v.is_finite() { v.clamp(lo, hi) } else { lo }
     };
-    let d = at(foot);
-    if d < best.1 {
-        best = (foot, d);
+    if foot != best.0 {
+        let d = at(foot);
+        if d < best.1 {
+            best = (foot, d);
+        }
     }
     best
 }
@@ -495,19 +542,25 @@ impl OneFit {
         for (k, arc) in self.arcs.iter().enumerate() {
             let end = start + arc.length;
             let last = k + 1 == self.arcs.len();
-            let on = self.s.iter().filter(|&&s| (s > start || (k == 0 && s >= start)) && (s <= end || last)).count();
+            // A marker within the tolerance of a joint is the earlier
+            // segment's (as one exactly at it is).
+            let on = self
+                .s
+                .iter()
+                .filter(|&&s| (if k == 0 { s >= -tol } else { s > start + tol }) && (last || s <= end + tol))
+                .count();
             if arc.bend.abs() > core::f64::consts::TAU {
                 out.push(format!(
-                    "segment {} turns {:.0} degrees, more than a full circle: is the shape real?",
+                    "segment {} turns {} degrees, more than a full circle: is the shape real?",
                     k + 1,
-                    arc.bend.to_degrees()
+                    number_text(arc.bend.to_degrees().round())
                 ));
             }
             if on < 2 {
                 out.push(format!(
-                    "segment {} ({:.1} mm long) has {} on it: its curvature rests on the markers beyond it",
+                    "segment {} ({} mm long) has {} on it: its curvature rests on the markers beyond it",
                     k + 1,
-                    arc.length * 1e3,
+                    number_text((arc.length * 1e4).round() / 10.0),
                     markers_text(on)
                 ));
             }
@@ -524,21 +577,59 @@ fn markers_text(n: usize) -> String {
 
 /// Fits of 1, 2, ..., `top` segments, each count also started from the
 /// one before with each of its segments split in two.
-fn ladder(markers: &[Point2], top: usize) -> Vec<Result<OneFit, FitError>> {
+fn ladder(markers: &[Point2], top: usize) -> Vec<Result<Trial, FitError>> {
     let mut out = Vec::with_capacity(top);
     let mut prev: Option<Vec<f64>> = None;
     for n in 1..=top {
         let fit = fit_count(markers, n, prev.as_deref());
-        prev = fit.as_ref().ok().map(|f| f.coef.clone());
+        prev = fit.as_ref().ok().map(|f| f.best().p.clone());
         out.push(fit);
     }
     out
 }
 
-fn fit_count(markers: &[Point2], n: usize, prev: Option<&[f64]>) -> Result<OneFit, FitError> {
-    let m = markers.len();
+/// A count's fit before its report: the best start run to convergence
+/// with its estimates, or run to its evaluation budget (its SSR an upper
+/// bound of the converged one's) with the other starts behind it.
+enum Trial {
+    Done(OneFit),
+    Stopped { best: Solution, rest: Vec<Solution>, folded: Option<FitError> },
+}
+
+impl Trial {
+    fn best(&self) -> Solution {
+        match self {
+            Trial::Done(f) => {
+                Solution { p: f.coef.clone(), ssr: f.ssr, converged: true, evaluations: 0, why: String::new() }
+            }
+            Trial::Stopped { best, .. } => best.clone(),
+        }
+    }
+
+    fn bic(&self, m: usize) -> f64 {
+        match self {
+            Trial::Done(f) => f.bic,
+            Trial::Stopped { best, .. } => bic(m, best.p.len() / 2, &best.p, best.ssr),
+        }
+    }
+}
+
+/// The BIC of a fit of `n` segments (parameters `p`, sum of squares
+/// `ssr`) to `m` markers, N = m + 1, the SSR floored at N (1e-9 L)^2.
+fn bic(m: usize, n: usize, p: &[f64], ssr: f64) -> f64 {
+    let total: f64 = (0..n).map(|k| p[2 * k + 1]).sum();
+    let big_n = (m + 1) as f64;
+    let floor = big_n * (RMS_FLOOR * total) * (RMS_FLOOR * total);
+    big_n * (ssr.max(floor).max(f64::MIN_POSITIVE) / big_n).ln() + (2 * n) as f64 * big_n.ln()
+}
+
+/// The starts are run with [`SCREEN`] and ranked by their SSR; the best is
+/// run on with [`POLISH`] (and, if it folds, fails or cannot be told
+/// apart, the next). A best that runs out of [`POLISH`]'s evaluations is
+/// a [`Trial::Stopped`], finished by [`finish`] only if its count is the
+/// one chosen.
+fn fit_count(markers: &[Point2], n: usize, prev: Option<&[f64]>) -> Result<Trial, FitError> {
     let model = ChainModel::new(markers, n);
-    let mut best: Option<crate::stats::Fit> = None;
     let mut first_error = None;
     let mut starts: Vec<Vec<f64>> = splits(n).iter().map(|split| start_values(markers, split)).collect();
     if let Some(prev) = prev.filter(|p| p.len() + 2 == 2 * n) {
@@ -550,34 +641,87 @@ fn fit_count(markers: &[Point2], n: usize, prev: Option<&[f64]>) -> Result<OneFi
             starts.push(p);
         }
     }
-    // A fit with a segment of non-positive length is no body (a chain that
-    // doubles back can wrap its arcs over the markers and beat the real
-    // shape's SSR): it is set aside, and reported only if no start gives a
-    // real one.
     let mut folded: Option<FitError> = None;
-    for p0 in starts {
-        match nonlinear(&model, &p0) {
-            Ok(f) => {
-                if let Some(k) = (0..n).find(|&k| f.coef[2 * k + 1].is_nan() || f.coef[2 * k + 1] <= 0.0) {
-                    folded.get_or_insert_with(|| FitError::NotIdentifiable {
-                        names: length_name(k).into(),
-                        why: format!(
-                            "its fitted value {:.3} mm is not positive; fit fewer segments",
-                            f.coef[2 * k + 1] * 1e3
-                        ),
-                    });
-                } else if best.as_ref().is_none_or(|b| ssr(&f.residuals) < ssr(&b.residuals)) {
-                    best = Some(f);
+    let mut candidates = Vec::with_capacity(starts.len());
+    for p0 in &starts {
+        match solve(&model, p0, SCREEN) {
+            Ok(sol) if fold(n, &sol.p, &mut folded) => {}
+            Ok(sol) => candidates.push(sol),
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    // Stable: of equal SSRs the earlier start.
+    candidates.sort_by(|a, b| a.ssr.total_cmp(&b.ssr));
+    let mut rest = candidates.into_iter();
+    while let Some(c) = rest.next() {
+        match solve(&model, &c.p, POLISH) {
+            Ok(sol) if fold(n, &sol.p, &mut folded) => {}
+            Ok(sol) if sol.converged => match one_fit(markers, n, &model, sol) {
+                Ok(f) => return Ok(Trial::Done(f)),
+                Err(e) => {
+                    first_error.get_or_insert(e);
                 }
+            },
+            Ok(sol) => return Ok(Trial::Stopped { best: sol, rest: rest.collect(), folded }),
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    Err(folded.or(first_error).expect("at least one start was tried"))
+}
+
+/// Whether the fit `p` has a segment of non-positive length: no body (a
+/// chain that doubles back can wrap its arcs over the markers and beat the
+/// real shape's SSR). Such fits are set aside, and the first is reported
+/// only if no start gives a real one.
+fn fold(n: usize, p: &[f64], folded: &mut Option<FitError>) -> bool {
+    let Some(k) = (0..n).find(|&k| p[2 * k + 1].is_nan() || p[2 * k + 1] <= 0.0) else {
+        return false;
+    };
+    folded.get_or_insert_with(|| FitError::NotIdentifiable {
+        names: length_name(k).into(),
+        why: format!("its fitted value {} mm is not positive; fit fewer segments", number_text(p[2 * k + 1] * 1e3)),
+    });
+    true
+}
+
+/// A count's fit, run to convergence: a [`Trial::Stopped`]'s best and then
+/// the starts behind it are run with [`Stop::TIGHT`] until one converges
+/// to a body whose parameters can be told apart.
+fn finish(markers: &[Point2], n: usize, trial: Trial) -> Result<OneFit, FitError> {
+    let (best, rest, mut folded) = match trial {
+        Trial::Done(f) => return Ok(f),
+        Trial::Stopped { best, rest, folded } => (best, rest, folded),
+    };
+    let model = ChainModel::new(markers, n);
+    let mut first_error = None;
+    for c in core::iter::once(best).chain(rest) {
+        match solve(&model, &c.p, Stop::TIGHT) {
+            Ok(sol) if fold(n, &sol.p, &mut folded) => {}
+            Ok(sol) if sol.converged => match one_fit(markers, n, &model, sol) {
+                Ok(f) => return Ok(f),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            },
+            Ok(sol) => {
+                first_error.get_or_insert(FitError::NoConvergence { names: model.names().join(", "), why: sol.why });
             }
             Err(e) => {
                 first_error.get_or_insert(e);
             }
         }
     }
-    let Some(fit) = best else {
-        return Err(folded.or(first_error).expect("at least one start was tried"));
-    };
+    Err(folded.or(first_error).expect("at least one start was tried"))
+}
+
+/// The estimates and the fitted arc lengths of a converged solution.
+fn one_fit(markers: &[Point2], n: usize, model: &ChainModel, sol: Solution) -> Result<OneFit, FitError> {
+    let m = markers.len();
+    let fit = fit_at(model, sol.p)?;
     let chain = Chain::new(&fit.coef, n);
     let arcs: Vec<Arc> = (0..n).map(|k| Arc::new(chain.kappa[k] * chain.len[k], chain.len[k])).collect();
     let segments: Vec<SegmentEstimate> =
@@ -596,9 +740,7 @@ fn fit_count(markers: &[Point2], n: usize, prev: Option<&[f64]>) -> Result<OneFi
         })
         .collect();
     let ssr = ssr(&fit.residuals);
-    let big_n = (m + 1) as f64;
-    let floor = big_n * (RMS_FLOOR * total) * (RMS_FLOOR * total);
-    let bic = big_n * (ssr.max(floor).max(f64::MIN_POSITIVE) / big_n).ln() + (2 * n) as f64 * big_n.ln();
+    let bic = bic(m, n, &fit.coef, ssr);
     Ok(OneFit { arcs, segments, s, ssr, bic, coef: fit.coef })
 }
 
@@ -679,6 +821,14 @@ fn wrap(a: f64) -> f64 {
 /// point and derivatives are defined past both ends too (the end segments
 /// continued with their curvatures), where markers beyond the tip or behind
 /// the base find their feet.
+///
+/// What every marker's foot and gradient need of a segment is computed once
+/// per chain, not once per marker: the trig of its start heading, the range
+/// searched for feet with its end points, a disc holding that range (for
+/// skipping the segments a marker is certainly farther from than its best
+/// foot so far), the integral of the body point over the whole segment and
+/// the tangent at its end. Every value is the one the per-marker
+/// computation gave, bit for bit.
 struct Chain {
     kappa: Vec<f64>,
     len: Vec<f64>,
@@ -686,6 +836,23 @@ struct Chain {
     from: Vec<f64>,
     /// Start pose of each segment, then the tip.
     poses: Vec<Pose>,
+    /// Per segment: (sin, cos) of its start heading.
+    sc: Vec<(f64, f64)>,
+    /// Per segment: the local arc lengths searched for feet, and the local
+    /// points at both ends.
+    range: Vec<(f64, f64, Point2, Point2)>,
+    /// Per segment: a disc (centre in the base frame, radius) holding the
+    /// body over its range.
+    disc: Vec<(Point2, f64)>,
+    /// Per segment: the integral of the body point over its length.
+    full: Vec<Point2>,
+    /// Per segment: the tangent at its end.
+    end_tangent: Vec<Point2>,
+}
+
+fn tangent(phi: f64) -> Point2 {
+    let (sn, cs) = sin_cos(phi);
+    Point2::new(sn, cs)
 }
 
 impl Chain {
@@ -703,35 +870,77 @@ impl Chain {
             s += len[k];
         }
         poses.push(pose);
-        Chain { kappa, len, from, poses }
+        let sc: Vec<(f64, f64)> = poses[..n].iter().map(|q| sin_cos(q.phi)).collect();
+        let total: f64 = len.iter().sum::<f64>().abs();
+        let reach =
+            |kappa: f64| if kappa == 0.0 { total } else { total.min(core::f64::consts::FRAC_PI_2 / kappa.abs()) };
+        let mut range = Vec::with_capacity(n);
+        let mut disc = Vec::with_capacity(n);
+        for j in 0..n {
+            let (mut lo, mut hi) = (len[j].min(0.0), len[j].max(0.0));
+            if j == 0 {
+                lo -= reach(kappa[0]);
+            }
+            if j + 1 == n {
+                hi += reach(kappa[j]);
+            }
+            range.push((lo, hi, local_point(kappa[j], lo), local_point(kappa[j], hi)));
+            // Every body point within the range is within half its arc
+            // length of the middle point (a chord is no longer than its
+            // arc); the radius is padded far beyond any rounding.
+            let (s, c) = sc[j];
+            let mid = poses[j].transform_point_sc(s, c, local_point(kappa[j], 0.5 * (lo + hi)));
+            let r = 0.5 * (hi - lo);
+            disc.push((mid, r + 1e-12 * (r + mid.x.abs() + mid.y.abs())));
+        }
+        let mut chain = Chain { kappa, len, from, poses, sc, range, disc, full: Vec::new(), end_tangent: Vec::new() };
+        chain.full = (0..n).map(|k| chain.integral(k, chain.len[k])).collect();
+        chain.end_tangent = (0..n).map(|k| tangent(chain.poses[k + 1].phi)).collect();
+        chain
     }
 
     fn total(&self) -> f64 {
         self.len.iter().sum()
     }
 
+    /// `p` in segment j's own frame.
+    fn local(&self, j: usize, p: Point2) -> Point2 {
+        let (s, c) = self.sc[j];
+        let pose = self.poses[j];
+        let dx = p.x - pose.x;
+        let dy = p.y - pose.y;
+        Point2 { x: c * dx - s * dy, y: s * dx + c * dy }
+    }
+
     /// The foot of `p`: the segment and local arc length of the body point
     /// nearest to it, the first segment continued behind the base and the
     /// last beyond the tip by up to a quarter turn (at most the body's
     /// length), so that the foot of a marker near either end is still a
-    /// normal foot.
+    /// normal foot. Of equally near segments the first is taken.
+    ///
+    /// The segment whose disc is nearest is tried first; a segment whose
+    /// disc is farther than the best distance so far cannot hold a nearer
+    /// point and is skipped, so the answer is the one trying every segment
+    /// gives.
     fn foot(&self, p: Point2) -> (usize, f64) {
         let n = self.len.len();
-        let total = self.total().abs();
-        let reach =
-            |kappa: f64| if kappa == 0.0 { total } else { total.min(core::f64::consts::FRAC_PI_2 / kappa.abs()) };
-        let mut best = (0, 0.0, f64::INFINITY);
+        let bound = |j: usize| {
+            let (c, r) = self.disc[j];
+            p.distance(c) - r
+        };
+        let at = |j: usize| {
+            let (lo, hi, p_lo, p_hi) = self.range[j];
+            nearest_on_arc_ends(self.local(j, p), self.kappa[j], lo, hi, p_lo, p_hi)
+        };
+        let first = (0..n).min_by(|&a, &b| bound(a).total_cmp(&bound(b))).unwrap_or(0);
+        let (v, d) = at(first);
+        let mut best = (first, v, d);
         for j in 0..n {
-            let q = self.poses[j].inverse_transform_point(p);
-            let (mut lo, mut hi) = (self.len[j].min(0.0), self.len[j].max(0.0));
-            if j == 0 {
-                lo -= reach(self.kappa[0]);
+            if j == first || bound(j) > best.2 * (1.0 + 1e-12) {
+                continue;
             }
-            if j + 1 == n {
-                hi += reach(self.kappa[j]);
-            }
-            let (v, d) = nearest_on_arc(q, self.kappa[j], lo, hi);
-            if d < best.2 {
+            let (v, d) = at(j);
+            if d < best.2 || (d == best.2 && j < best.0) {
                 best = (j, v, d);
             }
         }
@@ -740,7 +949,8 @@ impl Chain {
 
     fn point(&self, j: usize, v: f64) -> Point2 {
         let (fx, fy) = chord_factors(self.kappa[j] * v);
-        self.poses[j].transform_point(Point2::new(v * fx, v * fy))
+        let (s, c) = self.sc[j];
+        self.poses[j].transform_point_sc(s, c, Point2::new(v * fx, v * fy))
     }
 
     fn heading(&self, j: usize, v: f64) -> f64 {
@@ -758,7 +968,7 @@ impl Chain {
             ((t - t.sin()) / (t * t), 2.0 * h * h / (t * t))
         };
         let pose = self.poses[j];
-        let (sn, cs) = sin_cos(pose.phi);
+        let (sn, cs) = self.sc[j];
         let r = rotate_cw(sn, cs, Point2::new(w * w * gx, w * w * gy));
         Point2::new(w * pose.x + r.x, w * pose.y + r.y)
     }
@@ -767,20 +977,16 @@ impl Chain {
     /// segment j, with s held fixed (or, for the tip, s = total).
     fn gradient(&self, j: usize, v: f64, tip: bool, out: &mut [Point2]) {
         let c = self.point(j, v);
-        let tangent = |phi: f64| {
-            let (sn, cs) = sin_cos(phi);
-            Point2::new(sn, cs)
-        };
         // The heading derivative of a vector: a -> (a_y, -a_x).
         let perp = |a: Point2| Point2::new(a.y, -a.x);
         let t_here = tangent(self.heading(j, v));
         for k in 0..self.len.len() {
             let (dk, dl) = if k < j {
                 let ell = self.len[k];
-                let i = self.integral(k, ell);
+                let i = self.full[k];
                 let dk = perp(Point2::new(ell * c.x - i.x, ell * c.y - i.y));
                 let end = self.poses[k + 1];
-                let t_end = tangent(end.phi);
+                let t_end = self.end_tangent[k];
                 let kappa = self.kappa[k];
                 let r = perp(Point2::new(c.x - end.x, c.y - end.y));
                 let mut dl = Point2::new(kappa * r.x + t_end.x - t_here.x, kappa * r.y + t_end.y - t_here.y);
@@ -802,14 +1008,24 @@ impl Chain {
     }
 }
 
+/// Parameters, and the foot (segment, local arc length) of every interior
+/// marker on their chain.
+type Feet = (Vec<f64>, Vec<(usize, f64)>);
+
 /// The least-squares model: parameters [kappa_1, ell_1, ..., kappa_n,
 /// ell_n]; per marker but the last, its signed distance to the body at its
 /// foot (observed 0, so the residual is n . (marker - foot), n the body's
 /// normal to the right), then the last marker's x and y against the tip.
+///
+/// The solver asks for the Jacobian at the parameters whose residuals it
+/// has just taken, so the feet found for the residuals are kept for it
+/// (recomputed for any other parameters).
 struct ChainModel<'a> {
     n: usize,
     markers: &'a [Point2],
     observed: Vec<f64>,
+    /// The parameters of the last residuals and the feet found for them.
+    feet: std::cell::RefCell<Feet>,
 }
 
 impl<'a> ChainModel<'a> {
@@ -817,11 +1033,25 @@ impl<'a> ChainModel<'a> {
         let tip = markers.last().copied().unwrap_or(Point2::ORIGIN);
         let mut observed = vec![0.0; markers.len().saturating_sub(1)];
         observed.extend([tip.x, tip.y]);
-        ChainModel { n, markers, observed }
+        ChainModel { n, markers, observed, feet: std::cell::RefCell::new((Vec::new(), Vec::new())) }
     }
 
     fn interior(&self) -> &'a [Point2] {
         &self.markers[..self.markers.len() - 1]
+    }
+
+    /// The feet of the interior markers on `chain` (of parameters `p`).
+    fn feet_on(&self, p: &[f64], chain: &Chain) -> std::cell::Ref<'_, Vec<(usize, f64)>> {
+        {
+            let mut cache = self.feet.borrow_mut();
+            if cache.0 != p || cache.1.len() != self.interior().len() {
+                cache.0.clear();
+                cache.0.extend_from_slice(p);
+                cache.1.clear();
+                cache.1.extend(self.interior().iter().map(|&m| chain.foot(m)));
+            }
+        }
+        std::cell::Ref::map(self.feet.borrow(), |c| &c.1)
     }
 }
 
@@ -842,16 +1072,13 @@ impl Model for ChainModel<'_> {
 
     fn predict(&self, p: &[f64]) -> Vec<f64> {
         let chain = Chain::new(p, self.n);
-        let mut out: Vec<f64> = self
-            .interior()
-            .iter()
-            .map(|&m| {
-                let (j, v) = chain.foot(m);
-                let c = chain.point(j, v);
-                let nrm = normal(chain.heading(j, v));
-                nrm.x * (c.x - m.x) + nrm.y * (c.y - m.y)
-            })
-            .collect();
+        let feet = self.feet_on(p, &chain);
+        let mut out: Vec<f64> = Vec::with_capacity(self.observed.len());
+        out.extend(self.interior().iter().zip(feet.iter()).map(|(&m, &(j, v))| {
+            let c = chain.point(j, v);
+            let nrm = normal(chain.heading(j, v));
+            nrm.x * (c.x - m.x) + nrm.y * (c.y - m.y)
+        }));
         let tip = chain.poses[self.n];
         out.extend([tip.x, tip.y]);
         out
@@ -864,10 +1091,10 @@ impl Model for ChainModel<'_> {
     fn jacobian(&self, p: &[f64]) -> DMatrix<f64> {
         let chain = Chain::new(p, self.n);
         let interior = self.interior();
+        let feet = self.feet_on(p, &chain);
         let mut jac = DMatrix::zeros(interior.len() + 2, 2 * self.n);
         let mut g = vec![Point2::ORIGIN; 2 * self.n];
-        for (i, &m) in interior.iter().enumerate() {
-            let (j, v) = chain.foot(m);
+        for (i, &(j, v)) in feet.iter().enumerate() {
             chain.gradient(j, v, false, &mut g);
             let nrm = normal(chain.heading(j, v));
             for (c, d) in g.iter().enumerate() {
@@ -925,6 +1152,56 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The pruned foot search against the plain one (every segment, its
+    /// range and nearest point found afresh): the same segment and arc
+    /// length, bit for bit, on random chains and markers near and far.
+    #[test]
+    fn the_pruned_foot_is_the_plain_one() {
+        fn plain(chain: &Chain, p: Point2) -> (usize, f64) {
+            let n = chain.len.len();
+            let total = chain.total().abs();
+            let reach =
+                |kappa: f64| if kappa == 0.0 { total } else { total.min(core::f64::consts::FRAC_PI_2 / kappa.abs()) };
+            let mut best = (0, 0.0, f64::INFINITY);
+            for j in 0..n {
+                let q = chain.poses[j].inverse_transform_point(p);
+                let (mut lo, mut hi) = (chain.len[j].min(0.0), chain.len[j].max(0.0));
+                if j == 0 {
+                    lo -= reach(chain.kappa[0]);
+                }
+                if j + 1 == n {
+                    hi += reach(chain.kappa[j]);
+                }
+                let (v, d) = nearest_on_arc(q, chain.kappa[j], lo, hi);
+                if d < best.2 {
+                    best = (j, v, d);
+                }
+            }
+            (best.0, best.1)
+        }
+        let mut rng = vine_model::math::xorshift_unit(0xf007);
+        let mut tried = 0;
+        for _ in 0..300 {
+            let n = 1 + (rng() * 6.0) as usize;
+            let p: Vec<f64> = (0..n).flat_map(|_| [(rng() - 0.5) * 20.0, 0.01 + rng() * 0.3]).collect();
+            let chain = Chain::new(&p, n);
+            for _ in 0..50 {
+                let scale = [0.05, 0.5, 5.0][(rng() * 3.0) as usize];
+                let q = Point2::new((rng() - 0.5) * scale, (rng() - 0.2) * scale);
+                assert_eq!(chain.foot(q), plain(&chain, q), "{p:?} {q:?}");
+                tried += 1;
+            }
+            // Markers on the body (feet at joints and ends included).
+            for (j, &len) in chain.len.iter().enumerate() {
+                for v in [0.0, 0.5 * len, len] {
+                    let q = chain.point(j, v);
+                    assert_eq!(chain.foot(q), plain(&chain, q), "{p:?} {q:?}");
+                }
+            }
+        }
+        assert_eq!(tried, 15_000);
     }
 
     #[test]
