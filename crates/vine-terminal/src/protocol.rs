@@ -280,17 +280,64 @@ pub fn parse(text: &str) -> Result<ClientMsg, String> {
     }
     let msg: ClientMsg = serde_json::from_str(text).map_err(|e| {
         let what = e.to_string();
-        let what = what.split(" at line").next().unwrap_or(&what).to_string();
-        format!("malformed message: {what}; nothing was done")
+        let what = what.rsplit_once(" at line").map_or(what.as_str(), |(w, _)| w);
+        format!("malformed message: {}; nothing was done", tame(what))
     })?;
     check(&msg)?;
     Ok(msg)
 }
 
+/// The longest reason [`tame`] gives (characters).
+const MOST_SAID: usize = 400;
+
+/// serde's reason, which quotes the client's text (an unknown type or
+/// field between backticks, a string value in double quotes), with every
+/// quoted piece escaped and cut short as every echo is
+/// ([`vine_model::error::Clean`]), control characters outside them escaped
+/// too, and the whole at most [`MOST_SAID`] characters: one short line.
+fn tame(what: &str) -> String {
+    use core::fmt::Write;
+    use vine_model::error::Clean;
+    let mut out = String::new();
+    // The quote that opened the piece being read, the piece, and whether
+    // the last character was a backslash (inside double quotes).
+    let mut piece: Option<(char, String, bool)> = None;
+    for c in what.chars() {
+        match &mut piece {
+            Some((q, text, after_backslash)) => {
+                if c == *q && !*after_backslash {
+                    let _ = write!(out, "{}{c}", Clean(text));
+                    piece = None;
+                } else {
+                    *after_backslash = *q == '"' && c == '\\' && !*after_backslash;
+                    text.push(c);
+                }
+            }
+            None => {
+                let _ = write!(out, "{}", Clean(c.encode_utf8(&mut [0; 4])));
+                if c == '`' || c == '"' {
+                    piece = Some((c, String::new(), false));
+                }
+            }
+        }
+    }
+    if let Some((_, text, _)) = piece {
+        let _ = write!(out, "{}", Clean(&text));
+    }
+    match out.char_indices().nth(MOST_SAID) {
+        Some((end, _)) => format!("{}...", &out[..end]),
+        None => out,
+    }
+}
+
 /// Values a message's fields must take (beyond their types).
 fn check(msg: &ClientMsg) -> Result<(), String> {
     let finite = |field: &str, v: f64, allowed: &str, ok: bool| {
-        if v.is_finite() && ok { Ok(()) } else { Err(format!("{field} = {v}: expected {allowed}; nothing was done")) }
+        if v.is_finite() && ok {
+            Ok(())
+        } else {
+            Err(format!("{field} = {}: expected {allowed}; nothing was done", vine_model::units::number_text(v)))
+        }
     };
     match *msg {
         ClientMsg::SetPressure { kpa, .. } => finite("kpa", kpa, "a pressure from 0 kPa to the cap", kpa >= 0.0),
@@ -345,7 +392,8 @@ pub fn fuzz_check(text: &str) {
             assert!(!m.name().is_empty());
         }
         Err(e) => {
-            assert!(!e.is_empty() && !e.contains('\n'), "one line: {e:?}");
+            assert!(!e.is_empty() && !e.chars().any(char::is_control), "one line, escaped: {e:?}");
+            assert!(e.chars().count() <= MOST_SAID + 100, "short: {e:?}");
             assert!(e.contains("nothing was done"), "{e:?}");
         }
     }
@@ -378,5 +426,39 @@ mod tests {
         let e = parse(r#"{"type":"jog"}"#).unwrap_err();
         assert!(e.starts_with("malformed message: missing field `what`"), "{e}");
         assert!(parse(&" ".repeat(MAX_MESSAGE + 1)).unwrap_err().contains("over the 16384-byte limit"));
+        let e = parse(r#"{"type":"set_pressure","which":"main","kpa":-1e300}"#).unwrap_err();
+        assert_eq!(e, "kpa = -1e300: expected a pressure from 0 kPa to the cap; nothing was done");
+    }
+
+    #[test]
+    fn the_client_text_an_error_quotes_is_escaped_and_cut_short() {
+        // serde quotes an unknown type or field raw, between backticks.
+        let e = parse("{\"type\":\"a\\nb\\u001b[31m\"}").unwrap_err();
+        assert!(
+            e.starts_with("malformed message: unknown variant `a\\nb\\u{1b}[31m`, expected one of `heartbeat`"),
+            "{e}"
+        );
+        assert!(e.ends_with("`reset_sim`; nothing was done"), "{e}");
+        let e = parse(r#"{"type":"jog","what":"grow","\u0007x":1}"#).unwrap_err();
+        assert_eq!(e, "malformed message: unknown field `\\u{7}x`, expected `what` or `id`; nothing was done");
+        // A long one: 60 characters of it, then "...".
+        let e = parse(&format!(r#"{{"type":"{}"}}"#, "y".repeat(5000))).unwrap_err();
+        assert!(e.starts_with(&format!("malformed message: unknown variant `{}...`, expected", "y".repeat(60))), "{e}");
+        assert!(e.chars().count() < 400, "{e}");
+        // A string value in double quotes (serde escapes it), cut short; a
+        // quote inside it does not end it early.
+        let e = parse(&format!(r#"{{"type":"heartbeat","t":"\"{}"}}"#, "z".repeat(5000))).unwrap_err();
+        assert!(
+            e.starts_with(&format!(
+                r#"malformed message: invalid type: string "\"{}...", expected f64"#,
+                "z".repeat(58)
+            )),
+            "{e}"
+        );
+        // Backticks and quotes without end never make a long message.
+        for text in ["`".repeat(8000), "\\\"`".repeat(3000), "x`".repeat(5000)] {
+            let e = parse(&format!(r#"{{"type":"{text}"}}"#)).unwrap_err();
+            assert!(e.chars().count() <= MOST_SAID + 40 && !e.chars().any(char::is_control), "{e}");
+        }
     }
 }

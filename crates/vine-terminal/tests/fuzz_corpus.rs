@@ -1,7 +1,8 @@
 //! The WebSocket message reader's fuzz contract (`protocol::fuzz_check`)
 //! over a generated corpus, so CI checks it without a fuzzer: every message
 //! of the API, each cut at every byte and with bytes flipped, swapped
-//! fields and extreme numbers.
+//! fields, extreme numbers, and client text (control characters, quotes,
+//! backticks, length) where errors quote it.
 
 use vine_terminal::protocol::fuzz_check;
 
@@ -52,6 +53,21 @@ fn the_message_reader_never_panics_and_answers_in_one_line() {
             format!(r#"{{"type":"plan","x_mm":0,"y_mm":0,"phi_deg":0,"max_locks":{extreme}}}"#),
             format!(r#"{{"type":"heartbeat","t":{extreme}}}"#),
             format!(r#"{{"type":"jog","what":"grow","id":{extreme}}}"#),
+        ] {
+            fuzz_check(&t);
+            n += 1;
+        }
+    }
+    // Client text that errors quote: control characters, quotes, backticks
+    // and length, as a type, a variant, a field name and a string value.
+    let long = "y".repeat(5000);
+    for text in ["a\\nb", "\\u001b[31m\\u0007", "`", "\\\"`\\\"", "\\\\", long.as_str(), &"`\\n".repeat(3000)] {
+        for t in [
+            format!(r#"{{"type":"{text}"}}"#),
+            format!(r#"{{"type":"jog","what":"{text}"}}"#),
+            format!(r#"{{"type":"jog","what":"grow","{text}":1}}"#),
+            format!(r#"{{"type":"heartbeat","t":"{text}"}}"#),
+            format!(r#"{{"type":"set_pressure","which":"main","kpa":"{text}"}}"#),
         ] {
             fuzz_check(&t);
             n += 1;
