@@ -2,9 +2,11 @@
 //! fan-out of telemetry and run events (docs/terminal.md).
 
 use std::collections::HashMap;
-use std::net::SocketAddr;
+use std::net::{IpAddr, SocketAddr};
+use std::pin::Pin;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, mpsc as std_mpsc};
+use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 
 use axum::Router;
@@ -15,6 +17,8 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::json;
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 use vine_host::log::body_points;
 use vine_host::plan_file::{PlanFile, arcs};
@@ -41,6 +45,21 @@ pub const OFFLINE_AFTER: Duration = Duration::from_millis(500);
 /// Messages queued for one client before telemetry to it is dropped (a
 /// slow client never holds the others up or grows memory).
 const QUEUE: usize = 64;
+
+/// A request's head (request line and headers) must arrive complete within
+/// this of the connection opening, or of the end of the previous response
+/// on a kept-alive connection: a connection that sends half a request, or
+/// nothing, or trickles its head in byte by byte, is closed after it.
+pub const HEAD_TIMEOUT: Duration = Duration::from_secs(5);
+/// The longest request head read (bytes); a longer one gets 431 and the
+/// connection is closed. Browsers send well under 2 KiB here.
+pub const MAX_HEAD: usize = 16 * 1024;
+/// Connections open at once, HTTP and WebSocket alike; one more is answered
+/// 503 and closed at once, unread.
+pub const MAX_CONNECTIONS: usize = 64;
+/// Connections open at once from one address (a browser opens up to six,
+/// plus a socket per tab), so one machine cannot take every slot.
+pub const MAX_PER_ADDRESS: usize = 16;
 
 /// What the server needs to know.
 pub struct Config {
@@ -84,6 +103,11 @@ pub struct App {
     plans: Mutex<HashMap<u64, PlanFile>>,
     /// Set when the terminal closes: the background duties end.
     pub closed: std::sync::atomic::AtomicBool,
+    /// True once the terminal stops: the listener stops accepting and
+    /// kept-alive connections close.
+    closing: watch::Sender<bool>,
+    /// The connections open now.
+    gate: Arc<Gate>,
 }
 
 impl App {
@@ -105,7 +129,22 @@ impl App {
             next_id: AtomicU64::new(1),
             plans: Mutex::new(HashMap::new()),
             closed: std::sync::atomic::AtomicBool::new(false),
+            closing: watch::channel(false).0,
+            gate: Arc::new(Gate::default()),
         })
+    }
+
+    /// Stop: no new connections, the kept-alive ones closed, the background
+    /// duties ended; [`App::all_closed`] tells when the connections are gone.
+    pub fn close(&self) {
+        self.closed.store(true, Ordering::Relaxed);
+        self.closing.send_replace(true);
+    }
+
+    /// Waits until no connection is open, at most `within`: whether none is.
+    pub async fn all_closed(&self, within: Duration) -> bool {
+        let mut open = self.gate.open.subscribe();
+        tokio::time::timeout(within, open.wait_for(|&n| n == 0)).await.is_ok()
     }
 
     fn roles(&self) -> std::sync::MutexGuard<'_, Roles> {
@@ -603,4 +642,174 @@ pub fn spawn_duties(app: Arc<App>) {
 /// Whether clients on `addr` need a token: any address but loopback.
 pub fn needs_token(addr: &SocketAddr) -> bool {
     !addr.ip().is_loopback()
+}
+
+/// The connections open now, in all and by address, against
+/// [`MAX_CONNECTIONS`] and [`MAX_PER_ADDRESS`].
+#[derive(Default)]
+struct Gate {
+    by_address: Mutex<HashMap<IpAddr, usize>>,
+    /// How many are open (watched by [`App::all_closed`]).
+    open: watch::Sender<usize>,
+}
+
+/// One admitted connection's place; given back when dropped.
+struct Slot {
+    gate: Arc<Gate>,
+    address: IpAddr,
+}
+
+impl Gate {
+    /// A place for a connection from `address`, or the one-line reason
+    /// there is none.
+    fn admit(self: &Arc<Self>, address: IpAddr) -> Result<Slot, String> {
+        let mut by = self.by_address.lock().unwrap_or_else(|e| e.into_inner());
+        let total = *self.open.borrow();
+        if total >= MAX_CONNECTIONS {
+            return Err(format!(
+                "the terminal has {MAX_CONNECTIONS} connections open, the most it serves at once; try again shortly"
+            ));
+        }
+        let mine = by.entry(address).or_insert(0);
+        if *mine >= MAX_PER_ADDRESS {
+            return Err(format!(
+                "{address} has {MAX_PER_ADDRESS} connections open to the terminal, the most one address may; \
+                 close some and try again"
+            ));
+        }
+        *mine += 1;
+        self.open.send_replace(total + 1);
+        Ok(Slot { gate: self.clone(), address })
+    }
+}
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        let mut by = self.gate.by_address.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(n) = by.get_mut(&self.address) {
+            *n -= 1;
+            if *n == 0 {
+                by.remove(&self.address);
+            }
+        }
+        self.gate.open.send_modify(|n| *n -= 1);
+    }
+}
+
+/// An admitted TCP connection: its slot goes with it, through the HTTP
+/// requests and into the WebSocket it may become, and is given back when
+/// the connection is dropped.
+struct Counted {
+    tcp: TcpStream,
+    _slot: Slot,
+}
+
+impl AsyncRead for Counted {
+    fn poll_read(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &mut ReadBuf<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.tcp).poll_read(cx, buf)
+    }
+}
+
+impl AsyncWrite for Counted {
+    fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<std::io::Result<usize>> {
+        Pin::new(&mut self.tcp).poll_write(cx, buf)
+    }
+
+    fn poll_write_vectored(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[std::io::IoSlice<'_>],
+    ) -> Poll<std::io::Result<usize>> {
+        Pin::new(&mut self.tcp).poll_write_vectored(cx, bufs)
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        self.tcp.is_write_vectored()
+    }
+
+    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.tcp).poll_flush(cx)
+    }
+
+    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<std::io::Result<()>> {
+        Pin::new(&mut self.tcp).poll_shutdown(cx)
+    }
+}
+
+/// Serve `router` on `listener` until [`App::close`]: each connection
+/// admitted against the caps (or answered 503 and closed), its request
+/// heads bounded in time ([`HEAD_TIMEOUT`], which also closes a kept-alive
+/// connection that sends nothing more) and size ([`MAX_HEAD`]). Returns once
+/// every HTTP connection has ended (upgraded sockets close on their own).
+pub async fn serve(app: Arc<App>, listener: TcpListener, router: Router) {
+    let mut closing = app.closing.subscribe();
+    let mut conns = tokio::task::JoinSet::new();
+    loop {
+        while conns.try_join_next().is_some() {}
+        let (tcp, peer) = tokio::select! {
+            r = listener.accept() => match r {
+                Ok(x) => x,
+                Err(e) => {
+                    // A connection that failed before it was accepted is
+                    // not the listener's problem; anything else (out of
+                    // file descriptors) is retried after a pause, not spun on.
+                    if !matches!(
+                        e.kind(),
+                        std::io::ErrorKind::ConnectionAborted | std::io::ErrorKind::ConnectionReset
+                    ) {
+                        tokio::time::sleep(Duration::from_millis(100)).await;
+                    }
+                    continue;
+                }
+            },
+            _ = stopping(&mut closing) => break,
+        };
+        let slot = match app.gate.admit(peer.ip().to_canonical()) {
+            Ok(s) => s,
+            Err(why) => {
+                refuse(&tcp, &why);
+                continue;
+            }
+        };
+        // No Nagle: a telemetry frame right after an ack would otherwise
+        // wait for the page's delayed ACK (40 ms on Linux).
+        let _ = tcp.set_nodelay(true);
+        let io = hyper_util::rt::TokioIo::new(Counted { tcp, _slot: slot });
+        let service = hyper_util::service::TowerToHyperService::new(router.clone());
+        let mut closing = app.closing.subscribe();
+        conns.spawn(async move {
+            let conn = hyper::server::conn::http1::Builder::new()
+                .timer(hyper_util::rt::TokioTimer::new())
+                .header_read_timeout(HEAD_TIMEOUT)
+                .max_buf_size(MAX_HEAD)
+                .serve_connection(io, service)
+                .with_upgrades();
+            tokio::pin!(conn);
+            tokio::select! {
+                _ = conn.as_mut() => return,
+                _ = stopping(&mut closing) => conn.as_mut().graceful_shutdown(),
+            }
+            // A response under way is finished; an idle connection ends now.
+            let _ = conn.await;
+        });
+    }
+    drop(listener);
+    while conns.join_next().await.is_some() {}
+}
+
+/// Resolves once the terminal stops.
+async fn stopping(closing: &mut watch::Receiver<bool>) {
+    let _ = closing.wait_for(|&c| c).await;
+}
+
+/// Turn a connection away without reading it: a 503 with the reason if the
+/// socket takes it at once (it always has room for so little), then closed.
+fn refuse(tcp: &TcpStream, why: &str) {
+    let body = format!("{why}\n");
+    let text = format!(
+        "HTTP/1.1 503 Service Unavailable\r\ncontent-type: text/plain; charset=utf-8\r\ncontent-length: {}\r\n\
+         retry-after: 5\r\nconnection: close\r\n\r\n{body}",
+        body.len()
+    );
+    let _ = tcp.try_write(text.as_bytes());
 }

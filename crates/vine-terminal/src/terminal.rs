@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, mpsc};
 
-use tokio::sync::{broadcast, oneshot, watch};
+use tokio::sync::{broadcast, watch};
 use vine_host::link::{DeviceSpec, PacedSimLink, SerialLink};
 use vine_host::log::Recorder;
 use vine_model::{RobotParams, Scene};
@@ -63,7 +63,6 @@ pub struct Terminal {
     pub addr: SocketAddr,
     /// The token clients need (`None`: loopback, none needed).
     pub token: Option<String>,
-    stop: Option<oneshot::Sender<()>>,
     server: tokio::task::JoinHandle<()>,
     app: Arc<App>,
     dev: mpsc::Sender<device::Request>,
@@ -128,21 +127,9 @@ impl Terminal {
         };
         let app = App::new(cfg, dev_tx.clone(), flags, view_rx, events);
         server::spawn_duties(app.clone());
-        let (stop_tx, stop_rx) = oneshot::channel::<()>();
         let router = server::router(app.clone());
-        // No Nagle: a telemetry frame right after an ack would otherwise wait
-        // for the page's delayed ACK (40 ms on Linux).
-        let listener = axum::serve::ListenerExt::tap_io(listener, |tcp| {
-            let _ = tcp.set_nodelay(true);
-        });
-        let server = tokio::spawn(async move {
-            let _ = axum::serve(listener, router)
-                .with_graceful_shutdown(async move {
-                    let _ = stop_rx.await;
-                })
-                .await;
-        });
-        Ok(Terminal { addr, token, stop: Some(stop_tx), server, app, dev: dev_tx, device: Some(device) })
+        let server = tokio::spawn(server::serve(app.clone(), listener, router));
+        Ok(Terminal { addr, token, server, app, dev: dev_tx, device: Some(device) })
     }
 
     /// The page's address (with the token when one is needed).
@@ -161,13 +148,11 @@ impl Terminal {
 
     /// Stop serving, stop the robot, finish the log.
     pub async fn stop(mut self) -> Result<(), TermError> {
-        if let Some(s) = self.stop.take() {
-            let _ = s.send(());
-        }
-        self.app.closed.store(true, std::sync::atomic::Ordering::Relaxed);
-        // Upgraded sockets are not the server's to wait for: give the
-        // listener a moment, then end it.
-        if tokio::time::timeout(std::time::Duration::from_secs(2), &mut self.server).await.is_err() {
+        self.app.close();
+        // Upgraded sockets do not end with the server: give the connections
+        // a moment, then drop the HTTP ones left.
+        let _ = self.app.all_closed(std::time::Duration::from_secs(3)).await;
+        if tokio::time::timeout(std::time::Duration::from_millis(100), &mut self.server).await.is_err() {
             self.server.abort();
         }
         let _ = self.dev.send(device::Request { cmd: device::DevCmd::Shutdown, client: 0, id: None, reply: None });
