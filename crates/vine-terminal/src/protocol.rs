@@ -39,11 +39,12 @@
 use serde::{Deserialize, Serialize};
 
 /// The largest message the server reads (bytes); longer ones get an error
-/// reply and change nothing. The WebSocket layer drops the connection past
-/// [`HARD_LIMIT`].
+/// reply and change nothing. Past [`HARD_LIMIT`] the server closes the
+/// socket (close code 1009, saying why).
 pub const MAX_MESSAGE: usize = 16 * 1024;
 
-/// Past this a message is not even buffered: the connection is closed.
+/// Past this a message is not even buffered: an error reply and a close
+/// frame (1009, message too big), and the rest of it is never read.
 pub const HARD_LIMIT: usize = 1 << 20;
 
 /// A message from the page.

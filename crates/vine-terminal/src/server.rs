@@ -10,7 +10,7 @@ use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 
 use axum::Router;
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade, close_code};
 use axum::extract::{Query, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -60,6 +60,9 @@ pub const MAX_CONNECTIONS: usize = 64;
 /// Connections open at once from one address (a browser opens up to six,
 /// plus a socket per tab), so one machine cannot take every slot.
 pub const MAX_PER_ADDRESS: usize = 16;
+/// How long a closing socket waits for its close frame to go out and for
+/// the client's answer to it.
+const CLOSE_WAIT: Duration = Duration::from_secs(1);
 
 /// What the server needs to know.
 pub struct Config {
@@ -103,8 +106,8 @@ pub struct App {
     plans: Mutex<HashMap<u64, PlanFile>>,
     /// Set when the terminal closes: the background duties end.
     pub closed: std::sync::atomic::AtomicBool,
-    /// True once the terminal stops: the listener stops accepting and
-    /// kept-alive connections close.
+    /// True once the terminal stops: the listener stops accepting, kept-alive
+    /// connections close, and every socket gets a close frame.
     closing: watch::Sender<bool>,
     /// The connections open now.
     gate: Arc<Gate>,
@@ -134,7 +137,8 @@ impl App {
         })
     }
 
-    /// Stop: no new connections, the kept-alive ones closed, the background
+    /// Stop: no new connections, the kept-alive ones closed, a close frame
+    /// (1001, "the terminal is stopping") to every socket, the background
     /// duties ended; [`App::all_closed`] tells when the connections are gone.
     pub fn close(&self) {
         self.closed.store(true, Ordering::Relaxed);
@@ -301,21 +305,114 @@ fn welcome(app: &App, id: u64, authed: bool) -> String {
     .to_string()
 }
 
+/// How a socket ends: a last message and a close frame for the client, or
+/// nothing (it went away, or closed itself and the library answers).
+#[derive(Default)]
+struct Ending {
+    /// An `error` message sent just before the close frame.
+    error: Option<String>,
+    /// Our close frame.
+    frame: Option<CloseFrame>,
+    /// Read on until the client answers the close frame (not after a
+    /// message too big to read: its rest is never read).
+    await_answer: bool,
+}
+
+impl Ending {
+    /// `reason` (one line) as a last `error` and in the close frame.
+    fn close(code: u16, reason: String) -> Self {
+        let message = format!("{reason}; nothing was done, and the socket is closed");
+        let error = json!({"type": "error", "id": null, "message": message}).to_string();
+        let reason = cut(&reason, 123);
+        Ending { error: Some(error), frame: Some(CloseFrame { code, reason: reason.into() }), await_answer: false }
+    }
+}
+
+/// At most `max` bytes of `text`, cut at a character boundary (a close
+/// frame's reason has room for 123).
+fn cut(text: &str, max: usize) -> String {
+    let mut end = text.len().min(max);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    text[..end].to_string()
+}
+
+/// How a socket that could not be read further ends: a close frame saying
+/// why (1009 for a message over [`HARD_LIMIT`], 1007 for text that is not
+/// UTF-8, 1002 for a broken frame), or nothing when the client has gone.
+fn ending_of(e: &axum::Error) -> Ending {
+    use tungstenite::error::{CapacityError, Error as WsError, ProtocolError};
+    let Some(ws) = std::error::Error::source(e).and_then(|s| s.downcast_ref::<WsError>()) else {
+        return Ending::close(
+            close_code::ERROR,
+            format!("the socket failed: {}", vine_model::error::Clean(&e.to_string())),
+        );
+    };
+    match ws {
+        WsError::Capacity(CapacityError::MessageTooLong { size, max_size }) => {
+            Ending::close(close_code::SIZE, format!("a message of {size} bytes is over the {max_size}-byte limit"))
+        }
+        WsError::Utf8(_) => Ending::close(close_code::INVALID, "a text message that is not UTF-8".into()),
+        WsError::Protocol(ProtocolError::ResetWithoutClosingHandshake)
+        | WsError::ConnectionClosed
+        | WsError::AlreadyClosed
+        | WsError::Io(_) => Ending::default(),
+        WsError::Protocol(p) => Ending::close(close_code::PROTOCOL, format!("a broken WebSocket frame: {p}")),
+        other => Ending::close(close_code::ERROR, format!("the socket failed: {other}")),
+    }
+}
+
 async fn client(app: Arc<App>, socket: WebSocket, authed: bool) {
     let id = app.next_id.fetch_add(1, Ordering::Relaxed);
     let (tx, mut rx) = mpsc::channel::<String>(QUEUE);
     app.roles().clients.insert(id, Client { tx: tx.clone(), authed, last_seen: Instant::now() });
     let _ = tx.try_send(welcome(&app, id, authed));
     let (mut sink, mut stream) = socket.split();
-    let writer = tokio::spawn(async move {
-        while let Some(text) = rx.recv().await {
-            if sink.send(Message::Text(text.into())).await.is_err() {
-                break;
+    let (end_tx, mut end_rx) = oneshot::channel::<Ending>();
+    let mut writer = tokio::spawn(async move {
+        let end = loop {
+            tokio::select! {
+                biased;
+                end = &mut end_rx => break end.unwrap_or_default(),
+                text = rx.recv() => match text {
+                    Some(text) => {
+                        if sink.send(Message::Text(text.into())).await.is_err() {
+                            return;
+                        }
+                    }
+                    None => break Ending::default(),
+                },
             }
-        }
-        let _ = sink.close().await;
+        };
+        // The last word and the close frame (or the answer to the client's),
+        // bounded: a client that reads nothing gets nothing more.
+        let _ = tokio::time::timeout(CLOSE_WAIT, async {
+            if let Some(text) = end.error {
+                sink.send(Message::Text(text.into())).await?;
+            }
+            if let Some(frame) = end.frame {
+                sink.send(Message::Close(Some(frame))).await?;
+            }
+            sink.close().await
+        })
+        .await;
     });
-    while let Some(Ok(msg)) = stream.next().await {
+    let mut closing = app.closing.subscribe();
+    let end = loop {
+        let next = tokio::select! {
+            next = stream.next() => next,
+            _ = stopping(&mut closing) => break Ending {
+                error: None,
+                frame: Some(CloseFrame { code: close_code::AWAY, reason: "the terminal is stopping".into() }),
+                await_answer: true,
+            },
+        };
+        let msg = match next {
+            None => break Ending::default(),
+            Some(Err(e)) => break ending_of(&e),
+            Some(Ok(msg)) => msg,
+        };
         if let Some(c) = app.roles().clients.get_mut(&id) {
             c.last_seen = Instant::now();
         }
@@ -325,13 +422,20 @@ async fn client(app: Arc<App>, socket: WebSocket, authed: bool) {
                 id,
                 json!({"type": "error", "id": null, "message": format!("a binary message of {} bytes: this API takes JSON text; nothing was done", b.len())}).to_string(),
             ),
-            Message::Close(_) => break,
+            Message::Close(_) => break Ending::default(),
             Message::Ping(_) | Message::Pong(_) => {}
         }
-    }
+    };
     app.roles().clients.remove(&id);
     app.free_control(id, "disconnected");
-    writer.abort();
+    let await_answer = end.await_answer;
+    let _ = end_tx.send(end);
+    if await_answer {
+        let _ = tokio::time::timeout(CLOSE_WAIT, async { while let Some(Ok(_)) = stream.next().await {} }).await;
+    }
+    if tokio::time::timeout(CLOSE_WAIT, &mut writer).await.is_err() {
+        writer.abort();
+    }
 }
 
 fn reply(app: &App, id: u64, mid: Option<f64>, r: Result<String, String>) {

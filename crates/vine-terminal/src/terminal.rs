@@ -146,11 +146,13 @@ impl Terminal {
         }
     }
 
-    /// Stop serving, stop the robot, finish the log.
+    /// Stop serving (every socket gets a close frame, 1001 "the terminal
+    /// is stopping"), stop the robot, finish the log.
     pub async fn stop(mut self) -> Result<(), TermError> {
         self.app.close();
-        // Upgraded sockets do not end with the server: give the connections
-        // a moment, then drop the HTTP ones left.
+        // A socket's close takes at most about 2 s (its frame out, the
+        // answer in, each bounded); after 3 s the HTTP connections left are
+        // dropped and the sockets left end on those bounds.
         let _ = self.app.all_closed(std::time::Duration::from_secs(3)).await;
         if tokio::time::timeout(std::time::Duration::from_millis(100), &mut self.server).await.is_err() {
             self.server.abort();

@@ -1,5 +1,8 @@
 //! The WebSocket API against the simulated robot, directly (no browser):
-//! the token, the roles, bad messages, a silent controller, the log.
+//! the token, the roles, bad messages, a silent controller, the log,
+//! messages too big to read and frames no library sends (each ends in an
+//! error reply or a close frame saying why), and the close frame every
+//! client gets when the terminal stops.
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -395,4 +398,221 @@ async fn control_is_never_handed_to_a_client_that_left() {
     let r = ask(&mut a, json!({"type": "jog", "what": "grow"}), 4.0).await;
     assert_eq!(r["type"], "ack", "{r}");
     t.stop().await.unwrap();
+}
+
+/// A WebSocket opened by hand, to send frames no library would (a length
+/// that lies, text that is not UTF-8).
+struct Raw {
+    tcp: TcpStream,
+    buf: Vec<u8>,
+}
+
+async fn raw(addr: SocketAddr) -> Raw {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut tcp = TcpStream::connect(("127.0.0.1", addr.port())).await.unwrap();
+    tcp.write_all(
+        b"GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+          Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
+    )
+    .await
+    .unwrap();
+    let mut buf = Vec::new();
+    let head_end = loop {
+        if let Some(i) = buf.windows(4).position(|w| w == b"\r\n\r\n") {
+            break i + 4;
+        }
+        let mut b = [0u8; 4096];
+        let n = tcp.read(&mut b).await.unwrap();
+        assert!(n > 0, "closed during the upgrade");
+        buf.extend_from_slice(&b[..n]);
+    };
+    assert!(buf.starts_with(b"HTTP/1.1 101 "), "{}", String::from_utf8_lossy(&buf));
+    Raw { tcp, buf: buf.split_off(head_end) }
+}
+
+/// A client frame: `opcode`, final or not, its header saying `len` bytes
+/// (whatever `payload` holds), masked with a zero key.
+fn frame(fin: bool, opcode: u8, len: u64, payload: &[u8]) -> Vec<u8> {
+    let mut f = vec![if fin { 0x80 } else { 0 } | opcode];
+    match len {
+        0..=125 => f.push(0x80 | len as u8),
+        126..=0xffff => {
+            f.push(0x80 | 126);
+            f.extend_from_slice(&(len as u16).to_be_bytes());
+        }
+        _ => {
+            f.push(0x80 | 127);
+            f.extend_from_slice(&len.to_be_bytes());
+        }
+    }
+    f.extend_from_slice(&[0; 4]);
+    f.extend_from_slice(payload);
+    f
+}
+
+impl Raw {
+    async fn send(&mut self, bytes: &[u8]) {
+        use tokio::io::AsyncWriteExt;
+        self.tcp.write_all(bytes).await.expect("the server reads what was sent");
+    }
+
+    /// The server's frames until its close frame, within 5 s: the `error`
+    /// messages before it, and its code and reason.
+    async fn until_close(&mut self) -> (Vec<String>, u16, String) {
+        use tokio::io::AsyncReadExt;
+        let end = Instant::now() + Duration::from_secs(5);
+        let mut errors = Vec::new();
+        loop {
+            // One whole frame at the front of the buffer (a server's frames
+            // are not masked).
+            let b = &self.buf;
+            let whole = (b.len() >= 2).then(|| {
+                let (len, at) = match b[1] & 0x7f {
+                    126 if b.len() >= 4 => (u16::from_be_bytes([b[2], b[3]]) as usize, 4),
+                    127 if b.len() >= 10 => (u64::from_be_bytes(b[2..10].try_into().unwrap()) as usize, 10),
+                    126 | 127 => (usize::MAX, 0),
+                    n => (n as usize, 2),
+                };
+                (len != usize::MAX && b.len() >= at + len).then(|| (b[0] & 0x0f, b[at..at + len].to_vec(), at + len))
+            });
+            if let Some(Some((opcode, payload, used))) = whole {
+                self.buf.drain(..used);
+                match opcode {
+                    8 => {
+                        assert!(payload.len() >= 2, "a close frame with a code");
+                        let code = u16::from_be_bytes([payload[0], payload[1]]);
+                        return (errors, code, String::from_utf8(payload[2..].to_vec()).expect("a UTF-8 reason"));
+                    }
+                    1 => {
+                        let v: Value = serde_json::from_slice(&payload).expect("JSON");
+                        if v["type"] == "error" {
+                            errors.push(v["message"].as_str().unwrap().to_string());
+                        }
+                    }
+                    _ => {}
+                }
+                continue;
+            }
+            let left = end.saturating_duration_since(Instant::now());
+            let mut chunk = [0u8; 65536];
+            let n = tokio::time::timeout(left, self.tcp.read(&mut chunk))
+                .await
+                .expect("a close frame within 5 s")
+                .unwrap_or_else(|e| panic!("the connection failed without a close frame: {e}"));
+            assert!(n > 0, "the connection ended without a close frame");
+            self.buf.extend_from_slice(&chunk[..n]);
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_oversized_message_gets_an_error_or_a_close_frame() {
+    use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
+    use vine_terminal::protocol::HARD_LIMIT;
+    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    take(&mut a).await;
+    let a_id = next(&mut a, "control").await["controller"].clone();
+    // At the limit: an error reply, and the socket carries on.
+    for m in [Message::Text("x".repeat(HARD_LIMIT).into()), Message::Binary(vec![7u8; HARD_LIMIT].into())] {
+        a.send(m).await.unwrap();
+        let e = next(&mut a, "error").await;
+        let text = e["message"].as_str().unwrap();
+        assert!(
+            text.contains("1048576 bytes is over the 16384-byte limit")
+                || text.contains("a binary message of 1048576 bytes"),
+            "{text}"
+        );
+    }
+    let r = ask(&mut a, json!({"type": "jog", "what": "grow"}), 2.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    // One byte over: too big to read. The controller gets an error and a
+    // close frame, 1009, saying why; control is freed and the robot told to
+    // stop, as when any controller leaves.
+    let (mut sink, mut stream) = a.split();
+    let sending = tokio::spawn(async move {
+        let _ = sink.send(Message::Text("x".repeat(HARD_LIMIT + 1).into())).await;
+        sink
+    });
+    let mut error = None;
+    let close = loop {
+        let m = tokio::time::timeout(Duration::from_secs(5), stream.next()).await.expect("an answer within 5 s");
+        match m.expect("a close frame before the end").expect("a close frame, not a broken connection") {
+            Message::Text(t) => {
+                let v: Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["type"] == "error" {
+                    error = Some(v["message"].as_str().unwrap().to_string());
+                }
+            }
+            Message::Close(c) => break c.expect("a code and a reason"),
+            _ => {}
+        }
+    };
+    let over = format!("a message of {} bytes is over the {HARD_LIMIT}-byte limit", HARD_LIMIT + 1);
+    assert_eq!(close.code, CloseCode::Size);
+    assert_eq!(close.reason.as_str(), over);
+    assert_eq!(error.as_deref(), Some(format!("{over}; nothing was done, and the socket is closed").as_str()));
+    drop(sending);
+    loop {
+        let c = next(&mut b, "control").await;
+        if c["controller"].is_null() {
+            break;
+        }
+        assert_eq!(c["controller"], a_id);
+    }
+    // Frames no library sends, each on a socket of its own: a message in
+    // two fragments that add up to more than the limit, a header that
+    // claims 2^62 bytes (answered at once: nothing is buffered for it),
+    // text that is not UTF-8.
+    let half = vec![b'x'; HARD_LIMIT / 2 + 1];
+    let cases: Vec<(Vec<u8>, u16, String)> = vec![
+        (
+            [frame(false, 1, half.len() as u64, &half), frame(true, 0, half.len() as u64, &half)].concat(),
+            1009,
+            format!("a message of {} bytes is over the {HARD_LIMIT}-byte limit", 2 * half.len()),
+        ),
+        (
+            frame(true, 1, 1 << 62, &[]),
+            1009,
+            format!("a message of {} bytes is over the {HARD_LIMIT}-byte limit", 1u64 << 62),
+        ),
+        (frame(true, 1, 2, &[0xff, 0xfe]), 1007, "a text message that is not UTF-8".into()),
+    ];
+    for (bytes, want_code, want_reason) in cases {
+        let mut r = raw(t.addr).await;
+        r.send(&bytes).await;
+        let (errors, code, reason) = r.until_close().await;
+        assert_eq!((code, reason.as_str()), (want_code, want_reason.as_str()));
+        assert_eq!(
+            errors.last().map(String::as_str),
+            Some(format!("{want_reason}; nothing was done, and the socket is closed").as_str())
+        );
+    }
+    // The watcher saw none of it and carries on.
+    next(&mut b, "telemetry").await;
+    t.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stopping_the_terminal_sends_every_client_a_close_frame() {
+    use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
+    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    take(&mut a).await;
+    next(&mut b, "telemetry").await;
+    let stopping = tokio::spawn(t.stop());
+    for ws in [&mut a, &mut b] {
+        let close = loop {
+            let m = tokio::time::timeout(Duration::from_secs(5), ws.next()).await.expect("a close frame within 5 s");
+            if let Message::Close(c) = m.expect("a close frame before the end").expect("not a broken connection") {
+                break c.expect("a code and a reason");
+            }
+        };
+        assert_eq!(close.code, CloseCode::Away);
+        assert_eq!(close.reason.as_str(), "the terminal is stopping");
+        // Reading on sends the answer; then the server ends the connection.
+        let end = tokio::time::timeout(Duration::from_secs(5), ws.next()).await.expect("the end within 5 s");
+        assert!(end.is_none() || end.is_some_and(|e| e.is_err()), "nothing after the close frame");
+    }
+    tokio::time::timeout(Duration::from_secs(10), stopping).await.expect("stops within 10 s").unwrap().unwrap();
 }
