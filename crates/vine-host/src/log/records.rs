@@ -1,0 +1,179 @@
+//! vine's own messages in a log, as the writer writes them and as readers
+//! decode them back ([`decode`]): typed, bounded, finite.
+
+use serde::{Deserialize, Serialize};
+use vine_protocol::{DeviceState, HostMsg, MAX_REELS, Telemetry};
+
+/// The topic of the frames the host sends.
+pub const COMMAND_TOPIC: &str = "/vine/command";
+/// The topic of telemetry.
+pub const TELEMETRY_TOPIC: &str = "/vine/telemetry";
+/// The topic of progress and verdicts.
+pub const EVENT_TOPIC: &str = "/vine/event";
+
+/// Largest command, telemetry or event message decoded (bytes): 64 KiB.
+/// vine writes them under 1 kB; a larger one is a bad record.
+pub const DECODE_LIMIT: usize = 64 << 10;
+
+/// Telemetry in people's units, as the log writes it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TelemetryRecord {
+    /// The device's frame sequence number.
+    pub seq: u32,
+    /// Device time (s).
+    pub device_time_s: f64,
+    /// State machine.
+    pub state: String,
+    /// Fault flags.
+    pub faults: u16,
+    /// Last host frame applied.
+    pub last_applied: u32,
+    /// Reel positions (mm): tendons, main, locking.
+    pub reel_position_mm: Vec<f64>,
+    /// Reel rates (mm/s).
+    pub reel_rate_mm_s: Vec<f64>,
+    /// Main-body pressure (kPa).
+    pub main_pressure_kpa: f64,
+    /// Locking pressure (kPa).
+    pub locking_pressure_kpa: f64,
+}
+
+impl TelemetryRecord {
+    /// Of a telemetry frame.
+    pub fn of(seq: u32, t: &Telemetry) -> Self {
+        TelemetryRecord {
+            seq,
+            device_time_s: t.time_us as f64 * 1e-6,
+            state: format!("{:?}", t.state),
+            faults: t.faults,
+            last_applied: t.last_applied,
+            reel_position_mm: t.reels.iter().map(|r| r.position_m as f64 * 1e3).collect(),
+            reel_rate_mm_s: t.reels.iter().map(|r| r.rate_m_s as f64 * 1e3).collect(),
+            main_pressure_kpa: t.main_pressure_pa as f64 * 1e-3,
+            locking_pressure_kpa: t.locking_pressure_pa as f64 * 1e-3,
+        }
+    }
+
+    /// Every number finite and at most [`MAX_REELS`] reels.
+    fn is_sound(&self) -> bool {
+        self.reel_position_mm.len() <= MAX_REELS
+            && self.reel_rate_mm_s.len() <= MAX_REELS
+            && [self.device_time_s, self.main_pressure_kpa, self.locking_pressure_kpa]
+                .iter()
+                .chain(&self.reel_position_mm)
+                .chain(&self.reel_rate_mm_s)
+                .all(|v| v.is_finite())
+    }
+}
+
+/// A telemetry message as read: the state must be one the protocol has.
+#[derive(Deserialize)]
+struct TelemetryIn {
+    seq: u32,
+    device_time_s: f64,
+    state: DeviceState,
+    faults: u16,
+    last_applied: u32,
+    reel_position_mm: Vec<f64>,
+    reel_rate_mm_s: Vec<f64>,
+    main_pressure_kpa: f64,
+    locking_pressure_kpa: f64,
+}
+
+#[derive(Deserialize)]
+struct CommandIn {
+    seq: u32,
+    msg: HostMsg,
+}
+
+#[derive(Deserialize)]
+struct EventIn {
+    text: String,
+}
+
+/// One of vine's messages, decoded.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VineRecord {
+    /// A frame the host sent.
+    Command {
+        /// Its sequence number.
+        seq: u32,
+        /// The message (every number finite).
+        msg: HostMsg,
+    },
+    /// A telemetry frame (every number finite).
+    Telemetry(TelemetryRecord),
+    /// A line of progress or a verdict.
+    Event(String),
+    /// A topic decoded by no one (device messages, shapes, other tools').
+    Other,
+    /// A message on one of the three topics above that is not what vine
+    /// writes there: over [`DECODE_LIMIT`], not its JSON, a number missing,
+    /// not a number or out of range (so, once converted, not finite). Which
+    /// topic it was on.
+    Bad(&'static str),
+}
+
+/// Whether every number of a host message is finite (a JSON number beyond
+/// the f32 range reads as an infinity).
+fn host_msg_is_finite(m: &HostMsg) -> bool {
+    match m {
+        HostMsg::Configure(l) => [
+            l.min_side_ratio,
+            l.tendon_min_m,
+            l.main_reel_max_m,
+            l.locking_reel_max_m,
+            l.tendon_rate_max_m_s,
+            l.main_rate_max_m_s,
+            l.locking_rate_max_m_s,
+            l.main_pressure_max_pa,
+            l.locking_pressure_max_pa,
+            l.growth_threshold_pa,
+        ]
+        .iter()
+        .all(|v| v.is_finite()),
+        HostMsg::SetTargets(t) => [t.main_reel_m, t.main_pressure_pa, t.locking_pressure_pa]
+            .iter()
+            .chain(&t.tendons_m)
+            .chain(&t.locking_reels_m)
+            .all(|v| v.is_finite()),
+        HostMsg::Jog(j) => j.delta.is_finite(),
+        HostMsg::Hello { .. } | HostMsg::Stop | HostMsg::EStop | HostMsg::ClearFault | HostMsg::Heartbeat => true,
+    }
+}
+
+/// Decode a message of `topic` (JSON `data`), as [`VineRecord`].
+pub fn decode(topic: &str, data: &[u8]) -> VineRecord {
+    let topic: &'static str = match topic {
+        COMMAND_TOPIC => COMMAND_TOPIC,
+        TELEMETRY_TOPIC => TELEMETRY_TOPIC,
+        EVENT_TOPIC => EVENT_TOPIC,
+        _ => return VineRecord::Other,
+    };
+    if data.len() > DECODE_LIMIT {
+        return VineRecord::Bad(topic);
+    }
+    let decoded = match topic {
+        COMMAND_TOPIC => serde_json::from_slice::<CommandIn>(data)
+            .ok()
+            .filter(|c| host_msg_is_finite(&c.msg))
+            .map(|c| VineRecord::Command { seq: c.seq, msg: c.msg }),
+        TELEMETRY_TOPIC => serde_json::from_slice::<TelemetryIn>(data)
+            .ok()
+            .map(|t| TelemetryRecord {
+                seq: t.seq,
+                device_time_s: t.device_time_s,
+                state: format!("{:?}", t.state),
+                faults: t.faults,
+                last_applied: t.last_applied,
+                reel_position_mm: t.reel_position_mm,
+                reel_rate_mm_s: t.reel_rate_mm_s,
+                main_pressure_kpa: t.main_pressure_kpa,
+                locking_pressure_kpa: t.locking_pressure_kpa,
+            })
+            .filter(TelemetryRecord::is_sound)
+            .map(VineRecord::Telemetry),
+        _ => serde_json::from_slice::<EventIn>(data).ok().map(|e| VineRecord::Event(e.text)),
+    };
+    decoded.unwrap_or(VineRecord::Bad(topic))
+}
