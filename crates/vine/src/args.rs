@@ -291,6 +291,10 @@ pub enum LogCommand {
         /// The folder.
         #[arg(long)]
         csv: std::path::PathBuf,
+        /// Replace CSV files of these names already in the folder (never a
+        /// link, folder or device).
+        #[arg(long)]
+        force: bool,
     },
     /// Send the recorded commands to the simulated robot at their recorded
     /// times and report where its telemetry differs from the recorded one.
