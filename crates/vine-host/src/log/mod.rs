@@ -30,12 +30,12 @@
 //! **Reading** ([`LogReader`], [`open`]): a regular file only (the rule of
 //! `vine_config::files::open_regular`), at most [`LOG_FILE_LIMIT`] bytes,
 //! streamed record by record, so memory is bounded by [`RECORD_LIMIT`] and
-//! the channel table, not by the file (see [`LogReader`]). A file that does
+//! the channel table, not by the file (see [`RECORD_LIMIT`], [`LogReader`]). A file that does
 //! not begin with the MCAP magic bytes and a header record is refused as
 //! not a log. A file without its end (a killed writer) reads up to where it
 //! stops making sense; a complete file that does not read is an error.
 //!
-//! Reading back: [`export`] (CSV files), [`replay`] (the commands on the
+//! Reading back: [`CsvExport`] (CSV files), [`replay`] (the commands on the
 //! simulated robot). Every number either writes is finite and short.
 
 mod export;
@@ -110,7 +110,7 @@ pub enum LogError {
     },
     /// An MCAP log that does not read (damaged, or not written as vine
     /// writes its logs).
-    #[error("telemetry log {}: {why} (after {messages} messages)", Clean(.path))]
+    #[error("telemetry log {}: after {messages} messages, {why}", Clean(.path))]
     Damaged {
         /// The path given.
         path: String,

@@ -17,11 +17,13 @@ use super::{LogError, reason};
 /// time a read takes, not its memory.
 pub const LOG_FILE_LIMIT: u64 = 16 << 30;
 
-/// Largest record read, other than a chunk (chunks are streamed record by
-/// record): 16 MiB. vine's largest message, a body of 100 000 points, is
-/// 6 MB. The reader's memory is at most about three times this plus the
-/// channel table (at most 65 536 topics of [`TOPIC_LIMIT`] bytes), about
-/// 120 MiB, whatever the file.
+/// Largest record read (bytes): 16 MiB. A chunk is read whole; vine's
+/// chunks are about 1 MiB (its largest message, a body of 100 000 points,
+/// is 6 MB). The reader holds at most about three records' worth (the MCAP
+/// reader's buffer, the chunk's records, one message) plus its channel
+/// table (at most 65 536 topics of [`TOPIC_LIMIT`] bytes, 64 MiB; twice that
+/// for [`info_of`]'s counts): under 250 MiB whatever the file, a few MB
+/// for vine's own logs.
 pub const RECORD_LIMIT: usize = 16 << 20;
 
 /// Longest channel topic read (bytes).

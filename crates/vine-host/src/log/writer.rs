@@ -109,7 +109,7 @@ pub fn now_ns() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
 }
 
-/// Points along a body (world frame), about [`SHAPE_POINTS_PER_M`] per
+/// Points along a body (world frame), about `SHAPE_POINTS_PER_M` (200) per
 /// metre, base first.
 pub fn body_points(base: Pose, arcs: &[Arc]) -> Vec<(f64, f64)> {
     let total: f64 = arcs.iter().map(|a| a.length).sum();
