@@ -31,6 +31,9 @@ pub struct Options {
     pub allow_watch: bool,
     /// Record every frame to this MCAP file.
     pub log: Option<PathBuf>,
+    /// Replace an existing log file (it stays whole until the new log
+    /// replaces it at the end).
+    pub force: bool,
     /// The simulated robot's speed (times real time).
     pub sim_speed: f64,
 }
@@ -87,7 +90,7 @@ impl Terminal {
             DeviceSpec::Serial { path, .. } => format!("serial:{path}"),
         };
         let log = match &o.log {
-            Some(p) => Some(Recorder::create(p)?),
+            Some(p) => Some(Recorder::create_with(p, o.force)?),
             None => None,
         };
         let flags = Arc::new(Flags::default());

@@ -43,6 +43,7 @@ fn options() -> Options {
         allow_watch: false,
         log: None,
         sim_speed: 1.0,
+        force: false,
     }
 }
 

@@ -29,6 +29,7 @@ fn options(listen: &str) -> Options {
         allow_watch: false,
         log: None,
         sim_speed: 1.0,
+        force: false,
     }
 }
 

@@ -200,6 +200,10 @@ pub struct RunArgs {
     /// refused.
     #[arg(long)]
     pub other_robot: bool,
+    /// Replace an existing --log file (it stays whole until the new log
+    /// replaces it when the run ends).
+    #[arg(long)]
+    pub force: bool,
     /// No progress lines.
     #[arg(short, long)]
     pub quiet: bool,
@@ -246,6 +250,10 @@ pub struct TerminalArgs {
     /// MCAP log of every frame; default runs/<UTC time>.mcap.
     #[arg(long)]
     pub log: Option<std::path::PathBuf>,
+    /// Replace an existing --log file (it stays whole until the new log
+    /// replaces it when the terminal stops).
+    #[arg(long)]
+    pub force: bool,
     /// The simulated robot's speed, times real time (more than 0, at most
     /// 4; `--device sim` only).
     #[arg(long, default_value_t = 1.0)]

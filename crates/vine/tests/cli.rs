@@ -451,7 +451,9 @@ fn terminal_arguments_are_checked_before_anything_opens() {
     assert!(e.contains("only the simulated robot"), "{e}");
     let e = fails(&["terminal", "--device", "usb"]);
     assert!(e.contains("expected `sim` or `serial:PATH[@BAUD]`"), "{e}");
-    let log = temp_file("terminal-unused.mcap", "");
+    // A log name that does not exist (an existing one is refused first).
+    let log = std::env::temp_dir().join(format!("vine-cli-{}-terminal-unused.mcap", std::process::id()));
+    let log = log.to_string_lossy().into_owned();
     let e = fails(&["terminal", "--device", "serial:/dev/vine-none", "--log", &log]);
     assert!(e.contains("serial:/dev/vine-none"), "{e}");
     // A port already taken: said in one line, after the device let go.

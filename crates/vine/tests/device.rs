@@ -126,8 +126,11 @@ fn a_host_killed_mid_run_leaves_the_device_holding_and_a_readable_log() {
     let killed = Instant::now();
     // The watchdog's 100 ms, and some.
     std::thread::sleep(Duration::from_millis(300));
-    // The log reads up to the last second before the kill.
-    let info = run(&dir, &["log", "info", "killed.mcap"]);
+    // The log was never finished, so it is still under its temporary name
+    // (no file under the log's own name), and reads up to the last second
+    // before the kill.
+    assert!(!dir.join("killed.mcap").exists(), "a killed run's log under its final name");
+    let info = run(&dir, &["log", "info", "killed.mcap.partial"]);
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
     assert!(text.contains("cut short"), "{text}");

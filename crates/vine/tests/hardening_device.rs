@@ -160,3 +160,23 @@ fn long_or_escaping_addresses_are_echoed_bounded() {
     let e = refused(&o, "listen");
     assert!(e.len() < 400, "{} bytes echoed", e.len());
 }
+
+/// `--force` replaces an existing log with the new run's, complete; the
+/// default name of a run never collides with an earlier run's log.
+#[test]
+fn force_replaces_a_log_and_default_names_never_collide() {
+    let dir = scratch("force");
+    plan(&dir);
+    std::fs::write(dir.join("old.mcap"), b"an earlier log").unwrap();
+    let o = vine_in(&dir, &["run", "plan.json", "--device", "sim", "--log", "old.mcap", "--force", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info = vine_in(&dir, &["log", "info", "old.mcap"]);
+    assert!(info.status.success() && String::from_utf8_lossy(&info.stdout).contains("complete"), "{}", stderr(&info));
+    // Two runs in the same second without --log: two logs.
+    for _ in 0..2 {
+        let o = vine_in(&dir, &["run", "plan.json", "--device", "sim", "-q"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let logs = std::fs::read_dir(dir.join("runs")).unwrap().count();
+    assert_eq!(logs, 2, "two runs, two logs");
+}

@@ -530,6 +530,7 @@ fn terminal(a: BenchArgs) -> Result<()> {
             allow_watch: false,
             log: None,
             sim_speed: 1.0,
+            force: false,
         })
         .await?;
         let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{}/ws", t.addr)).await?;

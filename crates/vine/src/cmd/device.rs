@@ -58,10 +58,19 @@ fn open_link(device: &str, robot: &RobotParams) -> Result<Box<dyn Link>> {
     })
 }
 
-/// `runs/<UTC date and time>.mcap`.
+/// `runs/<UTC date and time>.mcap`, or `...-2.mcap`, `-3`, ... when a run
+/// of the same second has taken it (or its `.partial`): a name the user did
+/// not choose never collides with an earlier log.
 pub(crate) fn default_log_path() -> PathBuf {
     let (y, m, d, hh, mm, ss) = super::utc_now();
-    PathBuf::from(format!("runs/{y:04}{m:02}{d:02}-{hh:02}{mm:02}{ss:02}Z.mcap"))
+    let stem = format!("runs/{y:04}{m:02}{d:02}-{hh:02}{mm:02}{ss:02}Z");
+    let taken = |p: &PathBuf| {
+        p.symlink_metadata().is_ok() || PathBuf::from(format!("{}.partial", p.display())).symlink_metadata().is_ok()
+    };
+    (1..)
+        .map(|n| PathBuf::from(if n == 1 { format!("{stem}.mcap") } else { format!("{stem}-{n}.mcap") }))
+        .find(|p| !taken(p))
+        .unwrap_or_else(|| PathBuf::from(format!("{stem}.mcap")))
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
@@ -97,7 +106,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
     let log_path = a.log.clone().unwrap_or_else(default_log_path);
     crate::output::check_output(&log_path)?;
-    let recorder = Recorder::create(&log_path)?;
+    let recorder = Recorder::create_with(&log_path, a.force)?;
     let link = open_link(&a.device.device, &robot)?;
     let mut session = Session::new(link, Some(recorder));
     let quiet = a.quiet;

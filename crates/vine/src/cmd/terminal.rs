@@ -48,6 +48,7 @@ pub fn run(a: TerminalArgs) -> Result<()> {
         token: a.token.clone(),
         allow_watch: a.allow_watch,
         log: Some(log.clone()),
+        force: a.force,
         sim_speed: a.sim_speed,
     };
     catch_interrupts();
