@@ -107,15 +107,16 @@
 //! evaluation costs about half what it did, with the same feet bit for bit.
 //! # Refusals and warnings
 //!
-//! Too few markers for the segment count (m + 1 <= 2n), a marker that is not
-//! finite and markers all at the base are refused ([`FitError`], one line).
-//! A fit with a segment length that is not positive is no body and is set
-//! aside (a chain that doubles back can lay its arcs over the markers more
-//! closely than the real shape); if every start gives one, that count is
-//! refused. The fit warns of a segment with fewer than 2 markers on it or
-//! turning more than a full circle, markers that fall beyond the fitted tip
-//! or are out of order along the body, and an automatic choice at the
-//! largest count tried.
+//! Too few markers for the segment count (m + 1 <= 2n), more than
+//! [`MAX_MARKERS`], a marker that is not finite and markers all at the base
+//! are refused ([`FitError`], one line). A fit with a segment length that
+//! is not positive, or a segment turning more than a full circle, is no
+//! body and is set aside (a chain that doubles back, or loops, can lay its
+//! arcs over the markers more closely than the real shape); if every start
+//! gives one, that count is refused. The fit warns of a segment with fewer
+//! than 2 markers on it, markers that fall beyond the fitted tip or are out
+//! of order along the body, and an automatic choice at the largest count
+//! tried.
 //!
 //! # Comparison
 //!
@@ -220,6 +221,32 @@ const LENGTH: [&str; 16] = [
     "length_16",
 ];
 
+/// Most markers a frame may have: one every 0.1 mm of a 1 m body. A fit's
+/// work grows with its markers ([`evaluations`]); past this a frame is
+/// refused rather than fitted for minutes.
+pub const MAX_MARKERS: usize = 10_000;
+
+/// The residual evaluations a fit of `markers` markers is budgeted before
+/// a count is chosen: for every count tried, each start's screen and the
+/// best start's polish (the chosen count's run to convergence, when its
+/// polish ran out, comes on top and is rarely needed). Each evaluation
+/// costs about one foot search per marker, so the work of a fit is about
+/// `markers * evaluations(markers, segments)` marker evaluations, a fifth
+/// to a third of a microsecond each on a 2021 desktop core.
+pub fn evaluations(markers: usize, segments: Segments) -> u64 {
+    let top = match segments {
+        Segments::Count(n) => n,
+        Segments::Auto { max } => max.min(markers / 2),
+    };
+    (1..=top as u64)
+        .map(|n| {
+            let starts = if n == 1 { 1 } else { n + 2 };
+            let per = 2 * n + 1;
+            starts * SCREEN.patience as u64 * per + POLISH.patience as u64 * per
+        })
+        .sum()
+}
+
 /// How each start is run before they are ranked: to a relative reduction
 /// of the SSR of 1e-8 (a change of the BIC by N 1e-8), or at most 5 (2n + 1)
 /// evaluations.
@@ -236,6 +263,14 @@ const RMS_FLOOR: f64 = 1e-9;
 /// (base frame, m, ordered base to tip, the last at the tip). See the module
 /// documentation for the method.
 pub fn fit_shape(markers: &[Point2], segments: Segments) -> Result<ShapeFit, FitError> {
+    if markers.len() > MAX_MARKERS {
+        return Err(FitError::TooLarge {
+            what: format!("{} markers", markers.len()),
+            allowed: format!(
+                "a shape fit takes at most {MAX_MARKERS} markers a frame (one every 0.1 mm of a 1 m body): thin them"
+            ),
+        });
+    }
     check_markers(markers)?;
     match segments {
         Segments::Count(n) => {
@@ -549,13 +584,6 @@ impl OneFit {
                 .iter()
                 .filter(|&&s| (if k == 0 { s >= -tol } else { s > start + tol }) && (last || s <= end + tol))
                 .count();
-            if arc.bend.abs() > core::f64::consts::TAU {
-                out.push(format!(
-                    "segment {} turns {} degrees, more than a full circle: is the shape real?",
-                    k + 1,
-                    number_text(arc.bend.to_degrees().round())
-                ));
-            }
             if on < 2 {
                 out.push(format!(
                     "segment {} ({} mm long) has {} on it: its curvature rests on the markers beyond it",
@@ -673,19 +701,38 @@ fn fit_count(markers: &[Point2], n: usize, prev: Option<&[f64]>) -> Result<Trial
     Err(folded.or(first_error).expect("at least one start was tried"))
 }
 
-/// Whether the fit `p` has a segment of non-positive length: no body (a
+/// Whether the fit `p` is no body: a segment of non-positive length (a
 /// chain that doubles back can wrap its arcs over the markers and beat the
-/// real shape's SSR). Such fits are set aside, and the first is reported
-/// only if no start gives a real one.
+/// real shape's SSR), or one turning more than a full circle (a loop is a
+/// closed curve whose points are near the markers in any order: on 10 000
+/// markers 0.055 mm apart with 1 mm noise, four loops of 1.4 km each beat
+/// the real one-arc body's RMS of 1 mm with 0.46 mm). Such fits are set
+/// aside, and the first is reported only if no start gives a real one.
 fn fold(n: usize, p: &[f64], folded: &mut Option<FitError>) -> bool {
-    let Some(k) = (0..n).find(|&k| p[2 * k + 1].is_nan() || p[2 * k + 1] <= 0.0) else {
-        return false;
-    };
-    folded.get_or_insert_with(|| FitError::NotIdentifiable {
-        names: length_name(k).into(),
-        why: format!("its fitted value {} mm is not positive; fit fewer segments", number_text(p[2 * k + 1] * 1e3)),
-    });
-    true
+    if let Some(k) = (0..n).find(|&k| p[2 * k + 1].is_nan() || p[2 * k + 1] <= 0.0) {
+        folded.get_or_insert_with(|| FitError::NotIdentifiable {
+            names: length_name(k).into(),
+            why: format!(
+                "its fitted value {} mm is not positive; fit fewer segments",
+                number_text((p[2 * k + 1] * 1e6).round() / 1e3)
+            ),
+        });
+        return true;
+    }
+    if let Some(k) = (0..n).find(|&k| {
+        let bend = (p[2 * k] * p[2 * k + 1]).abs();
+        bend.is_nan() || bend > core::f64::consts::TAU
+    }) {
+        folded.get_or_insert_with(|| FitError::NotIdentifiable {
+            names: format!("{} and {}", kappa_name(k), length_name(k)),
+            why: format!(
+                "the segment would turn {} degrees, more than a full circle (a loop, near the markers in any order); fit fewer segments",
+                number_text((p[2 * k] * p[2 * k + 1]).to_degrees().round())
+            ),
+        });
+        return true;
+    }
+    false
 }
 
 /// A count's fit, run to convergence: a [`Trial::Stopped`]'s best and then
