@@ -155,7 +155,7 @@ impl Kind {
     pub fn columns(self) -> &'static [ColumnSpec] {
         use Allowed::*;
         use Dimension::*;
-        const GAUGE: &str = "a gauge pressure (above ambient); a reading below zero is a sensor offset to remove";
+        const GAUGE: &str = "a gauge pressure, above ambient: a reading below zero is a sensor offset to remove";
         match self {
             Kind::Wrinkle => {
                 const C: [ColumnSpec; 3] = [
@@ -609,20 +609,35 @@ pub fn parse(text: &str, origin: &str, kind: Kind) -> Result<Table, DataError> {
     Ok(Table { kind, origin: origin.into(), headers, comments, rows })
 }
 
+/// `v` to six significant figures (a bound in a message: 1450.38 psi, not
+/// 1450.377377302 psi).
+fn six_figures(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let k = 5 - v.abs().log10().floor() as i32;
+    let scale = 10f64.powi(k.clamp(-300, 300));
+    (v * scale).round() / scale
+}
+
 /// One cell of a column as SI, or what is wrong with it and what the
 /// column allows.
 fn cell(text: &str, spec: &ColumnSpec, factor: f64, unit: &str) -> Result<f64, String> {
-    let with_unit = |v: f64| if unit.is_empty() { number_text(v) } else { format!("{} {unit}", number_text(v)) };
-    let allowed = || match (spec.allowed, spec.dimension) {
-        (Allowed::Frame, _) => format!("a whole number from 0 to {} ({})", u32::MAX, spec.meaning),
-        (Allowed::NonNegative, _) => format!("{} or more ({})", with_unit(0.0), spec.meaning),
-        (Allowed::AtMost(max), _) => {
-            format!("{} to {} ({})", with_unit(-max / factor), with_unit(max / factor), spec.meaning)
-        }
-        (Allowed::Any, Some(dim)) => {
-            format!("a finite number of either sign, magnitude at most {} ({})", dim.max_magnitude().1, spec.meaning)
-        }
-        (Allowed::Any, None) => format!("a finite number ({})", spec.meaning),
+    let with_unit = |si: f64| {
+        let v = six_figures(si / factor);
+        if unit.is_empty() { number_text(v) } else { format!("{} {unit}", number_text(v)) }
+    };
+    // The range allowed (SI): the column's rule within the quantity's
+    // plausible magnitude.
+    let plausible_max = spec.dimension.map_or(u32::MAX as f64, |d| d.max_magnitude().0);
+    let (lo, hi) = match spec.allowed {
+        Allowed::NonNegative | Allowed::Frame => (0.0, plausible_max),
+        Allowed::AtMost(max) => (-max.min(plausible_max), max.min(plausible_max)),
+        Allowed::Any => (-plausible_max, plausible_max),
+    };
+    let allowed = || match spec.allowed {
+        Allowed::Frame => format!("a whole number from 0 to {} ({})", u32::MAX, spec.meaning),
+        _ => format!("{} to {} ({})", with_unit(lo), with_unit(hi), spec.meaning),
     };
     if text.is_empty() {
         return Err(format!("the cell is empty; allowed: {}", allowed()));
@@ -640,21 +655,14 @@ fn cell(text: &str, spec: &ColumnSpec, factor: f64, unit: &str) -> Result<f64, S
         }
         return Ok(v);
     };
-    let si = plausible(v * factor, dim).map_err(|_| {
-        format!(
-            "{} is outside the plausible range of {dim} (magnitude at most {}); allowed: {}",
-            Quoted(text),
-            dim.max_magnitude().1,
-            allowed()
-        )
-    })?;
-    match spec.allowed {
-        Allowed::NonNegative if si < 0.0 => Err(format!("{} is below zero; allowed: {}", Quoted(text), allowed())),
-        Allowed::AtMost(max) if si.abs() > max * (1.0 + 1e-12) => {
-            Err(format!("{} is not allowed; allowed: {}", Quoted(text), allowed()))
-        }
-        _ => Ok(si),
+    let Ok(si) = plausible(v * factor, dim) else {
+        return Err(format!("{} is outside the plausible range of {dim}; allowed: {}", Quoted(text), allowed()));
+    };
+    if si < lo * (1.0 + 1e-12) || si > hi * (1.0 + 1e-12) {
+        let what = if si < 0.0 && lo == 0.0 { "is below zero" } else { "is not allowed" };
+        return Err(format!("{} {what}; allowed: {}", Quoted(text), allowed()));
     }
+    Ok(si)
 }
 
 /// Write a table of `kind` in vine's own units (the kind's header), with
@@ -804,14 +812,14 @@ mod tests {
     fn each_column_allows_what_its_quantity_can_be() {
         let w = "pressure_kPa,angle_deg,tension_N\n";
         let e = err(&format!("{w}14,5,3\n-14,5,3\n"), Kind::Wrinkle);
-        assert!(e.contains("line 3, column pressure_kPa: \"-14\" is below zero; allowed: 0 kPa or more"), "{e}");
+        assert!(e.contains("line 3, column pressure_kPa: \"-14\" is below zero; allowed: 0 kPa to 10000 kPa"), "{e}");
         assert!(e.contains("gauge pressure"), "{e}");
         let e = err(&format!("{w}14,5,-0.5\n"), Kind::Wrinkle);
-        assert!(e.contains("column tension_N: \"-0.5\" is below zero; allowed: 0 N or more"), "{e}");
+        assert!(e.contains("column tension_N: \"-0.5\" is below zero; allowed: 0 N to 10000 N"), "{e}");
         let e = err(&format!("{w}14,361,3\n"), Kind::Wrinkle);
         assert!(e.contains("column angle_deg: \"361\" is not allowed; allowed: -360 deg to 360 deg"), "{e}");
         let e = err("pressure_kPa,angle_rad,tension_N\n14,-7,3\n", Kind::Wrinkle);
-        assert!(e.contains("allowed: -6.283185307 rad to 6.283185307 rad"), "{e}");
+        assert!(e.contains("allowed: -6.28319 rad to 6.28319 rad"), "{e}");
         // The edges are allowed, and -0.
         let t = parse(&format!("{w}0,360,0\n-0,-360,-0\n"), "w", Kind::Wrinkle).unwrap();
         assert_eq!(t.rows.len(), 2);
@@ -819,10 +827,13 @@ mod tests {
         let e = err(&format!("{f}-1,0,2\n"), Kind::Friction);
         assert!(e.contains("column pressure_kPa") && e.contains("below zero"), "{e}");
         let e = err(&format!("{f}1,0,-2\n"), Kind::Friction);
-        assert!(e.contains("column force_per_length_N_per_cm: \"-2\" is below zero; allowed: 0 N/cm or more"), "{e}");
+        assert!(
+            e.contains("column force_per_length_N_per_cm: \"-2\" is below zero; allowed: 0 N/cm to 10000 N/cm"),
+            "{e}"
+        );
         assert_eq!(parse(&format!("{f}1,-5,2\n"), "f", Kind::Friction).unwrap().rows[0].values[1], -5.0);
         let e = err("pressure_psi,rate_mm_per_s\n-2,1\n", Kind::Growth);
-        assert!(e.contains("allowed: 0 psi or more"), "{e}");
+        assert!(e.contains("allowed: 0 psi to 1450.38 psi"), "{e}");
         assert_eq!(
             parse("pressure_kPa,rate_mm_per_s\n20,-1.5\n", "g", Kind::Growth).unwrap().rows[0].values[1],
             -1.5e-3

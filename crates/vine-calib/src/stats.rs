@@ -128,7 +128,7 @@ fn r_squared(y: &[f64], residuals: &[f64]) -> f64 {
 }
 
 /// The R factor of the QR decomposition of a tall matrix given a row at a
-/// time (Householder on blocks of [`QR_BLOCK`] rows stacked under the R so
+/// time (Householder on blocks of up to [`QR_BLOCK`] rows stacked under the R so
 /// far), with the sums of squares of its columns. R^T R is the matrix's
 /// J^T J and R has its singular values, so the checks and the covariance
 /// below need R only: a fit holds no n x p matrix of its own.
@@ -147,7 +147,14 @@ pub const QR_BLOCK: usize = 256;
 impl RowQr {
     /// An empty factorisation of a matrix `width` columns wide.
     pub fn new(width: usize) -> Self {
-        RowQr { width, block: DMatrix::zeros(width + QR_BLOCK, width), filled: 0, rows: 0, sumsq: vec![0.0; width] }
+        Self::for_rows(width, QR_BLOCK)
+    }
+
+    /// An empty factorisation of a matrix `width` columns wide that will
+    /// have about `rows` rows (a block no taller than needed).
+    pub fn for_rows(width: usize, rows: usize) -> Self {
+        let block = rows.clamp(1, QR_BLOCK);
+        RowQr { width, block: DMatrix::zeros(width + block, width), filled: 0, rows: 0, sumsq: vec![0.0; width] }
     }
 
     /// Add a row (`width` values).
@@ -160,7 +167,7 @@ impl RowQr {
         }
         self.filled += 1;
         self.rows += 1;
-        if self.filled == QR_BLOCK {
+        if self.width + self.filled == self.block.nrows() {
             self.reduce();
         }
     }
@@ -244,7 +251,7 @@ fn inverse_normal(r: &DMatrix<f64>, scale: &[f64], n: usize, names: &[&str]) -> 
 /// (J^T J)^-1 of an n x p matrix through [`RowQr`].
 fn inverse_normal_of(j: &DMatrix<f64>, names: &[&str]) -> Result<DMatrix<f64>, FitError> {
     let (n, p) = j.shape();
-    let mut qr = RowQr::new(p);
+    let mut qr = RowQr::for_rows(p, n);
     let mut row = vec![0.0; p];
     for i in 0..n {
         for (c, v) in row.iter_mut().enumerate() {
@@ -290,7 +297,7 @@ pub fn linear_rows(
         return Err(FitError::TooFewPoints { points: n, parameters: p, names: names.join(", ") });
     }
     // [X | y], so R's last column holds Q^T y.
-    let mut qr = RowQr::new(p + 1);
+    let mut qr = RowQr::for_rows(p + 1, n);
     let mut x = vec![0.0; p + 1];
     let mut y_sum = 0.0;
     for i in 0..n {
