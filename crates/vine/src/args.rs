@@ -90,6 +90,10 @@ pub struct FitCommon {
     /// Write the robot (`--robot`) with the fitted values to this robot file.
     #[arg(long = "write-robot", value_name = "FILE")]
     pub write_robot: Option<PathBuf>,
+    /// Most memory the fit may hold; estimated from the file before its
+    /// rows are read.
+    #[arg(long = "max-memory", default_value = "2GiB", value_parser = quantity::bytes)]
+    pub max_memory: u64,
     #[command(flatten)]
     pub json: JsonArg,
 }
@@ -144,6 +148,10 @@ pub enum FitCommand {
         plot: Option<PathBuf>,
         #[command(flatten)]
         json: JsonArg,
+        /// Most memory the fit may hold; estimated from the file before its
+        /// rows are read.
+        #[arg(long = "max-memory", default_value = "2GiB", value_parser = quantity::bytes)]
+        max_memory: u64,
     },
 }
 

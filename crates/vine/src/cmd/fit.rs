@@ -3,33 +3,88 @@
 //! Each fit reads a measurement file (`vine_calib::data`), fits
 //! (`vine_calib`), prints a table of estimates with standard errors and 95 %
 //! intervals in people's units (or `--json`: every parameter under its
-//! robot-file name as `{value, stderr, ci95}` in SI), and on request draws
-//! the paper's figure and the residuals and writes a robot file with the
-//! fitted values.
+//! robot-file name as `{value, stderr, ci95}` in SI, with every residual and
+//! its line), and on request draws the paper's figure and the residuals and
+//! writes a robot file with the fitted values.
+//!
+//! # Memory
+//!
+//! Before a row is parsed, the memory the run will hold is estimated from
+//! the file's text (its size and its data lines, counted without
+//! allocating) and refused over `--max-memory`, the way the workspace
+//! engine refuses a grid: the text, [`vine_calib::fit_bytes_per_row`] for
+//! the rows and the fit, and with `--json` the report's per-row lists (the
+//! residuals with their lines, the distinct pressures or curvatures) with
+//! their JSON text. Only `--json` builds those lists; the table, the
+//! figures and the robot file need none. A figure draws at most
+//! [`DRAWN`] rows (every k-th, said in its title) in at most [`SERIES`]
+//! series, so it costs the same for a million rows as for twenty thousand.
+//! The JSON gives the estimate and the heap measured at its peak while
+//! reading and fitting (`memory.estimated_bytes`, `memory.peak_bytes`).
+//!
+//! # Shapes
+//!
+//! A frame may have at most [`vine_calib::shape::MAX_MARKERS`] markers. The
+//! work of a shape file is estimated before the first fit (marker
+//! evaluations, [`vine_calib::shape::evaluations`]); above about
+//! [`WARN_SECONDS`] s a warning on stderr gives the estimate, and a
+//! progress bar shows on a terminal while the frames are fitted.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
-use serde_json::{Map, Value, json};
+use serde_json::{Value, json};
 use vine_calib::data::{self, Kind, Table};
 use vine_calib::{Estimate, friction, growth, shape, synth, wrinkle};
 use vine_model::params::field;
+use vine_model::units::{bytes_text, number_text};
 use vine_model::{Point2, RobotParams};
 use vine_plot::calib::{Line, Series, ShapePlot, XyPlot};
 
+use crate::alloc::PeakMeter;
 use crate::args::{DataCommand, FitCommand, FitCommon};
-use crate::output::{Table as TextTable, emit, short};
+use crate::output::{Table as TextTable, emit};
+
+/// Most rows a figure draws (every k-th row beyond).
+pub const DRAWN: usize = 20_000;
+
+/// Most series (groups of equal pressure or curvature) a figure draws;
+/// more distinct values are drawn as this many ranges.
+pub const SERIES: usize = 8;
+
+/// A shape file estimated to take longer than this (s, on one core) is
+/// announced on stderr with its estimate.
+pub const WARN_SECONDS: f64 = 10.0;
+
+/// Seconds per marker evaluation used for the announcement: the rate
+/// measured on a 2021 desktop core (`vine bench fit`), rounded up.
+const SECONDS_PER_MARKER_EVALUATION: f64 = 0.3e-6;
+
+/// Bytes of pretty JSON an entry of a per-row list takes at most: a
+/// residual `{"line": L, "residual": R}` nested four deep, an 8-digit line
+/// (a file of 64 MiB has fewer than 10^8 lines) and a 24-character number.
+const JSON_ENTRY_BYTES: u64 = 96;
+
+/// What every fit holds whatever its size: the CSV reader's buffers, the
+/// robot, the solver's fixed state, the report's fixed parts.
+const FIXED_BYTES: u64 = 1 << 20;
+
+/// Heap an entry of a per-row list takes while the report is built and
+/// serialised: the entry (16 bytes) and its text, which the serialiser's
+/// buffer may hold twice over as it grows.
+const JSON_BYTES_PER_ENTRY: u64 = 16 + 2 * JSON_ENTRY_BYTES;
 
 pub fn run(c: FitCommand) -> Result<()> {
     match c {
         FitCommand::Wrinkle { common, fit_r } => fit_wrinkle(&common, fit_r),
         FitCommand::Friction { common } => fit_friction(&common),
         FitCommand::Growth { common } => fit_growth(&common),
-        FitCommand::Shape { data, segments, max_segments, plan, robot, plot, json } => {
-            fit_shape(&data, &segments, max_segments, plan.as_deref(), &robot, plot.as_deref(), &json)
+        FitCommand::Shape { data, segments, max_segments, plan, robot, plot, json, max_memory } => {
+            fit_shape(&data, &segments, max_segments, plan.as_deref(), &robot, plot.as_deref(), &json, max_memory)
         }
     }
+    .map_err(once)
 }
 
 pub fn data(c: DataCommand) -> Result<()> {
@@ -41,7 +96,10 @@ pub fn data(c: DataCommand) -> Result<()> {
                 "friction" => synth::friction(&p, seed),
                 "growth" => synth::growth(&p, seed),
                 "shape" => synth::shape(seed),
-                other => bail!("data synth: kind {other:?} is not one of wrinkle, friction, growth, shape"),
+                other => bail!(
+                    "data synth: kind {} is not one of wrinkle, friction, growth, shape",
+                    vine_model::error::Quoted(other)
+                ),
             };
             match out {
                 Some(path) => {
@@ -53,12 +111,145 @@ pub fn data(c: DataCommand) -> Result<()> {
             Ok(())
         }
     }
+    .map_err(once)
 }
 
-fn read(path: &Path, kind: Kind) -> Result<Table> {
-    let t = data::read(path, kind)?;
+/// The error as one line with each cause said once: a cause whose text
+/// the message already holds (a wrapper that prints its source) is left
+/// out, and line breaks become spaces.
+fn once(e: anyhow::Error) -> anyhow::Error {
+    let mut msg = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string().replace(['\n', '\r'], " ");
+        if c.is_empty() || msg.contains(&c) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(&c);
+    }
+    anyhow::anyhow!(msg)
+}
+
+/// A number for the report: three significant figures ("5", "2.5",
+/// "0.0412"), exponent form below 1e-4 and from 1e6, so that it is short
+/// at every magnitude.
+fn short(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && v.abs() < 1e-4 {
+        let s = format!("{v:.2e}");
+        return s.replace(".00e", "e").replace("0e", "e");
+    }
+    crate::output::short(v)
+}
+
+/// What a fit of a file will hold at its peak, by part (bytes).
+struct Need {
+    text: u64,
+    rows: u64,
+    per_row: u64,
+    /// Entries of the report's per-row lists (with --json).
+    entries: u64,
+    /// Further parts: what, bytes.
+    more: Vec<(String, u64)>,
+}
+
+impl Need {
+    fn fit(&self) -> u64 {
+        let base = FIXED_BYTES.saturating_add(self.text).saturating_add(self.rows.saturating_mul(self.per_row));
+        self.more.iter().fold(base, |a, (_, b)| a.saturating_add(*b))
+    }
+
+    fn json(&self) -> u64 {
+        self.entries.saturating_mul(JSON_BYTES_PER_ENTRY)
+    }
+
+    fn total(&self) -> u64 {
+        self.fit().saturating_add(self.json())
+    }
+}
+
+/// Refuse a run whose estimate exceeds the limit, naming the parts.
+fn check_memory(origin: &str, what: &str, need: &Need, limit: u64) -> Result<()> {
+    let total = need.total();
+    if total <= limit {
+        return Ok(());
+    }
+    let b = |v: u64| bytes_text(v as u128);
+    let mut parts = vec![
+        format!("{} fixed", b(FIXED_BYTES)),
+        format!("{} of text", b(need.text)),
+        format!("{} for the rows and the fit at {} B a row", b(need.rows.saturating_mul(need.per_row)), need.per_row),
+    ];
+    parts.extend(need.more.iter().map(|(w, v)| format!("{} for {w}", b(*v))));
+    if need.entries > 0 {
+        parts.push(format!("{} for --json's per-row lists", b(need.json())));
+    }
+    bail!(
+        "{}: {what} of up to {} rows needs about {} ({}); the memory limit is {} (--max-memory): raise it{}",
+        vine_model::error::Clean(origin),
+        need.rows,
+        b(total),
+        parts.join(", "),
+        b(limit),
+        if need.entries > 0 { ", or leave out --json" } else { "" }
+    )
+}
+
+/// The text of a measurement file, its data rows bounded, and the memory
+/// its fit needs checked against `limit` before any row is made.
+struct Input {
+    text: String,
+    origin: String,
+    rows: u64,
+}
+
+fn open(path: &Path) -> Result<Input> {
+    let text = data::read_text(path)?;
     crate::output::note_input(path);
-    Ok(t)
+    let rows = data::row_bound(&text) as u64;
+    Ok(Input { origin: path.display().to_string(), rows, text })
+}
+
+impl Input {
+    fn need(&self, per_row: u64, entries_per_row: u64) -> Need {
+        Need {
+            text: self.text.len() as u64,
+            rows: self.rows,
+            per_row,
+            entries: self.rows * entries_per_row,
+            more: Vec::new(),
+        }
+    }
+
+    fn parse(self, kind: Kind) -> Result<Table> {
+        Ok(data::parse(&self.text, &self.origin, kind)?)
+    }
+}
+
+/// Memory as the JSON reports it.
+#[derive(Serialize)]
+struct MemoryReport {
+    /// The estimate checked against --max-memory (bytes).
+    estimated_bytes: u64,
+    /// Of it, reading and fitting (bytes).
+    estimated_fit_bytes: u64,
+    /// The heap held at its peak while reading and fitting (bytes; the
+    /// report itself not counted).
+    peak_bytes: usize,
+    /// The limit (bytes).
+    limit_bytes: u64,
+}
+
+impl MemoryReport {
+    fn new(need: &Need, meter: &PeakMeter, limit: u64) -> Self {
+        MemoryReport {
+            estimated_bytes: need.total(),
+            estimated_fit_bytes: need.fit(),
+            peak_bytes: meter.peak_bytes(),
+            limit_bytes: limit,
+        }
+    }
 }
 
 /// A parameter for the JSON: `{value, stderr, ci95}` in SI.
@@ -90,9 +281,16 @@ fn warnings_text(w: &[String]) -> String {
     w.iter().map(|w| format!("  warning: {w}\n")).collect()
 }
 
+/// A residual with its line in the data file.
+#[derive(Serialize)]
+struct Residual {
+    line: u64,
+    residual: f64,
+}
+
 /// Residuals for the JSON, each with its line in the data file.
-fn residuals_json(t: &Table, rows: impl IntoIterator<Item = usize>, res: &[f64]) -> Value {
-    Value::Array(rows.into_iter().zip(res).map(|(i, r)| json!({"line": t.rows[i].line, "residual": r})).collect())
+fn residuals(t: &Table, rows: impl IntoIterator<Item = usize>, res: &[f64]) -> Vec<Residual> {
+    rows.into_iter().zip(res).map(|(i, r)| Residual { line: t.rows[i].line, residual: *r }).collect()
 }
 
 /// `robot` with `values` (robot-file name, SI) set, as a robot file whose
@@ -134,64 +332,136 @@ fn plot_xy(plot: &XyPlot, path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Groups of rows by the value of column `col` (exactly equal values),
-/// ascending: (value, row indices).
-fn groups(t: &Table, col: usize) -> Vec<(f64, Vec<usize>)> {
-    let mut out: Vec<(f64, Vec<usize>)> = Vec::new();
-    for v in vine_calib::stats::distinct(t.rows.iter().map(|r| r.values[col])) {
-        out.push((v, (0..t.rows.len()).filter(|&i| t.rows[i].values[col] == v).collect()));
+/// The rows a figure draws: all, or every k-th when there are more than
+/// [`DRAWN`]; and the note its title gets then.
+fn drawn(n: usize) -> (Vec<usize>, String) {
+    if n <= DRAWN {
+        return ((0..n).collect(), String::new());
+    }
+    let k = n.div_ceil(DRAWN);
+    ((0..n).step_by(k).collect(), format!(" (one row in {k} of {n} drawn)"))
+}
+
+/// A series of a figure: its label, a value standing for it (the value,
+/// or a range's mean) and its rows.
+struct Group {
+    label: String,
+    value: f64,
+    rows: Vec<usize>,
+}
+
+/// `rows` grouped by `value` (exactly equal values), ascending; more than
+/// [`SERIES`] distinct values are merged into [`SERIES`] ranges of about
+/// equal rows (equal values never split), labelled "lo .. hi".
+fn groups(rows: &[usize], value: impl Fn(usize) -> f64, label: impl Fn(f64) -> String) -> Vec<Group> {
+    let mut sorted = rows.to_vec();
+    sorted.sort_by(|&a, &b| value(a).total_cmp(&value(b)).then(a.cmp(&b)));
+    // Runs of equal values.
+    let mut runs: Vec<(f64, Vec<usize>)> = Vec::new();
+    for i in sorted {
+        match runs.last_mut() {
+            Some((v, r)) if *v == value(i) => r.push(i),
+            _ => runs.push((value(i), vec![i])),
+        }
+    }
+    if runs.len() <= SERIES {
+        return runs
+            .into_iter()
+            .map(|(v, mut r)| {
+                r.sort_unstable();
+                Group { label: label(v), value: v, rows: r }
+            })
+            .collect();
+    }
+    let per = rows.len().div_ceil(SERIES);
+    let mut out: Vec<Group> = Vec::new();
+    let mut current: Vec<(f64, Vec<usize>)> = Vec::new();
+    let mut count = 0;
+    let flush = |current: &mut Vec<(f64, Vec<usize>)>, out: &mut Vec<Group>| {
+        let (lo, hi) = (current[0].0, current[current.len() - 1].0);
+        let mut r: Vec<usize> = current.drain(..).flat_map(|(_, r)| r).collect();
+        let value = r.iter().map(|&i| value(i)).sum::<f64>() / r.len() as f64;
+        r.sort_unstable();
+        out.push(Group { label: format!("{} .. {}", label(lo), label(hi)), value, rows: r });
+    };
+    for run in runs {
+        count += run.1.len();
+        current.push(run);
+        if count >= per {
+            flush(&mut current, &mut out);
+            count = 0;
+        }
+    }
+    if !current.is_empty() {
+        flush(&mut current, &mut out);
     }
     out
 }
 
 fn fit_wrinkle(a: &FitCommon, fit_r: bool) -> Result<()> {
+    let meter = PeakMeter::start();
     let (robot, _) = super::load_robot(&a.robot)?;
-    let t = read(&a.data, Kind::Wrinkle)?;
+    let input = open(&a.data)?;
+    let json_wanted = a.json.json.is_some();
+    // Per row: a residual; then each distinct pressure.
+    let mut need = input.need(vine_calib::fit_bytes_per_row(Kind::Wrinkle), if json_wanted { 1 } else { 0 });
+    check_memory(&input.origin, "a wrinkle fit", &need, a.max_memory)?;
+    let t = input.parse(Kind::Wrinkle)?;
     let pts = wrinkle::points(&t);
     let f = wrinkle::fit(&pts, robot.tendon_offset, fit_r).with_context(|| t.origin.clone())?;
-    let mut params = Map::new();
-    params.insert("wrinkle.offset".into(), param(&f.offset));
-    let mut given = Map::new();
-    match &f.tendon_offset {
-        Some(r) => {
-            params.insert("body.tendon_offset".into(), param(r));
-        }
-        None => {
-            given.insert("body.tendon_offset".into(), json!(f.r));
-        }
+    if json_wanted {
+        need.entries += f.pressures.len() as u64;
+        check_memory(&t.origin, "a wrinkle fit", &need, a.max_memory)?;
     }
-    let report = json!({
-        "kind": "wrinkle",
-        "data": t.origin,
-        "rows": t.rows.len(),
-        "synthetic": t.synthetic(),
-        "model": "T = pi r^2 P / 2 - K",
-        "parameters": params,
-        "given": given,
-        "pressures_pa": f.pressures,
-        "r_squared": f.fit.r_squared,
-        "rms_residual": f.fit.rms(),
-        "dof": f.fit.dof,
-        "angle_test": f.angle_test,
-        "residuals": residuals_json(&t, 0..t.rows.len(), &f.fit.residuals),
-        "warnings": f.warnings,
+    let memory = MemoryReport::new(&need, &meter, a.max_memory);
+    let report = json_wanted.then(|| {
+        let mut params = serde_json::Map::new();
+        params.insert("wrinkle.offset".into(), param(&f.offset));
+        let mut given = serde_json::Map::new();
+        match &f.tendon_offset {
+            Some(r) => {
+                params.insert("body.tendon_offset".into(), param(r));
+            }
+            None => {
+                given.insert("body.tendon_offset".into(), json!(f.r));
+            }
+        }
+        WrinkleReport {
+            kind: "wrinkle",
+            data: &t.origin,
+            rows: t.rows.len(),
+            synthetic: t.synthetic(),
+            model: "T = pi r^2 P / 2 - K",
+            parameters: Value::Object(params),
+            given: Value::Object(given),
+            pressures_pa: &f.pressures,
+            r_squared: f.fit.r_squared,
+            rms_residual: f.fit.rms(),
+            dof: f.fit.dof,
+            angle_test: f.angle_test,
+            residuals: residuals(&t, 0..t.rows.len(), &f.fit.residuals),
+            warnings: &f.warnings,
+            memory,
+        }
     });
+    let (shown, note) = drawn(pts.len());
+    let by_pressure = || groups(&shown, |i| pts[i].pressure, |p| format!("{} kPa", short(p / 1e3)));
     if let Some(path) = &a.plot {
-        let series: Vec<Series> = groups(&t, 0)
+        let gs = by_pressure();
+        let series: Vec<Series> = gs
             .iter()
-            .map(|(p, rows)| Series {
-                label: format!("{} kPa", short(p / 1e3)),
-                points: rows.iter().map(|&i| (pts[i].angle.to_degrees(), pts[i].tension)).collect(),
+            .map(|g| Series {
+                label: g.label.clone(),
+                points: g.rows.iter().map(|&i| (pts[i].angle.to_degrees(), pts[i].tension)).collect(),
             })
             .collect();
-        let (lo, hi) = span(pts.iter().map(|p| p.angle.to_degrees()));
-        let lines = f
-            .pressures
+        let (lo, hi) = span(shown.iter().map(|&i| pts[i].angle.to_degrees()));
+        let lines = gs
             .iter()
             .enumerate()
-            .map(|(g, p)| Line {
+            .map(|(g, grp)| Line {
                 label: None,
-                points: vec![(lo, f.tension(*p)), (hi, f.tension(*p))],
+                points: vec![(lo, f.tension(grp.value)), (hi, f.tension(grp.value))],
                 dashed: true,
                 group: g,
             })
@@ -199,7 +469,7 @@ fn fit_wrinkle(a: &FitCommon, fit_r: bool) -> Result<()> {
         plot_xy(
             &XyPlot {
                 title: format!(
-                    "Tension against bend angle: model (dashed) with K = {} N, r = {} mm",
+                    "Tension against bend angle: model (dashed) with K = {} N, r = {} mm{note}",
                     short(f.offset.value),
                     short(f.r * 1e3)
                 ),
@@ -214,14 +484,17 @@ fn fit_wrinkle(a: &FitCommon, fit_r: bool) -> Result<()> {
         )?;
     }
     if let Some(path) = &a.residuals {
-        let series = groups(&t, 0)
+        let series = by_pressure()
             .iter()
-            .map(|(p, rows)| Series {
-                label: format!("{} kPa", short(p / 1e3)),
-                points: rows.iter().map(|&i| (pts[i].angle.to_degrees(), f.fit.residuals[i])).collect(),
+            .map(|g| Series {
+                label: g.label.clone(),
+                points: g.rows.iter().map(|&i| (pts[i].angle.to_degrees(), f.fit.residuals[i])).collect(),
             })
             .collect();
-        plot_xy(&residual_plot("Wrinkle fit residuals", "bend angle (deg)", "residual tension (N)", series), path)?;
+        plot_xy(
+            &residual_plot(&format!("Wrinkle fit residuals{note}"), "bend angle (deg)", "residual tension (N)", series),
+            path,
+        )?;
     }
     if let Some(path) = &a.write_robot {
         let mut values = vec![("wrinkle.offset", &f.offset)];
@@ -262,7 +535,7 @@ fn fit_wrinkle(a: &FitCommon, fit_r: bool) -> Result<()> {
                 short(at.slope.value * 10f64.to_radians()),
                 short(at.slope.ci95[0] * 10f64.to_radians()),
                 short(at.slope.ci95[1] * 10f64.to_radians()),
-                at.t.map_or("unbounded (no scatter)".into(), |t| format!("{t:.2}")),
+                at.t.map_or("unbounded (no scatter)".into(), short),
                 at.p_value,
                 at.dof,
                 if at.independent {
@@ -273,56 +546,141 @@ fn fit_wrinkle(a: &FitCommon, fit_r: bool) -> Result<()> {
             ));
         }
         s.push_str(&warnings_text(&f.warnings));
-        s.push_str(&written(a));
+        s.push_str(&written(a, &note));
         s
     })
 }
 
+#[derive(Serialize)]
+struct WrinkleReport<'a> {
+    kind: &'static str,
+    data: &'a str,
+    rows: usize,
+    synthetic: bool,
+    model: &'static str,
+    parameters: Value,
+    given: Value,
+    pressures_pa: &'a [f64],
+    r_squared: f64,
+    rms_residual: f64,
+    dof: usize,
+    angle_test: Option<wrinkle::AngleTest>,
+    residuals: Vec<Residual>,
+    warnings: &'a [String],
+    memory: MemoryReport,
+}
+
+#[derive(Serialize)]
+struct FrictionReport<'a> {
+    kind: &'static str,
+    data: &'a str,
+    rows: usize,
+    synthetic: bool,
+    model: &'static str,
+    parameters: Value,
+    given: Value,
+    curvatures_per_m: &'a [f64],
+    straight: StraightReport,
+    curvature_forms: Vec<FormReport>,
+    preferred_form: Option<friction::Form>,
+    warnings: &'a [String],
+    memory: MemoryReport,
+}
+
+#[derive(Serialize)]
+struct StraightReport {
+    rows: usize,
+    r_squared: f64,
+    rms_residual: f64,
+    dof: usize,
+    residuals: Vec<Residual>,
+}
+
+#[derive(Serialize)]
+struct FormReport {
+    form: friction::Form,
+    beta: Value,
+    mu: Value,
+    c: Value,
+    aic: f64,
+    r_squared: f64,
+    rms_residual: f64,
+    dof: usize,
+    residuals: Vec<Residual>,
+}
+
 fn fit_friction(a: &FitCommon) -> Result<()> {
+    let meter = PeakMeter::start();
     let (robot, _) = super::load_robot(&a.robot)?;
-    let t = read(&a.data, Kind::Friction)?;
+    let input = open(&a.data)?;
+    let json_wanted = a.json.json.is_some();
+    // Per row: residuals of the straight fit and of both forms; then
+    // each distinct curvature, and the residuals as counted.
+    let mut need = input.need(vine_calib::fit_bytes_per_row(Kind::Friction), if json_wanted { 3 } else { 0 });
+    check_memory(&input.origin, "a friction fit", &need, a.max_memory)?;
+    let t = input.parse(Kind::Friction)?;
     let pts = friction::points(&t);
     let f = friction::fit(&pts, robot.locking_body_diameter).with_context(|| t.origin.clone())?;
-    let mut params = Map::new();
-    params.insert("locking.friction_mu".into(), param(&f.mu));
-    params.insert("locking.friction_c".into(), param(&f.c));
-    if let Some(l) = f.linear() {
-        params.insert("locking.curvature_beta".into(), param(&l.beta));
+    if json_wanted {
+        need.entries = (f.straight_rows.len() + f.curvature.len() * t.rows.len() + f.curvatures.len()) as u64;
+        check_memory(&t.origin, "a friction fit", &need, a.max_memory)?;
     }
-    let forms: Vec<Value> = f
-        .curvature
-        .iter()
-        .map(|c| {
-            json!({"form": c.form, "beta": param(&c.beta), "mu": param(&c.mu), "c": param(&c.c),
-                   "aic": c.aic, "r_squared": c.fit.r_squared, "rms_residual": c.fit.rms(), "dof": c.fit.dof,
-                   "residuals": residuals_json(&t, 0..t.rows.len(), &c.fit.residuals)})
-        })
-        .collect();
-    let report = json!({
-        "kind": "friction",
-        "data": t.origin,
-        "rows": t.rows.len(),
-        "synthetic": t.synthetic(),
-        "model": "f = pi d_l (mu P_l + C) g(kappa); mu and C from the straight rows, g fitted jointly on every row",
-        "parameters": params,
-        "given": {"locking.body_diameter": f.body_diameter},
-        "curvatures_per_m": f.curvatures,
-        "straight": {"rows": f.straight_rows.len(), "r_squared": f.straight.r_squared, "rms_residual": f.straight.rms(),
-                     "dof": f.straight.dof, "residuals": residuals_json(&t, f.straight_rows.iter().copied(), &f.straight.residuals)},
-        "curvature_forms": forms,
-        "preferred_form": f.preferred,
-        "warnings": f.warnings,
+    let memory = MemoryReport::new(&need, &meter, a.max_memory);
+    let report = json_wanted.then(|| {
+        let mut params = serde_json::Map::new();
+        params.insert("locking.friction_mu".into(), param(&f.mu));
+        params.insert("locking.friction_c".into(), param(&f.c));
+        if let Some(l) = f.linear() {
+            params.insert("locking.curvature_beta".into(), param(&l.beta));
+        }
+        FrictionReport {
+            kind: "friction",
+            data: &t.origin,
+            rows: t.rows.len(),
+            synthetic: t.synthetic(),
+            model: "f = pi d_l (mu P_l + C) g(kappa); mu and C from the straight rows, g fitted jointly on every row",
+            parameters: Value::Object(params),
+            given: json!({"locking.body_diameter": f.body_diameter}),
+            curvatures_per_m: &f.curvatures,
+            straight: StraightReport {
+                rows: f.straight_rows.len(),
+                r_squared: f.straight.r_squared,
+                rms_residual: f.straight.rms(),
+                dof: f.straight.dof,
+                residuals: residuals(&t, f.straight_rows.iter().copied(), &f.straight.residuals),
+            },
+            curvature_forms: f
+                .curvature
+                .iter()
+                .map(|c| FormReport {
+                    form: c.form,
+                    beta: param(&c.beta),
+                    mu: param(&c.mu),
+                    c: param(&c.c),
+                    aic: c.aic,
+                    r_squared: c.fit.r_squared,
+                    rms_residual: c.fit.rms(),
+                    dof: c.fit.dof,
+                    residuals: residuals(&t, 0..t.rows.len(), &c.fit.residuals),
+                })
+                .collect(),
+            preferred_form: f.preferred,
+            warnings: &f.warnings,
+            memory,
+        }
     });
-    let curv = groups(&t, 1);
+    let (shown, note) = drawn(pts.len());
+    let by_curvature = || groups(&shown, |i| pts[i].curvature, |k| format!("kappa = {} 1/m", short(k)));
     if let Some(path) = &a.plot {
-        let series: Vec<Series> = curv
+        let gs = by_curvature();
+        let series: Vec<Series> = gs
             .iter()
-            .map(|(k, rows)| Series {
-                label: format!("kappa = {} 1/m", short(*k)),
-                points: rows.iter().map(|&i| (pts[i].pressure / 1e3, pts[i].force_per_length / 100.0)).collect(),
+            .map(|g| Series {
+                label: g.label.clone(),
+                points: g.rows.iter().map(|&i| (pts[i].pressure / 1e3, pts[i].force_per_length / 100.0)).collect(),
             })
             .collect();
-        let (lo, hi) = span(pts.iter().map(|p| p.pressure));
+        let (lo, hi) = span(shown.iter().map(|&i| pts[i].pressure));
         let mut lines = vec![Line {
             label: Some(format!(
                 "model, kappa = 0 (mu = {}, C = {} N/cm^2)",
@@ -334,12 +692,12 @@ fn fit_friction(a: &FitCommon) -> Result<()> {
             group: 0,
         }];
         if let Some(l) = f.linear() {
-            for (g, (k, _)) in curv.iter().enumerate().filter(|(_, (k, _))| *k != 0.0) {
+            for (g, grp) in gs.iter().enumerate().filter(|(_, g)| g.value != 0.0) {
                 let y = |p: f64| {
                     core::f64::consts::PI
                         * f.body_diameter
                         * (l.mu.value * p + l.c.value)
-                        * friction::Form::Linear.g(l.beta.value, *k)
+                        * friction::Form::Linear.g(l.beta.value, grp.value)
                         / 100.0
                 };
                 lines.push(Line {
@@ -353,7 +711,7 @@ fn fit_friction(a: &FitCommon) -> Result<()> {
         plot_xy(
             &XyPlot {
                 title: format!(
-                    "Locking friction per curvature{}",
+                    "Locking friction per curvature{}{note}",
                     f.linear()
                         .map(|l| format!(" (dashed: beta = {} mm)", short(l.beta.value * 1e3)))
                         .unwrap_or_default()
@@ -370,27 +728,29 @@ fn fit_friction(a: &FitCommon) -> Result<()> {
     }
     if let Some(path) = &a.residuals {
         // The joint linear-form fit covers every row; without curved rows,
-        // the straight fit.
-        let (res, rows): (Vec<f64>, Vec<usize>) = match f.linear() {
-            Some(l) => (l.fit.residuals.clone(), (0..pts.len()).collect()),
-            None => (f.straight.residuals.clone(), f.straight_rows.clone()),
+        // the straight fit (whose residuals are in the straight rows'
+        // order).
+        let residual_of = |i: usize| -> Option<f64> {
+            match f.linear() {
+                Some(l) => Some(l.fit.residuals[i]),
+                None => f.straight_rows.binary_search(&i).ok().map(|k| f.straight.residuals[k]),
+            }
         };
-        let series = curv
+        let series = by_curvature()
             .iter()
-            .map(|(k, idx)| Series {
-                label: format!("kappa = {} 1/m", short(*k)),
-                points: rows
+            .map(|g| Series {
+                label: g.label.clone(),
+                points: g
+                    .rows
                     .iter()
-                    .zip(&res)
-                    .filter(|(i, _)| idx.contains(i))
-                    .map(|(&i, r)| (pts[i].pressure / 1e3, r / 100.0))
+                    .filter_map(|&i| residual_of(i).map(|r| (pts[i].pressure / 1e3, r / 100.0)))
                     .collect(),
             })
             .filter(|s: &Series| !s.points.is_empty())
             .collect();
         plot_xy(
             &residual_plot(
-                "Friction fit residuals",
+                &format!("Friction fit residuals{note}"),
                 "locking pressure (kPa)",
                 "residual force per length (N/cm)",
                 series,
@@ -423,7 +783,7 @@ fn fit_friction(a: &FitCommon) -> Result<()> {
         s.push_str(&indent(&tab.render()));
         for c in &f.curvature {
             s.push_str(&format!(
-                "  g(kappa) {}: beta {} mm (95 % {} .. {}), AIC {:.1}, R^2 {:.4}{}\n",
+                "  g(kappa) {}: beta {} mm (95 % {} .. {}), AIC {}, R^2 {:.4}{}\n",
                 match c.form {
                     friction::Form::Linear => "= max(0, 1 - beta kappa)",
                     friction::Form::Exponential => "= exp(-beta kappa)",
@@ -431,42 +791,66 @@ fn fit_friction(a: &FitCommon) -> Result<()> {
                 short(c.beta.value * 1e3),
                 short(c.beta.ci95[0] * 1e3),
                 short(c.beta.ci95[1] * 1e3),
-                c.aic,
+                number_text((c.aic * 10.0).round() / 10.0),
                 c.fit.r_squared,
                 if Some(c.form) == f.preferred { "  <- preferred (lower AIC)" } else { "" }
             ));
         }
         s.push_str(&warnings_text(&f.warnings));
-        s.push_str(&written(a));
+        s.push_str(&written(a, &note));
         s
     })
 }
 
+#[derive(Serialize)]
+struct GrowthReport<'a> {
+    kind: &'static str,
+    data: &'a str,
+    rows: usize,
+    synthetic: bool,
+    model: &'static str,
+    parameters: Value,
+    r_squared: f64,
+    rms_residual: f64,
+    dof: usize,
+    residuals: Vec<Residual>,
+    warnings: &'a [String],
+    memory: MemoryReport,
+}
+
 fn fit_growth(a: &FitCommon) -> Result<()> {
+    let meter = PeakMeter::start();
     let (robot, _) = super::load_robot(&a.robot)?;
-    let t = read(&a.data, Kind::Growth)?;
+    let input = open(&a.data)?;
+    let json_wanted = a.json.json.is_some();
+    let need = input.need(vine_calib::fit_bytes_per_row(Kind::Growth), if json_wanted { 1 } else { 0 });
+    check_memory(&input.origin, "a growth fit", &need, a.max_memory)?;
+    let t = input.parse(Kind::Growth)?;
     let pts = growth::points(&t);
     let f = growth::fit(&pts).with_context(|| t.origin.clone())?;
-    let report = json!({
-        "kind": "growth",
-        "data": t.origin,
-        "rows": t.rows.len(),
-        "synthetic": t.synthetic(),
-        "model": "v = G max(0, P - P_g)",
-        "parameters": {"growth.threshold_pressure": param(&f.threshold), "growth.rate": param(&f.gain)},
-        "r_squared": f.fit.r_squared,
-        "rms_residual": f.fit.rms(),
-        "dof": f.fit.dof,
-        "residuals": residuals_json(&t, 0..t.rows.len(), &f.fit.residuals),
-        "warnings": f.warnings,
+    let memory = MemoryReport::new(&need, &meter, a.max_memory);
+    let report = json_wanted.then(|| GrowthReport {
+        kind: "growth",
+        data: &t.origin,
+        rows: t.rows.len(),
+        synthetic: t.synthetic(),
+        model: "v = G max(0, P - P_g)",
+        parameters: json!({"growth.threshold_pressure": param(&f.threshold), "growth.rate": param(&f.gain)}),
+        r_squared: f.fit.r_squared,
+        rms_residual: f.fit.rms(),
+        dof: f.fit.dof,
+        residuals: residuals(&t, 0..t.rows.len(), &f.fit.residuals),
+        warnings: &f.warnings,
+        memory,
     });
+    let (shown, note) = drawn(pts.len());
     if let Some(path) = &a.plot {
-        let (lo, hi) = span(pts.iter().map(|p| p.pressure));
+        let (lo, hi) = span(shown.iter().map(|&i| pts[i].pressure));
         let pg = f.threshold.value.clamp(lo, hi);
         plot_xy(
             &XyPlot {
                 title: format!(
-                    "Growth: P_g = {} kPa (shaded: 95 % interval), G = {} mm/s/kPa",
+                    "Growth: P_g = {} kPa (shaded: 95 % interval), G = {} mm/s/kPa{note}",
                     short(f.threshold.value / 1e3),
                     short(f.gain.value * 1e6)
                 ),
@@ -474,7 +858,7 @@ fn fit_growth(a: &FitCommon) -> Result<()> {
                 y_label: "growth rate (mm/s)".into(),
                 series: vec![Series {
                     label: "measured".into(),
-                    points: pts.iter().map(|p| (p.pressure / 1e3, p.rate * 1e3)).collect(),
+                    points: shown.iter().map(|&i| (pts[i].pressure / 1e3, pts[i].rate * 1e3)).collect(),
                 }],
                 lines: vec![Line {
                     label: Some("model".into()),
@@ -495,9 +879,17 @@ fn fit_growth(a: &FitCommon) -> Result<()> {
     if let Some(path) = &a.residuals {
         let series = vec![Series {
             label: "residual".into(),
-            points: pts.iter().zip(&f.fit.residuals).map(|(p, r)| (p.pressure / 1e3, r * 1e3)).collect(),
+            points: shown.iter().map(|&i| (pts[i].pressure / 1e3, f.fit.residuals[i] * 1e3)).collect(),
         }];
-        plot_xy(&residual_plot("Growth fit residuals", "body pressure (kPa)", "residual rate (mm/s)", series), path)?;
+        plot_xy(
+            &residual_plot(
+                &format!("Growth fit residuals{note}"),
+                "body pressure (kPa)",
+                "residual rate (mm/s)",
+                series,
+            ),
+            path,
+        )?;
     }
     if let Some(path) = &a.write_robot {
         write_robot(
@@ -521,7 +913,7 @@ fn fit_growth(a: &FitCommon) -> Result<()> {
             f.fit.dof
         ));
         s.push_str(&warnings_text(&f.warnings));
-        s.push_str(&written(a));
+        s.push_str(&written(a, &note));
         s
     })
 }
@@ -540,23 +932,67 @@ fn segments_of(text: &str, max: usize) -> Result<shape::Segments> {
     }
     match text.parse::<usize>() {
         Ok(n) if (1..=MAX_SEGMENTS).contains(&n) => Ok(shape::Segments::Count(n)),
-        _ => bail!("--segments: {text:?} is not allowed; give a count from 1 to {} or auto", MAX_SEGMENTS),
+        _ => bail!(
+            "--segments: {} is not allowed; give a count from 1 to {} or auto",
+            vine_model::error::Quoted(text),
+            MAX_SEGMENTS
+        ),
     }
+}
+
+/// A fitted segment for the JSON.
+#[derive(Serialize)]
+struct SegmentReport {
+    curvature_per_m: Estimate,
+    length_m: Estimate,
+    bend_deg: f64,
+}
+
+/// A plan comparison for the JSON.
+#[derive(Serialize)]
+struct PlanReport {
+    rms_mm: f64,
+    max_mm: f64,
+    tip_error_mm: f64,
 }
 
 #[derive(Serialize)]
 struct FrameReport {
     frame: u64,
     markers: usize,
-    segments: Vec<Value>,
+    segments: Vec<SegmentReport>,
     rms_mm: f64,
     tip_error_mm: f64,
     r_squared: f64,
-    criterion_bic: Vec<(usize, f64)>,
-    plan: Option<Value>,
+    /// (count, BIC) for every count tried; the BIC is null for a count
+    /// whose fit failed.
+    criterion_bic: Vec<(usize, Option<f64>)>,
+    plan: Option<PlanReport>,
     warnings: Vec<String>,
 }
 
+#[derive(Serialize)]
+struct ShapeReport<'a> {
+    kind: &'static str,
+    data: &'a str,
+    frames: &'a [FrameReport],
+    synthetic: bool,
+    memory: MemoryReport,
+}
+
+/// Heap a frame's fit and report hold beyond its markers (bytes; about a
+/// kilobyte at eight segments, its warnings short).
+const FRAME_BYTES: u64 = 4096;
+/// The JSON text of a frame at eight segments (under 4 kB), twice over
+/// for the serialiser's growing buffer.
+const FRAME_JSON_BYTES: u64 = 2 * 4096;
+/// A frame's fit works per marker with at most 16 parameters: the
+/// Jacobian (128 bytes), residuals and their trial and prediction (24),
+/// the feet (16) and the arc lengths and distances (16), and the solver's
+/// copies: 512 bytes is ample.
+const MARKER_WORK_BYTES: u64 = 512;
+
+#[allow(clippy::too_many_arguments)]
 fn fit_shape(
     path: &Path,
     segments: &str,
@@ -565,13 +1001,39 @@ fn fit_shape(
     robot: &str,
     plot: Option<&Path>,
     json_arg: &crate::args::JsonArg,
+    max_memory: u64,
 ) -> Result<()> {
+    let meter = PeakMeter::start();
     let choice = segments_of(segments, max)?;
-    let t = read(path, Kind::Shape)?;
+    let input = open(path)?;
+    let json_wanted = json_arg.json.is_some();
+    // Before the rows: the rows and their markers.
+    let mut need = input.need(vine_calib::fit_bytes_per_row(Kind::Shape), 0);
+    check_memory(&input.origin, "a shape fit", &need, max_memory)?;
+    let t = input.parse(Kind::Shape)?;
+    // Before the frames are fitted: each frame's fit and report (and its
+    // JSON), and each thread's working memory for the largest frame.
+    let n_frames = 1 + t.rows.windows(2).filter(|w| w[0].values[0] != w[1].values[0]).count() as u64;
+    let largest = {
+        let (mut best, mut run) = (0u64, 0u64);
+        for (i, r) in t.rows.iter().enumerate() {
+            run = if i > 0 && t.rows[i - 1].values[0] == r.values[0] { run + 1 } else { 1 };
+            best = best.max(run);
+        }
+        best
+    };
+    let threads = rayon::current_num_threads().max(1) as u64;
+    let per_frame = FRAME_BYTES + if json_wanted { FRAME_JSON_BYTES } else { 0 };
+    need.more.push((format!("{n_frames} frames' fits and reports"), n_frames.saturating_mul(per_frame)));
+    need.more.push((
+        format!("{threads} threads' work on frames of up to {largest} markers"),
+        threads.saturating_mul(largest.min(shape::MAX_MARKERS as u64)).saturating_mul(MARKER_WORK_BYTES),
+    ));
+    check_memory(&t.origin, "a shape fit", &need, max_memory)?;
     let predicted = match plan {
         Some(p) => {
             let (params, _) = super::load_robot(robot)?;
-            let file = vine_host::plan_file::PlanFile::read(p)?;
+            let file = vine_host::plan_file::PlanFile::read(p).map_err(|e| anyhow::anyhow!("{e}"))?;
             crate::output::note_input(p);
             let last = file
                 .steps
@@ -581,31 +1043,67 @@ fn fit_shape(
         }
         None => None,
     };
-    // Frames in the order they first appear, markers in file order.
+    // Frames in file order (the reader keeps a frame's markers together and
+    // frames increasing), markers in file order.
     let mut frames: Vec<(u64, Vec<Point2>)> = Vec::new();
-    let mut at: std::collections::HashMap<u64, usize> = std::collections::HashMap::new();
     for r in &t.rows {
         let f = r.values[0] as u64;
-        let i = *at.entry(f).or_insert_with(|| {
-            frames.push((f, Vec::new()));
-            frames.len() - 1
-        });
-        frames[i].1.push(Point2 { x: r.values[1], y: r.values[2] });
+        match frames.last_mut() {
+            Some((g, m)) if *g == f => m.push(Point2 { x: r.values[1], y: r.values[2] }),
+            _ => frames.push((f, vec![Point2 { x: r.values[1], y: r.values[2] }])),
+        }
+    }
+    // Bounded work: no frame over the marker limit, and the estimate said
+    // before the first fit when it is long.
+    if let Some((frame, m)) = frames.iter().find(|(_, m)| m.len() > shape::MAX_MARKERS) {
+        let line = t.rows.iter().find(|r| r.values[0] as u64 == *frame).map_or(0, |r| r.line);
+        bail!(
+            "{} frame {frame} (from line {line}): {} markers; a shape fit takes at most {} markers a frame (one every 0.1 mm of a 1 m body): thin them",
+            t.origin,
+            m.len(),
+            shape::MAX_MARKERS
+        );
+    }
+    let work: f64 = frames.iter().map(|(_, m)| m.len() as f64 * shape::evaluations(m.len(), choice) as f64).sum();
+    let seconds = work * SECONDS_PER_MARKER_EVALUATION;
+    if seconds > WARN_SECONDS {
+        super::warn(&format!(
+            "{}: {} frames, {} markers: about {} marker evaluations, roughly {} s on one core ({} thread{} here; a progress bar shows on a terminal)",
+            t.origin,
+            frames.len(),
+            t.rows.len(),
+            number_text(work.round()),
+            number_text(seconds.round()),
+            threads,
+            if threads == 1 { "" } else { "s" }
+        ));
     }
     // Frames are independent: fitted in parallel, reported in file order
     // (the first failing frame's error, in that order, is the one shown).
+    let bar = crate::progress::Bar::new(true);
+    vine_workspace::Progress::start(&bar, "shape fit, frames", frames.len() as u64);
     let fits: Vec<Result<shape::ShapeFit>> = {
         use rayon::prelude::*;
         frames
             .par_iter()
             .map(|(frame, markers)| {
-                shape::fit_shape(markers, choice).with_context(|| format!("{} frame {frame}", t.origin))
+                let f = shape::fit_shape(markers, choice)
+                    .map(|mut f| {
+                        // Not reported; a frame keeps only what is.
+                        f.marker_distances = Vec::new();
+                        f
+                    })
+                    .with_context(|| format!("{} frame {frame}", t.origin));
+                vine_workspace::Progress::advance(&bar, 1);
+                f
             })
             .collect()
     };
-    let mut reports = Vec::new();
+    bar.finish();
+    let mut reports = Vec::with_capacity(frames.len());
     let mut last_fit = None;
-    for ((frame, markers), fit) in frames.iter().zip(fits) {
+    let n_frames = frames.len();
+    for (k, ((frame, markers), fit)) in frames.iter().zip(fits).enumerate() {
         let fit = fit?;
         let cmp = predicted.as_ref().map(|arcs| shape::compare(markers, arcs));
         reports.push(FrameReport {
@@ -615,18 +1113,29 @@ fn fit_shape(
                 .segments
                 .iter()
                 .zip(&fit.arcs)
-                .map(|(s, a)| json!({"curvature_per_m": param(&s.curvature), "length_m": param(&s.length), "bend_deg": a.bend.to_degrees()}))
+                .map(|(s, a)| SegmentReport {
+                    curvature_per_m: s.curvature,
+                    length_m: s.length,
+                    bend_deg: a.bend.to_degrees(),
+                })
                 .collect(),
             rms_mm: fit.rms * 1e3,
             tip_error_mm: fit.tip_error * 1e3,
             r_squared: fit.r_squared,
-            criterion_bic: fit.criterion.clone(),
-            plan: cmp.as_ref().map(|c| json!({"rms_mm": c.rms * 1e3, "max_mm": c.max * 1e3, "tip_error_mm": c.tip_error * 1e3})),
+            criterion_bic: fit.criterion.iter().map(|&(n, b)| (n, b.is_finite().then_some(b))).collect(),
+            plan: cmp.as_ref().map(|c| PlanReport {
+                rms_mm: c.rms * 1e3,
+                max_mm: c.max * 1e3,
+                tip_error_mm: c.tip_error * 1e3,
+            }),
             warnings: fit.warnings.clone(),
         });
-        last_fit = Some((markers.clone(), fit, cmp));
+        if k + 1 == n_frames {
+            last_fit = Some((fit, cmp));
+        }
     }
-    let (markers, fit, cmp) = last_fit.expect("a table has rows, so a frame");
+    let (fit, cmp) = last_fit.expect("a table has rows, so a frame");
+    let (last_frame, markers) = frames.last().expect("a table has rows, so a frame");
     if let Some(out) = plot {
         let polyline = |arcs: &[vine_model::Arc]| -> Vec<(f64, f64)> {
             vine_host::log::body_points(vine_model::Pose::BASE, arcs)
@@ -644,8 +1153,7 @@ fn fit_shape(
         vine_plot::calib::shape_plot(
             &ShapePlot {
                 title: format!(
-                    "Markers (frame {}) and fit: RMS {} mm, tip error {} mm",
-                    frames.last().map_or(0, |f| f.0),
+                    "Markers (frame {last_frame}) and fit: RMS {} mm, tip error {} mm",
                     short(fit.rms * 1e3),
                     short(fit.tip_error * 1e3)
                 ),
@@ -656,7 +1164,14 @@ fn fit_shape(
             out,
         )?;
     }
-    let report = json!({"kind": "shape", "data": t.origin, "frames": reports, "synthetic": t.synthetic()});
+    let memory = MemoryReport::new(&need, &meter, max_memory);
+    let report = json_wanted.then(|| ShapeReport {
+        kind: "shape",
+        data: &t.origin,
+        frames: &reports,
+        synthetic: t.synthetic(),
+        memory,
+    });
     emit(json_arg, &report, || {
         let mut s = format!(
             "shape fit of {} ({} markers in {} frame{}{})\n",
@@ -676,11 +1191,11 @@ fn fit_shape(
                     r.segments.len().to_string(),
                     short(r.rms_mm),
                     short(r.tip_error_mm),
-                    r.plan.as_ref().map_or("-".into(), |p| short(p["rms_mm"].as_f64().unwrap_or(0.0))),
+                    r.plan.as_ref().map_or("-".into(), |p| short(p.rms_mm)),
                 ]);
             }
             s.push_str(&indent(&tab.render()));
-            s.push_str(&format!("  last frame ({}):\n", frames.last().map_or(0, |f| f.0)));
+            s.push_str(&format!("  last frame ({last_frame}):\n"));
         }
         let mut tab = TextTable::new(&[
             "segment",
@@ -744,12 +1259,70 @@ fn indent(text: &str) -> String {
     text.lines().map(|l| format!("  {l}\n")).collect()
 }
 
-fn written(a: &FitCommon) -> String {
+fn written(a: &FitCommon, note: &str) -> String {
     let mut s = String::new();
     for (what, p) in [("figure", &a.plot), ("residuals", &a.residuals), ("robot file", &a.write_robot)] {
         if let Some(p) = p {
-            s.push_str(&format!("  {what}: {}\n", p.display()));
+            let note = if what == "robot file" { "" } else { note };
+            s.push_str(&format!("  {what}: {}{note}\n", p.display()));
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cause_is_said_once() {
+        let io = std::io::Error::from_raw_os_error(21);
+        let e = anyhow::Error::new(io).context(format!("plan p.json: {}", std::io::Error::from_raw_os_error(21)));
+        assert_eq!(once(e).to_string(), "plan p.json: Is a directory (os error 21)");
+        let e = anyhow::anyhow!("out of memory").context("out of memory");
+        assert_eq!(once(e).to_string(), "out of memory");
+        let e = anyhow::anyhow!("No such file").context("reading x");
+        assert_eq!(once(e).to_string(), "reading x: No such file");
+    }
+
+    #[test]
+    fn short_numbers_are_short_at_every_magnitude() {
+        for v in [1e-300, -1e-300, 1e300, 5e-5, 0.1234, 12345.0, 0.0, -2.5e-7] {
+            let s = short(v);
+            assert!(s.len() <= 10, "{v}: {s}");
+            assert!((s.parse::<f64>().unwrap() - v).abs() <= 0.01 * v.abs(), "{v}: {s}");
+        }
+    }
+
+    /// Groups of equal values, or as many ranges as series, every row in
+    /// exactly one, equal values never split, ascending.
+    #[test]
+    fn groups_are_ranges_of_rows() {
+        let few: Vec<f64> = (0..100).map(|i| [14.0, 28.0, 41.0][i % 3]).collect();
+        let g = groups(&(0..100).collect::<Vec<_>>(), |i| few[i], |v| format!("{v}"));
+        assert_eq!(g.iter().map(|g| g.label.as_str()).collect::<Vec<_>>(), ["14", "28", "41"]);
+        assert_eq!(g[1].rows, (1..100).step_by(3).collect::<Vec<_>>());
+        let many: Vec<f64> = (0..10_000).map(|i| ((i * 7919) % 1000) as f64).collect();
+        let rows: Vec<usize> = (0..10_000).collect();
+        let g = groups(&rows, |i| many[i], |v| format!("{v}"));
+        assert_eq!(g.len(), SERIES);
+        let mut all: Vec<usize> = g.iter().flat_map(|g| g.rows.clone()).collect();
+        all.sort_unstable();
+        assert_eq!(all, rows);
+        for w in g.windows(2) {
+            let hi = w[0].rows.iter().map(|&i| many[i]).fold(f64::MIN, f64::max);
+            let lo = w[1].rows.iter().map(|&i| many[i]).fold(f64::MAX, f64::min);
+            assert!(hi < lo, "{hi} {lo}");
+        }
+        assert_eq!(g[0].label, "0 .. 124");
+    }
+
+    #[test]
+    fn figures_draw_a_bounded_number_of_rows() {
+        assert_eq!(drawn(5).0, vec![0, 1, 2, 3, 4]);
+        assert!(drawn(5).1.is_empty());
+        let (rows, note) = drawn(1_000_000);
+        assert!(rows.len() <= DRAWN && rows.len() > DRAWN / 2);
+        assert_eq!(note, " (one row in 50 of 1000000 drawn)");
+    }
 }
