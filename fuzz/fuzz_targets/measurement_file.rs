@@ -2,7 +2,11 @@
 //! kind's fit). The first byte picks the kind (wrinkle, friction, growth,
 //! shape) and, for wrinkle, whether r is fitted. The checker
 //! (`vine_calib::fuzzing::measurement`) asserts the contract: no panic, a
-//! one-line error, finite values.
+//! one-line error without control characters, finite values each within
+//! what its column allows, row lines increasing, frames increasing, no
+//! more rows than `row_bound` counted. The seeds cover a byte order mark
+//! with CRLF line ends, frames, other units with guides bent both ways,
+//! and angles in radians with r fitted.
 //!
 //! Run from `fuzz/` (new inputs go to the git-ignored
 //! `corpus/measurement_file`; `seeds/measurement_file` stays as committed):

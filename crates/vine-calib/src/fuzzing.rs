@@ -3,11 +3,15 @@
 //! generated-corpus test (`tests/fuzz_corpus.rs`). Not part of the API.
 //!
 //! On any input: reading never panics; an error's `Display` is exactly one
-//! non-empty line; an accepted file has finite values only; and a fit of an
-//! accepted file never panics, fails with a one-line error, or gives finite
-//! estimates.
+//! non-empty line without control characters; an accepted file has finite
+//! values only, each within what its column allows (gauge pressures,
+//! tensions and slip forces of 0 or more, angles within a turn, frame
+//! numbers whole and increasing), row lines increasing and within the
+//! text's lines, and no more rows than [`crate::data::row_bound`] counted;
+//! and a fit of an accepted file never panics, fails with a one-line error,
+//! or gives finite estimates.
 
-use crate::data::{Kind, parse};
+use crate::data::{Allowed, Kind, parse, row_bound};
 use crate::{friction, growth, shape, wrinkle};
 
 /// The origin the checker passes to the reader.
@@ -15,7 +19,7 @@ pub const ORIGIN: &str = "fuzz.csv";
 
 fn one_line(what: &str, msg: &str) {
     assert!(!msg.is_empty(), "{what}: empty error");
-    assert!(!msg.contains('\n'), "{what}: multi-line error: {msg:?}");
+    assert!(!msg.chars().any(|c| c.is_control()), "{what}: a control character in the error: {msg:?}");
 }
 
 fn finite(what: &str, v: f64) {
@@ -29,10 +33,28 @@ pub fn measurement(selector: u8, text: &str) {
         Ok(t) => t,
         Err(e) => return one_line("reader", &e.to_string()),
     };
+    let lines = text.split(['\n', '\r']).count() as u64;
+    assert!(table.rows.len() <= row_bound(text), "reader: more rows than row_bound counted");
+    let mut previous: Option<&crate::data::Row> = None;
     for r in &table.rows {
-        for v in &r.values {
+        for (v, spec) in r.values.iter().zip(kind.columns()) {
             finite("reader", *v);
+            let ok = match spec.allowed {
+                Allowed::NonNegative => *v >= 0.0,
+                Allowed::AtMost(max) => v.abs() <= max * (1.0 + 1e-12),
+                Allowed::Frame => *v >= 0.0 && v.fract() == 0.0 && *v <= u32::MAX as f64,
+                Allowed::Any => true,
+            };
+            assert!(ok, "reader: {} {v} accepted at line {}", spec.quantity, r.line);
         }
+        assert!(r.line >= 1 && r.line <= lines, "reader: row line {} outside the text's {lines} lines", r.line);
+        if let Some(p) = previous {
+            assert!(r.line > p.line, "reader: row lines not increasing ({} after {})", r.line, p.line);
+            if kind == Kind::Shape {
+                assert!(r.values[0] >= p.values[0], "reader: frame {} after frame {}", r.values[0], p.values[0]);
+            }
+        }
+        previous = Some(r);
     }
     // Fits are for small files here: a fuzzer's inputs are small, and the
     // corpus test keeps them so.

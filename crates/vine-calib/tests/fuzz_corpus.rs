@@ -45,6 +45,16 @@ const ODD: &[&str] = &[
     " ",
     "1e400",
     "9999999999",
+    "-14",
+    "-0.0",
+    "#N/A",
+    "nan",
+    "N/A",
+    "1e999",
+    "4294967296",
+    "7e-320",
+    "\u{feff}1",
+    "\"1\n2\"",
 ];
 
 #[test]
@@ -115,6 +125,32 @@ fn the_reader_and_fits_keep_their_contract_on_a_generated_corpus() {
         (3, "frame,x_mm,y_mm\n0,0,0\n0,0,0\n0,0,0\n"),
         (3, "x_mm,y_mm\n0,10\n0,20\n0,30\n0,40\n"),
         (3, "x_mm,y_mm\n1e6,1e6\n-1e6,1e6\n1e6,-1e6\n0,0\n5,5\n"),
+        // A byte order mark before a comment, CRLF and lone CR line ends,
+        // blank lines of spaces, a quoted cell over two lines.
+        (2, "\u{feff}# synthetic\r\npressure_kPa,rate_mm_per_s\r\n20,0\r\n40,10\r\r50,30\r\n60,50\n"),
+        (0, "\u{feff}pressure_kPa,angle_deg,tension_N\n  \n14,\"5\n\",3\n28,10,8\n41,15,13\n"),
+        (0, "\u{feff}\u{feff}pressure_kPa,angle_deg,tension_N\n14,5,3\n"),
+        // Values on each column's edges and past them.
+        (0, "pressure_kPa,angle_deg,tension_N\n-0,360,0\n14,-360,0\n28,360.0000001,1\n"),
+        (4, "pressure_kPa,angle_rad,tension_N\n14,6.283185307179586,1\n28,-6.3,2\n41,0,3\n"),
+        (1, "pressure_kPa,curvature_per_m,force_per_length_N_per_cm\n0,0,1\n10,0,2\n20,-5,1\n30,-1e6,0\n"),
+        (1, "pressure_kPa,curvature_per_m,force_per_length_N_per_cm\n0,0,1\n10,0,-2\n"),
+        (2, "pressure_kPa,rate_mm_per_s\n20,-9999\n30,-1\n40,10\n50,30\n60,50\n"),
+        (2, "pressure_kPa,rate_mm_per_s\n-1,0\n20,1\n"),
+        // Frames: whole, increasing, a frame's markers together.
+        (3, "frame,x_mm,y_mm\n1,0,10\n1,0,20\n2,0,10\n1,0,30\n"),
+        (3, "frame,x_mm,y_mm\n4294967295,0,10\n4294967295,1,20\n4294967295,0,30\n"),
+        (3, "frame,x_mm,y_mm\n0,0,10\n0,1,20\n0,0,30\n1e3,0,10\n1000,1,20\n1000.0,0,30\n"),
+        // A lost marker as a spreadsheet writes it, and as NaN-like text.
+        (3, "x_mm,y_mm\n0,10\n#N/A,#N/A\n0,30\n"),
+        (3, "x_mm,y_mm\n0,10\n# a real comment, after the header\n0,20\n1,30\n"),
+        (3, "frame,x_mm,y_mm\n0,0,10\n0,nan,20\n"),
+        (3, "frame,x_mm,y_mm\n0,0,10\n0,-inf,20\n"),
+        // Markers a loop would fit better than the body: dense and noisy.
+        (3, "x_mm,y_mm\n0.9,1\n-0.8,1.1\n1,1.2\n-1,1.3\n0.7,1.4\n-0.9,1.5\n0.8,1.6\n-0.7,1.7\n"),
+        // Only comments and blank lines; a header of every column twice.
+        (2, "# a\n\n# b\n   \n"),
+        (2, "pressure_kPa,rate_mm_per_s,pressure_psi\n1,2,3\n"),
     ] {
         corpus.push((sel, text.to_string()));
     }
