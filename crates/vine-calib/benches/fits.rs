@@ -29,7 +29,28 @@ fn fits(c: &mut Criterion) {
     group.bench_function("growth P_g and G", |b| b.iter(|| growth::fit(black_box(&gt)).unwrap()));
     let st = parse(&s, "s.csv", Kind::Shape).unwrap();
     let markers: Vec<Point2> = st.rows.iter().map(|r| Point2 { x: r.values[1], y: r.values[2] }).collect();
+    // 100 000 rows: the example's rows repeated (the fits stream their
+    // rows; these show what a large file costs beyond reading it).
+    let many = |text: &str, kind: Kind| {
+        let t = parse(text, "x.csv", kind).unwrap();
+        let reps = 100_000 / t.rows.len() + 1;
+        let mut rows = t.rows.repeat(reps);
+        rows.truncate(100_000);
+        rows
+    };
+    let w_many: Vec<wrinkle::Point> = many(&w, Kind::Wrinkle)
+        .iter()
+        .map(|r| wrinkle::Point { pressure: r.values[0], angle: r.values[1], tension: r.values[2] })
+        .collect();
+    let f_many: Vec<friction::Point> = many(&f, Kind::Friction)
+        .iter()
+        .map(|r| friction::Point { pressure: r.values[0], curvature: r.values[1], force_per_length: r.values[2] })
+        .collect();
     group.sample_size(10);
+    group.bench_function("wrinkle K, 100 000 rows", |b| {
+        b.iter(|| wrinkle::fit(black_box(&w_many), 0.016, false).unwrap())
+    });
+    group.bench_function("friction, 100 000 rows", |b| b.iter(|| friction::fit(black_box(&f_many), 0.011).unwrap()));
     group.bench_function("shape, 2 segments", |b| {
         b.iter(|| shape::fit_shape(black_box(&markers), shape::Segments::Count(2)).unwrap())
     });
