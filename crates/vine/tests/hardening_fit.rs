@@ -178,6 +178,10 @@ fn large_files_fit_in_bounded_memory_or_are_refused_with_the_estimate() {
         assert!(e.contains("the memory limit is 5.00 MB (--max-memory)"), "{e}");
         let e = refused(&dir, &["fit", kind, &name, "--max-memory", "40MB", "--json", "-"], &["--json"]);
         assert!(e.contains("leave out --json"), "{e}");
+        // A limit the text alone exceeds: refused from the file's size,
+        // before it is read.
+        let e = refused(&dir, &["fit", kind, &name, "--max-memory", "2MB"], &["needs at least", "to hold the file"]);
+        assert!(e.contains("the memory limit is 2.00 MB"), "{e}");
     }
 }
 

@@ -9,10 +9,11 @@
 //!
 //! # Memory
 //!
-//! Before a row is parsed, the memory the run will hold is estimated from
-//! the file's text (its size and its data lines, counted without
-//! allocating) and refused over `--max-memory`, the way the workspace
-//! engine refuses a grid: the text, [`vine_calib::fit_bytes_per_row`] for
+//! Before the file is read, its size (from its metadata) must fit
+//! `--max-memory` with the fixed part; before a row is parsed, the memory
+//! the run will hold is estimated from the file's text (its size and its
+//! data lines, counted without allocating) and refused over `--max-memory`,
+//! the way the workspace engine refuses a grid: the text, [`vine_calib::fit_bytes_per_row`] for
 //! the rows and the fit, and with `--json` the report's per-row lists (the
 //! residuals with their lines, the distinct pressures or curvatures) with
 //! their JSON text. Only `--json` builds those lists; the table, the
@@ -204,7 +205,25 @@ struct Input {
     rows: u64,
 }
 
-fn open(path: &Path) -> Result<Input> {
+/// Read the measurement file at `path` for `what` ("a growth fit"): first
+/// its size against `limit` (the text alone must fit, before a byte is
+/// read), then the text by the reader's rules.
+fn open(path: &Path, what: &str, limit: u64) -> Result<Input> {
+    if let Ok(meta) = std::fs::metadata(path)
+        && meta.is_file()
+    {
+        let need = Need { text: meta.len(), rows: 0, per_row: 0, entries: 0, more: Vec::new() };
+        if need.total() > limit {
+            bail!(
+                "{}: {what} needs at least {} to hold the file ({} of text and {} fixed); the memory limit is {} (--max-memory): raise it",
+                vine_model::error::Clean(&path.display().to_string()),
+                bytes_text(need.total() as u128),
+                bytes_text(meta.len() as u128),
+                bytes_text(FIXED_BYTES as u128),
+                bytes_text(limit as u128)
+            );
+        }
+    }
     let text = data::read_text(path)?;
     crate::output::note_input(path);
     let rows = data::row_bound(&text) as u64;
@@ -401,7 +420,7 @@ fn groups(rows: &[usize], value: impl Fn(usize) -> f64, label: impl Fn(f64) -> S
 fn fit_wrinkle(a: &FitCommon, fit_r: bool) -> Result<()> {
     let meter = PeakMeter::start();
     let (robot, _) = super::load_robot(&a.robot)?;
-    let input = open(&a.data)?;
+    let input = open(&a.data, "a wrinkle fit", a.max_memory)?;
     let json_wanted = a.json.json.is_some();
     // Per row: a residual; then each distinct pressure.
     let mut need = input.need(vine_calib::fit_bytes_per_row(Kind::Wrinkle), if json_wanted { 1 } else { 0 });
@@ -612,7 +631,7 @@ struct FormReport {
 fn fit_friction(a: &FitCommon) -> Result<()> {
     let meter = PeakMeter::start();
     let (robot, _) = super::load_robot(&a.robot)?;
-    let input = open(&a.data)?;
+    let input = open(&a.data, "a friction fit", a.max_memory)?;
     let json_wanted = a.json.json.is_some();
     // Per row: residuals of the straight fit and of both forms; then
     // each distinct curvature, and the residuals as counted.
@@ -821,7 +840,7 @@ struct GrowthReport<'a> {
 fn fit_growth(a: &FitCommon) -> Result<()> {
     let meter = PeakMeter::start();
     let (robot, _) = super::load_robot(&a.robot)?;
-    let input = open(&a.data)?;
+    let input = open(&a.data, "a growth fit", a.max_memory)?;
     let json_wanted = a.json.json.is_some();
     let need = input.need(vine_calib::fit_bytes_per_row(Kind::Growth), if json_wanted { 1 } else { 0 });
     check_memory(&input.origin, "a growth fit", &need, a.max_memory)?;
@@ -1005,7 +1024,7 @@ fn fit_shape(
 ) -> Result<()> {
     let meter = PeakMeter::start();
     let choice = segments_of(segments, max)?;
-    let input = open(path)?;
+    let input = open(path, "a shape fit", max_memory)?;
     let json_wanted = json_arg.json.is_some();
     // Before the rows: the rows and their markers.
     let mut need = input.need(vine_calib::fit_bytes_per_row(Kind::Shape), 0);
