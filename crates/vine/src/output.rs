@@ -171,9 +171,10 @@ pub fn sig3(v: f64) -> String {
 }
 
 /// A short number: 3 significant figures without trailing zeros
-/// ("5", "2.5", "0.0412"), scientific above a million ("6.24e8").
+/// ("5", "2.5", "0.0412"), scientific from a million ("6.24e8") and below
+/// 1e-4 ("5e-5"), so that it is short at every magnitude.
 pub fn short(v: f64) -> String {
-    if v.is_finite() && v.abs() >= 1e6 {
+    if v.is_finite() && v != 0.0 && (v.abs() >= 1e6 || v.abs() < 1e-4) {
         let s = format!("{v:.2e}");
         return s.replace(".00e", "e").replace("0e", "e");
     }
@@ -210,5 +211,11 @@ mod tests {
         assert_eq!(sig3(1e-300), "1.00e-300");
         assert_eq!(sig3(-2.5e300), "-2.50e300");
         assert_eq!(sig3(0.000123), "0.000123");
+        for v in [1e-300, -1e-300, 1e300, 5e-5, 0.1234, 12345.0, 0.0, -2.5e-7] {
+            let s = short(v);
+            assert!(s.len() <= 10, "{v}: {s}");
+            assert!((s.parse::<f64>().unwrap() - v).abs() <= 0.01 * v.abs(), "{v}: {s}");
+        }
+        assert_eq!(short(5e-5), "5e-5");
     }
 }

@@ -45,7 +45,7 @@ use vine_plot::calib::{Line, Series, ShapePlot, XyPlot};
 
 use crate::alloc::PeakMeter;
 use crate::args::{DataCommand, FitCommand, FitCommon};
-use crate::output::{Table as TextTable, emit};
+use crate::output::{Table as TextTable, emit, short};
 
 /// Most rows a figure draws (every k-th row beyond).
 pub const DRAWN: usize = 20_000;
@@ -85,7 +85,6 @@ pub fn run(c: FitCommand) -> Result<()> {
             fit_shape(&data, &segments, max_segments, plan.as_deref(), &robot, plot.as_deref(), &json, max_memory)
         }
     }
-    .map_err(once)
 }
 
 pub fn data(c: DataCommand) -> Result<()> {
@@ -112,36 +111,6 @@ pub fn data(c: DataCommand) -> Result<()> {
             Ok(())
         }
     }
-    .map_err(once)
-}
-
-/// The error as one line with each cause said once: a cause whose text
-/// the message already holds (a wrapper that prints its source) is left
-/// out, and line breaks become spaces.
-fn once(e: anyhow::Error) -> anyhow::Error {
-    let mut msg = String::new();
-    for cause in e.chain() {
-        let c = cause.to_string().replace(['\n', '\r'], " ");
-        if c.is_empty() || msg.contains(&c) {
-            continue;
-        }
-        if !msg.is_empty() {
-            msg.push_str(": ");
-        }
-        msg.push_str(&c);
-    }
-    anyhow::anyhow!(msg)
-}
-
-/// A number for the report: three significant figures ("5", "2.5",
-/// "0.0412"), exponent form below 1e-4 and from 1e6, so that it is short
-/// at every magnitude.
-fn short(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && v.abs() < 1e-4 {
-        let s = format!("{v:.2e}");
-        return s.replace(".00e", "e").replace("0e", "e");
-    }
-    crate::output::short(v)
 }
 
 /// What a fit of a file will hold at its peak, by part (bytes).
@@ -1292,26 +1261,6 @@ fn written(a: &FitCommon, note: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_cause_is_said_once() {
-        let io = std::io::Error::from_raw_os_error(21);
-        let e = anyhow::Error::new(io).context(format!("plan p.json: {}", std::io::Error::from_raw_os_error(21)));
-        assert_eq!(once(e).to_string(), "plan p.json: Is a directory (os error 21)");
-        let e = anyhow::anyhow!("out of memory").context("out of memory");
-        assert_eq!(once(e).to_string(), "out of memory");
-        let e = anyhow::anyhow!("No such file").context("reading x");
-        assert_eq!(once(e).to_string(), "reading x: No such file");
-    }
-
-    #[test]
-    fn short_numbers_are_short_at_every_magnitude() {
-        for v in [1e-300, -1e-300, 1e300, 5e-5, 0.1234, 12345.0, 0.0, -2.5e-7] {
-            let s = short(v);
-            assert!(s.len() <= 10, "{v}: {s}");
-            assert!((s.parse::<f64>().unwrap() - v).abs() <= 0.01 * v.abs(), "{v}: {s}");
-        }
-    }
 
     /// Groups of equal values, or as many ranges as series, every row in
     /// exactly one, equal values never split, ascending.
