@@ -147,3 +147,37 @@ pub fn mcap_log(data: &[u8]) {
         Err(e) => check_error("replay", &e),
     }
 }
+
+/// The plan reader's contract, shared by the `plan_file` fuzz target and
+/// `tests/plan_corpus.rs`: on any bytes, [`crate::plan_file::PlanFile::parse`]
+/// of their text either refuses with one non-empty line of at most
+/// [`ERROR_LIMIT`] characters and no control character, or gives a plan
+/// whose check against the `ucsb2021` robot's limits does the same, and
+/// whose every step that passes converts into protocol targets of finite
+/// numbers within the limits the check used.
+pub fn plan_file(data: &[u8]) {
+    use crate::plan_file::{PlanFile, PlanFileError};
+    let one_line = |what: &str, e: &PlanFileError| {
+        let msg = e.to_string();
+        assert!(!msg.is_empty(), "plan_file: empty error: {what}");
+        assert!(!msg.contains('\n'), "plan_file: multi-line error: {what}: {msg:?}");
+        assert!(!msg.chars().any(char::is_control), "plan_file: control character: {what}: {msg:?}");
+        assert!(msg.chars().count() <= ERROR_LIMIT, "plan_file: long error: {what}: {} characters", msg.len());
+    };
+    let text = String::from_utf8_lossy(data);
+    let plan = match PlanFile::parse(&text, "fuzz.json") {
+        Ok(p) => p,
+        Err(e) => return one_line("parse", &e),
+    };
+    let limits = crate::run::limits_of(&vine_model::RobotParams::ucsb2021());
+    if let Err(e) = plan.check(&limits) {
+        return one_line("check", &e);
+    }
+    for s in &plan.steps {
+        let t = s.protocol_targets();
+        let all = t.tendons_m.iter().chain(t.locking_reels_m.iter()).chain([&t.main_reel_m, &t.main_pressure_pa]);
+        assert!(all.clone().all(|v| v.is_finite()), "plan_file: a passed step sends a non-finite number: {t:?}");
+        assert!(t.main_reel_m <= limits.main_reel_max_m, "plan_file: a passed step exceeds the main travel: {t:?}");
+        assert!(s.duration_s.is_finite() && s.duration_s >= 0.0, "plan_file: a passed duration: {}", s.duration_s);
+    }
+}

@@ -131,7 +131,11 @@ pub enum PlanFileError {
     #[error("plan {0}")]
     File(vine_config::ConfigError),
     /// Not a plan document.
-    #[error("plan {}: not a plan document ({error}); write one with `vine plan --json FILE`", Clean(.path))]
+    #[error(
+        "plan {}: not a plan document ({}); write one with `vine plan --json FILE`",
+        Clean(.path),
+        json_error_text(.error)
+    )]
     Json {
         /// The file.
         path: String,
@@ -175,6 +179,34 @@ pub enum PlanFileError {
         /// The file.
         path: String,
     },
+}
+
+/// A JSON error as one bounded line: the parser's message with every piece
+/// of the document it quotes (between `"` or backticks) escaped and cut
+/// short, and its line and column.
+fn json_error_text(e: &serde_json::Error) -> String {
+    let msg = e.to_string();
+    let msg = msg.rsplit_once(" at line ").map_or(msg.as_str(), |(m, _)| m);
+    let mut out = String::new();
+    let mut chars = msg.chars();
+    while let Some(c) = chars.next() {
+        if c == '"' || c == '`' {
+            let quoted: String = chars.by_ref().take_while(|&q| q != c).collect();
+            out.push(c);
+            out.push_str(&Clean(&quoted).to_string());
+            out.push(c);
+        } else if !c.is_control() {
+            out.push(c);
+        }
+        if out.chars().count() > 200 {
+            out.push_str("...");
+            break;
+        }
+    }
+    if e.line() > 0 {
+        out.push_str(&format!(" at line {} column {}", e.line(), e.column()));
+    }
+    out
 }
 
 /// A length in mm for a message (in m where mm would overflow: a plan's
