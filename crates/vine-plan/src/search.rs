@@ -124,6 +124,10 @@ pub struct Failure {
     pub message: String,
     /// The nearest reachable pose, if any.
     pub nearest: Option<Nearest>,
+    /// The shape that reaches it (segments, base first; empty without a
+    /// nearest pose), for displays. Not part of the plan document.
+    #[serde(skip)]
+    pub nearest_segments: Vec<Segment>,
 }
 
 /// Tip error of a plan.
@@ -840,15 +844,18 @@ fn choose(ctx: &mut Ctx, mut cands: Vec<Candidate>) -> Option<Chosen> {
 /// No exact shape: search the nearest reachable poses; one within the
 /// tolerance is the plan, else the failure names the reason and the nearest.
 fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Result<Plan, PlanError> {
-    let nearest = match nearest(ctx, req)? {
+    let (nearest, nearest_segments) = match nearest(ctx, req)? {
         Some((chosen, tip)) if within_tolerance(req, tip) => return Ok(reachable(ctx, req, chosen)),
-        Some((_, tip)) => Some(Nearest {
-            pose: tip.into(),
-            distance_m: tip.position().distance(req.target.position()),
-            heading_error_deg: wrap_radians(tip.phi - req.target.phi).abs().to_degrees(),
-            locks: req.max_locks.min(NEAREST_LOCKS),
-        }),
-        None => None,
+        Some((chosen, tip)) => (
+            Some(Nearest {
+                pose: tip.into(),
+                distance_m: tip.position().distance(req.target.position()),
+                heading_error_deg: wrap_radians(tip.phi - req.target.phi).abs().to_degrees(),
+                locks: req.max_locks.min(NEAREST_LOCKS),
+            }),
+            chosen.segments,
+        ),
+        None => (None, Vec::new()),
     };
     let reason = match reason {
         Reason::Blocked { obstacle } => Reason::Blocked { obstacle: ctx.obstacle_index[obstacle] },
@@ -912,7 +919,7 @@ fn failed(ctx: &mut Ctx, req: &PlanRequest, reason: Reason) -> Result<Plan, Plan
         },
         total_time_s: 0.0,
         steps: Vec::new(),
-        failure: Some(Failure { reason, message, nearest }),
+        failure: Some(Failure { reason, message, nearest, nearest_segments }),
         search: ctx.stats,
     })
 }

@@ -187,6 +187,13 @@ fn unreachable_targets_say_why_and_what_is_near() {
     let n = f.nearest.unwrap();
     assert!((n.distance_m - 0.10).abs() < 0.01, "{n:?}");
     assert!(f.message.contains("nearest reachable pose"), "{}", f.message);
+    // The shape that reaches the nearest pose comes with it: its tip is
+    // that pose.
+    let arcs: Vec<Arc> = f.nearest_segments.iter().map(|s| s.arc(robot.tendon_offset)).collect();
+    let tip = free.base.compose(tip_pose(&arcs));
+    assert!(!arcs.is_empty() && arcs.iter().map(|a| a.length).sum::<f64>() > 0.5, "{arcs:?}");
+    assert!((tip.x - n.pose.x_m).hypot(tip.y - n.pose.y_m) < 1e-6, "{tip:?} vs {n:?}");
+    assert!((tip.phi.to_degrees() - n.pose.phi_deg).abs() < 1e-6, "{tip:?} vs {n:?}");
     // Close to the base pointing backwards: no shape within the limits.
     let back = plan(&robot, &free, &request(0.0, 0.05, 180.0, 1), &PlanOptions::default()).unwrap();
     assert!(matches!(back.failure.unwrap().reason, Reason::HeadingOutOfRange));
