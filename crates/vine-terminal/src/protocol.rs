@@ -288,6 +288,20 @@ pub fn parse(text: &str) -> Result<ClientMsg, String> {
     Ok(msg)
 }
 
+/// The `id` of a message [`parse`] refused, when it is JSON with a finite
+/// number there: its error reply carries it, as any reply does.
+pub fn id_of(text: &str) -> Option<f64> {
+    if text.len() > MAX_MESSAGE {
+        return None;
+    }
+    #[derive(Deserialize)]
+    struct Id {
+        id: Option<serde_json::Value>,
+    }
+    let v: Id = serde_json::from_str(text).ok()?;
+    v.id?.as_f64().filter(|x| x.is_finite())
+}
+
 /// The longest reason [`tame`] gives (characters).
 const MOST_SAID: usize = 400;
 
@@ -429,6 +443,15 @@ mod tests {
         assert!(parse(&" ".repeat(MAX_MESSAGE + 1)).unwrap_err().contains("over the 16384-byte limit"));
         let e = parse(r#"{"type":"set_pressure","which":"main","kpa":-1e300}"#).unwrap_err();
         assert_eq!(e, "kpa = -1e300: expected a pressure from 0 kPa to the cap; nothing was done");
+    }
+
+    #[test]
+    fn a_refused_message_names_its_id() {
+        assert_eq!(id_of(r#"{"type":"set_pressure","which":"main","kpa":-3,"id":7}"#), Some(7.0));
+        assert_eq!(id_of(r#"{"type":"fly","id":8.5}"#), Some(8.5));
+        assert_eq!(id_of(r#"{"type":"jog","what":"up","id":"x"}"#), None);
+        assert_eq!(id_of(r#"{"type":"jog""#), None);
+        assert_eq!(id_of("[1,2]"), None);
     }
 
     #[test]

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use axum::Router;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade, close_code};
 use axum::extract::{Query, State};
-use axum::http::{StatusCode, header};
+use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use futures_util::{SinkExt, StreamExt};
@@ -74,10 +74,14 @@ pub struct Config {
     pub scene_name: String,
     /// `sim` or `serial:PATH`.
     pub device: String,
-    /// The token every client must give; `None` on a loopback listener.
-    pub token: Option<String>,
-    /// Clients without the token may watch.
+    /// The token a client gives in the address (`?token=`): every
+    /// script's way in, and the page's off loopback.
+    pub token: String,
+    /// Clients without the token (or the page's cookie) may watch.
     pub allow_watch: bool,
+    /// The address listened on: a loopback one serves the page without
+    /// the token, to clients that name it by a loopback host.
+    pub listen: SocketAddr,
 }
 
 struct Client {
@@ -90,8 +94,8 @@ struct Client {
 struct Roles {
     clients: HashMap<u64, Client>,
     controller: Option<u64>,
-    /// (who asks, since when).
-    request: Option<(u64, Instant)>,
+    /// (who asks, since when, the id of its `take_control`).
+    request: Option<(u64, Instant, Option<f64>)>,
 }
 
 /// The server's state.
@@ -111,6 +115,9 @@ pub struct App {
     closing: watch::Sender<bool>,
     /// The connections open now.
     gate: Arc<Gate>,
+    /// The session cookie's value: made at start, set by every page load
+    /// the page's rules allow, and never shown to a script (HttpOnly).
+    secret: String,
 }
 
 impl App {
@@ -121,8 +128,9 @@ impl App {
         flags: Arc<Flags>,
         view: watch::Receiver<Arc<View>>,
         events: broadcast::Sender<String>,
-    ) -> Arc<Self> {
-        Arc::new(App {
+    ) -> Result<Arc<Self>, String> {
+        let secret = new_token()?;
+        Ok(Arc::new(App {
             cfg,
             roles: Mutex::new(Roles::default()),
             dev: Mutex::new(dev),
@@ -134,7 +142,8 @@ impl App {
             closed: std::sync::atomic::AtomicBool::new(false),
             closing: watch::channel(false).0,
             gate: Arc::new(Gate::default()),
-        })
+            secret,
+        }))
     }
 
     /// Stop: no new connections, the kept-alive ones closed, a close frame
@@ -156,9 +165,49 @@ impl App {
     }
 
     fn token_ok(&self, q: &HashMap<String, String>) -> bool {
-        match &self.cfg.token {
-            None => true,
-            Some(t) => q.get("token").is_some_and(|given| same(given.as_bytes(), t.as_bytes())),
+        q.get("token").is_some_and(|given| same(given.as_bytes(), self.cfg.token.as_bytes()))
+    }
+
+    /// The session cookie's name: one per port, since a browser keeps one
+    /// set of cookies per host name whatever the port.
+    fn cookie_name(&self) -> String {
+        format!("vine_session_{}", self.cfg.listen.port())
+    }
+
+    /// Whether the request carries this terminal's session cookie.
+    fn cookie_ok(&self, headers: &HeaderMap) -> bool {
+        let name = self.cookie_name();
+        headers
+            .get_all(header::COOKIE)
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .flat_map(|v| v.split(';'))
+            .filter_map(|c| c.trim().split_once('='))
+            .any(|(k, v)| k == name && same(v.as_bytes(), self.secret.as_bytes()))
+    }
+
+    /// The `Set-Cookie` value a page load gives.
+    fn set_cookie(&self) -> String {
+        format!("{}={}; Path=/; HttpOnly; SameSite=Strict", self.cookie_name(), self.secret)
+    }
+
+    /// Whether the request's `Host` is one this terminal answers to: any
+    /// off loopback (the token guards it there), a loopback name on a
+    /// loopback listener, so a page that makes its own name resolve to
+    /// this computer (DNS rebinding) gets no page, cookie or socket.
+    fn host_ok(&self, headers: &HeaderMap) -> Result<(), String> {
+        if needs_token(&self.cfg.listen) {
+            return Ok(());
+        }
+        let host = headers.get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("");
+        if loopback_host(host) {
+            Ok(())
+        } else {
+            Err(format!(
+                "host {}: this terminal listens on {} and answers only to a loopback name (127.0.0.1, localhost, [::1])",
+                vine_model::error::Quoted(host),
+                self.cfg.listen
+            ))
         }
     }
 
@@ -245,21 +294,89 @@ pub fn router(app: Arc<App>) -> Router {
         .with_state(app)
 }
 
-async fn index(State(app): State<Arc<App>>, Query(q): Query<HashMap<String, String>>) -> Response {
-    if !app.token_ok(&q) && !app.cfg.allow_watch {
+async fn index(State(app): State<Arc<App>>, Query(q): Query<HashMap<String, String>>, headers: HeaderMap) -> Response {
+    if let Err(why) = app.host_ok(&headers) {
+        return (StatusCode::FORBIDDEN, format!("{why}\n")).into_response();
+    }
+    // On loopback anyone at this computer may load the page; elsewhere
+    // only with the token (or, with --allow-watch, to watch, cookieless).
+    let trusted = !needs_token(&app.cfg.listen) || app.token_ok(&q);
+    if !trusted && !app.cfg.allow_watch {
         return (
             StatusCode::UNAUTHORIZED,
             "token required: open the address vine terminal printed (it ends in ?token=...)\n",
         )
             .into_response();
     }
-    ([(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-store")], INDEX).into_response()
+    let mut r = (
+        [
+            (header::CONTENT_TYPE, "text/html; charset=utf-8"),
+            (header::CACHE_CONTROL, "no-store"),
+            // No other page may frame this one (and have a person click
+            // its buttons through a disguise), nor learn the token from
+            // a referrer.
+            (header::X_FRAME_OPTIONS, "DENY"),
+            (header::CONTENT_SECURITY_POLICY, "frame-ancestors 'none'"),
+            (header::REFERRER_POLICY, "no-referrer"),
+        ],
+        INDEX,
+    )
+        .into_response();
+    if trusted && let Ok(v) = axum::http::HeaderValue::from_str(&app.set_cookie()) {
+        r.headers_mut().insert(header::SET_COOKIE, v);
+    }
+    r
 }
 
-async fn ws(State(app): State<Arc<App>>, Query(q): Query<HashMap<String, String>>, up: WebSocketUpgrade) -> Response {
-    let authed = app.token_ok(&q);
+/// Whether `host` (a `Host` header: name and port) names this computer's
+/// loopback interface.
+fn loopback_host(host: &str) -> bool {
+    let name = match host.strip_prefix('[') {
+        Some(rest) => rest.split_once(']').map_or("", |(n, _)| n),
+        None => host.rsplit_once(':').map_or(host, |(n, _)| n),
+    };
+    name.eq_ignore_ascii_case("localhost") || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+/// Whether a WebSocket's `Origin` is the page's own: the scheme http or
+/// https and the very host and port the request was sent to. A missing
+/// Origin is a client that is not a browser (a script): no other page
+/// can be behind it.
+fn origin_ok(headers: &HeaderMap) -> Result<(), String> {
+    let Some(origin) = headers.get(header::ORIGIN) else {
+        return Ok(());
+    };
+    let origin = origin.to_str().unwrap_or("");
+    let host = headers.get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("");
+    let page = origin.strip_prefix("http://").or_else(|| origin.strip_prefix("https://"));
+    if page.is_some_and(|p| !host.is_empty() && p.eq_ignore_ascii_case(host)) {
+        Ok(())
+    } else {
+        Err(format!(
+            "origin {}: the socket opens only from this terminal's own page (http://{}); nothing was done",
+            vine_model::error::Quoted(origin),
+            vine_model::error::Clean(host)
+        ))
+    }
+}
+
+async fn ws(
+    State(app): State<Arc<App>>,
+    Query(q): Query<HashMap<String, String>>,
+    headers: HeaderMap,
+    up: WebSocketUpgrade,
+) -> Response {
+    if let Err(why) = app.host_ok(&headers).and_then(|()| origin_ok(&headers)) {
+        return (StatusCode::FORBIDDEN, format!("{why}\n")).into_response();
+    }
+    let authed = app.token_ok(&q) || app.cookie_ok(&headers);
     if !authed && !app.cfg.allow_watch {
-        return (StatusCode::UNAUTHORIZED, "token required\n").into_response();
+        return (
+            StatusCode::UNAUTHORIZED,
+            "token required: give ?token=TOKEN (vine terminal prints it), or open the socket from the page, \
+             which holds the session cookie\n",
+        )
+            .into_response();
     }
     up.max_message_size(HARD_LIMIT)
         .max_frame_size(HARD_LIMIT)
@@ -449,7 +566,7 @@ fn reply(app: &App, id: u64, mid: Option<f64>, r: Result<String, String>) {
 async fn on_text(app: &Arc<App>, id: u64, authed: bool, text: &str) {
     let msg = match protocol::parse(text) {
         Ok(m) => m,
-        Err(e) => return reply(app, id, None, Err(e)),
+        Err(e) => return reply(app, id, protocol::id_of(text), Err(e)),
     };
     let mid = msg.id();
     let name = msg.name();
@@ -571,7 +688,7 @@ fn take_control(app: &App, id: u64, mid: Option<f64>) {
                     if let Some(c) = r.clients.get(&h) {
                         let _ = c.tx.try_send(json!({"type": "control_request", "from": id}).to_string());
                     }
-                    r.request = Some((id, Instant::now()));
+                    r.request = Some((id, Instant::now(), mid));
                     Some(false)
                 }
             }
@@ -583,14 +700,19 @@ fn take_control(app: &App, id: u64, mid: Option<f64>) {
             reply(app, id, mid, Ok("you have control".into()));
             app.broadcast_control();
         }
-        Some(false) => reply(app, id, mid, Ok("asked the controller; waiting for its answer".into())),
+        // Still waiting: the ack says so, and `control` or `error` ends it.
+        Some(false) => app.send_to(
+            id,
+            json!({"type": "ack", "id": mid, "what": "asked the controller; waiting for its answer", "pending": true})
+                .to_string(),
+        ),
     }
 }
 
 fn answer(app: &App, id: u64, allow: bool) -> Result<String, String> {
     let from = {
         let mut r = app.roles();
-        let Some((from, _)) = r.request.take() else {
+        let Some((from, _, asked)) = r.request.take() else {
             return Err("answer_request: nobody is asking for control".into());
         };
         if !r.clients.contains_key(&from) {
@@ -599,8 +721,9 @@ fn answer(app: &App, id: u64, allow: bool) -> Result<String, String> {
         if allow {
             r.controller = Some(from);
         }
-        from
+        (from, asked)
     };
+    let (from, asked) = from;
     if allow {
         app.tell(id, DevCmd::Stop);
         app.broadcast_control();
@@ -608,7 +731,7 @@ fn answer(app: &App, id: u64, allow: bool) -> Result<String, String> {
     } else {
         app.send_to(
             from,
-            json!({"type": "error", "id": null, "message": format!("take_control: client {id} keeps control (refused)")})
+            json!({"type": "error", "id": asked, "message": format!("take_control: client {id} keeps control (refused)")})
                 .to_string(),
         );
         Ok("refused".into())
@@ -637,7 +760,8 @@ fn plan(app: &App, id: u64, target: Pose, max_locks: u32) -> serde_json::Value {
         return json!({
             "type": "plan", "ok": false, "message": f.message, "target": PoseMm::of(target),
             "nearest": f.nearest.map(|n| json!({"x_mm": n.pose.x_m * 1e3, "y_mm": n.pose.y_m * 1e3, "phi_deg": n.pose.phi_deg})),
-            "body": draw(&segs),
+            // The nearest pose's shape (none without a nearest pose).
+            "body": if f.nearest_segments.is_empty() { Vec::new() } else { draw(&f.nearest_segments) },
         });
     }
     let text = match serde_json::to_string(&p) {
@@ -711,17 +835,18 @@ pub fn spawn_duties(app: Arc<App>) {
                 let r = a.roles();
                 let silent =
                     r.controller.filter(|h| r.clients.get(h).is_none_or(|c| c.last_seen.elapsed() > CONTROL_TIMEOUT));
-                let lapsed = r.request.filter(|(_, since)| since.elapsed() > REQUEST_TIMEOUT).map(|(f, _)| f);
+                let lapsed =
+                    r.request.filter(|(_, since, _)| since.elapsed() > REQUEST_TIMEOUT).map(|(f, _, asked)| (f, asked));
                 (silent, lapsed)
             };
             if let Some(h) = silent {
                 a.free_control(h, "sent no heartbeat for a second");
             }
-            if let Some(f) = lapsed {
+            if let Some((f, asked)) = lapsed {
                 a.roles().request = None;
                 a.send_to(
                     f,
-                    json!({"type": "error", "id": null, "message": "take_control: the controller did not answer within 10 s (refused)"})
+                    json!({"type": "error", "id": asked, "message": "take_control: the controller did not answer within 10 s (refused)"})
                         .to_string(),
                 );
             }
@@ -743,7 +868,8 @@ pub fn spawn_duties(app: Arc<App>) {
     });
 }
 
-/// Whether clients on `addr` need a token: any address but loopback.
+/// Whether the page on `addr` needs the token: on any address but
+/// loopback (the socket always needs the token or the page's cookie).
 pub fn needs_token(addr: &SocketAddr) -> bool {
     !addr.ip().is_loopback()
 }

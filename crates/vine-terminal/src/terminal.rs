@@ -25,7 +25,8 @@ pub struct Options {
     pub device: DeviceSpec,
     /// Where to listen.
     pub listen: SocketAddr,
-    /// The token (generated when `None` and the listener is not loopback).
+    /// The token scripts give (`?token=`), and the page's off loopback
+    /// (generated when `None`).
     pub token: Option<String>,
     /// Clients without the token may watch.
     pub allow_watch: bool,
@@ -64,8 +65,10 @@ pub enum TermError {
 pub struct Terminal {
     /// Where it listens.
     pub addr: SocketAddr,
-    /// The token clients need (`None`: loopback, none needed).
-    pub token: Option<String>,
+    /// The token: every script's way in (`ws://ADDR/ws?token=TOKEN`); the
+    /// page on a loopback listener needs it only in a script, since the
+    /// page's load gives it a session cookie.
+    pub token: String,
     server: tokio::task::JoinHandle<()>,
     app: Arc<App>,
     dev: mpsc::Sender<device::Request>,
@@ -112,13 +115,9 @@ impl Terminal {
             .await
             .map_err(|source| TermError::Listen { addr: o.listen, source })?;
         let addr = listener.local_addr().map_err(|source| TermError::Listen { addr: o.listen, source })?;
-        let token = if server::needs_token(&addr) {
-            Some(match o.token {
-                Some(t) => t,
-                None => server::new_token().map_err(TermError::Other)?,
-            })
-        } else {
-            None
+        let token = match o.token {
+            Some(t) => t,
+            None => server::new_token().map_err(TermError::Other)?,
         };
         let cfg = Config {
             robot: o.robot,
@@ -127,26 +126,39 @@ impl Terminal {
             device: device_name,
             token: token.clone(),
             allow_watch: o.allow_watch,
+            listen: addr,
         };
-        let app = App::new(cfg, dev_tx.clone(), flags, view_rx, events);
+        let app = App::new(cfg, dev_tx.clone(), flags, view_rx, events).map_err(TermError::Other)?;
         server::spawn_duties(app.clone());
         let router = server::router(app.clone());
         let server = tokio::spawn(server::serve(app.clone(), listener, router));
         Ok(Terminal { addr, token, server, app, dev: dev_tx, device: Some(device) })
     }
 
-    /// The page's address (with the token when one is needed).
-    pub fn url(&self) -> String {
-        // An unspecified address listens everywhere: this computer reaches it
-        // on loopback. SocketAddr's display brackets an IPv6 address.
+    /// Where this computer reaches the listener. An unspecified address
+    /// listens everywhere: this computer reaches it on loopback.
+    /// SocketAddr's display brackets an IPv6 address.
+    fn here(&self) -> SocketAddr {
         let mut at = self.addr;
         if at.ip().is_unspecified() {
             at.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
         }
-        match &self.token {
-            Some(t) => format!("http://{at}/?token={t}"),
-            None => format!("http://{at}/"),
+        at
+    }
+
+    /// The page's address (with the token off loopback).
+    pub fn url(&self) -> String {
+        let at = self.here();
+        if server::needs_token(&self.addr) {
+            format!("http://{at}/?token={}", self.token)
+        } else {
+            format!("http://{at}/")
         }
+    }
+
+    /// The WebSocket's address for a script, with the token.
+    pub fn ws_url(&self) -> String {
+        format!("ws://{}/ws?token={}", self.here(), self.token)
     }
 
     /// Stop serving (every socket gets a close frame, 1001 "the terminal

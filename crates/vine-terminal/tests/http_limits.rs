@@ -109,7 +109,8 @@ async fn all_closed(tasks: Vec<JoinHandle<Vec<u8>>>, within: Duration) -> Vec<Ve
 /// (0 when the server closed the connection without one) and the body.
 async fn get(host: u8, to: SocketAddr, path: &str) -> (u16, String) {
     let mut s = tcp_from(host, to).await;
-    let _ = s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes()).await;
+    let _ =
+        s.write_all(format!("GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n").as_bytes()).await;
     let got = tokio::time::timeout(Duration::from_secs(5), until_closed(s)).await.expect("an answer within 5 s");
     let text = String::from_utf8_lossy(&got).to_string();
     let status = text.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
@@ -132,9 +133,9 @@ impl Drop for Page {
     }
 }
 
-async fn page(host: u8, to: SocketAddr) -> Page {
+async fn page(host: u8, to: SocketAddr, token: &str) -> Page {
     let tcp = tcp_from(host, to).await;
-    let url = format!("ws://127.0.0.1:{}/ws", to.port());
+    let url = format!("ws://127.0.0.1:{}/ws?token={token}", to.port());
     let ws: Ws = tokio_tungstenite::client_async(url, tcp).await.expect("the WebSocket opens").0;
     let (mut sink, inp) = ws.split();
     let (out, mut queue) = mpsc::unbounded_channel::<Message>();
@@ -211,8 +212,8 @@ impl Page {
 }
 
 /// A controller from 127.0.0.1: its page and its client id.
-async fn controller(to: SocketAddr) -> (Page, Value) {
-    let mut p = page(1, to).await;
+async fn controller(to: SocketAddr, token: &str) -> (Page, Value) {
+    let mut p = page(1, to, token).await;
     let id = p.next("welcome").await["client"].clone();
     let r = p.ask(json!({"type": "take_control"}), 1.0).await;
     assert_eq!(r["type"], "ack", "{r}");
@@ -222,7 +223,7 @@ async fn controller(to: SocketAddr) -> (Page, Value) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn half_requests_are_closed_and_one_address_cannot_crowd_out_another() {
     let t = Terminal::start(options()).await.unwrap();
-    let (mut ctl, ctl_id) = controller(t.addr).await;
+    let (mut ctl, ctl_id) = controller(t.addr, &t.token).await;
     // More half requests from 127.0.0.1 than one address may hold: the
     // controller's socket is one of its connections, the next
     // MAX_PER_ADDRESS - 1 are held (waiting for the rest of their request
@@ -244,7 +245,7 @@ async fn half_requests_are_closed_and_one_address_cannot_crowd_out_another() {
     let (status, body) = get(2, t.addr, "/").await;
     assert_eq!(status, 200, "{body}");
     assert!(body.contains("<canvas"), "the page");
-    let mut other = page(2, t.addr).await;
+    let mut other = page(2, t.addr, &t.token).await;
     assert_eq!(other.next("welcome").await["controller"], ctl_id);
     other.next("telemetry").await;
     ctl.still_in_control(&ctl_id, 10.0).await;
@@ -263,7 +264,7 @@ async fn half_requests_are_closed_and_one_address_cannot_crowd_out_another() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn connections_over_the_cap_are_refused_at_once_and_the_controller_carries_on() {
     let t = Terminal::start(options()).await.unwrap();
-    let (mut ctl, ctl_id) = controller(t.addr).await;
+    let (mut ctl, ctl_id) = controller(t.addr, &t.token).await;
     // Half requests from 127.0.0.2, .3, ..., MAX_PER_ADDRESS each, until
     // more than the terminal serves: the controller holds one slot, the
     // first MAX_CONNECTIONS - 1 half requests the rest.
@@ -302,7 +303,7 @@ async fn silent_kept_alive_and_trickling_connections_are_closed() {
     let silent = tokio::spawn(until_closed(tcp_from(1, to).await));
     // One that gets the page on a kept-alive connection, then says nothing.
     let mut kept = tcp_from(1, to).await;
-    kept.write_all(b"GET / HTTP/1.1\r\nHost: x\r\n\r\n").await.unwrap();
+    kept.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n").await.unwrap();
     let mut head = Vec::new();
     while !head.ends_with(b"\r\n\r\n") {
         let mut b = [0u8; 1];
@@ -322,7 +323,7 @@ async fn silent_kept_alive_and_trickling_connections_are_closed() {
     // timeout counts from the start of the head, not from the last byte.
     let trickle = tokio::spawn(async move {
         let mut s = tcp_from(1, to).await;
-        s.write_all(b"GET / HTTP/1.1\r\nHost: x\r\nX-Slow: ").await.unwrap();
+        s.write_all(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ").await.unwrap();
         let (mut r, mut w) = s.into_split();
         let writer = tokio::spawn(async move {
             while w.write_all(b"a").await.is_ok() {
@@ -349,7 +350,8 @@ async fn a_request_head_over_the_limit_gets_431() {
     let to = t.addr;
     let ask = |pad: usize| async move {
         let mut s = tcp_from(1, to).await;
-        let req = format!("GET / HTTP/1.1\r\nHost: x\r\nX-Pad: {}\r\nConnection: close\r\n\r\n", "a".repeat(pad));
+        let req =
+            format!("GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Pad: {}\r\nConnection: close\r\n\r\n", "a".repeat(pad));
         let _ = s.write_all(req.as_bytes()).await;
         let got = tokio::time::timeout(Duration::from_secs(5), until_closed(s)).await.expect("an answer within 5 s");
         String::from_utf8_lossy(&got).split_whitespace().nth(1).map(str::to_string).unwrap_or_default()

@@ -109,7 +109,9 @@ async fn main_reel(ws: &mut Ws) -> f64 {
 async fn http_status(addr: SocketAddr, path: &str) -> u16 {
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
     let mut s = TcpStream::connect(("127.0.0.1", addr.port())).await.unwrap();
-    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes()).await.unwrap();
+    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n").as_bytes())
+        .await
+        .unwrap();
     let mut out = Vec::new();
     s.read_to_end(&mut out).await.unwrap();
     let text = String::from_utf8_lossy(&out);
@@ -119,7 +121,7 @@ async fn http_status(addr: SocketAddr, path: &str) -> u16 {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn off_loopback_nothing_moves_without_the_token() {
     let t = Terminal::start(options("0.0.0.0:0")).await.unwrap();
-    let token = t.token.clone().expect("a token off loopback");
+    let token = t.token.clone();
     assert_eq!(token.len(), 32);
     assert!(t.url().ends_with(&format!("/?token={token}")), "{}", t.url());
     // The page and the socket, without the token or with a wrong one: 401.
@@ -144,6 +146,101 @@ async fn off_loopback_nothing_moves_without_the_token() {
     tokio::time::sleep(Duration::from_millis(300)).await;
     let after = main_reel(&mut ws).await;
     assert!(after > before + 1.0, "the main reel paid out: {before} -> {after} mm");
+    t.stop().await.unwrap();
+}
+
+/// An HTTP GET of `path` with `Host: host`: the status and the head.
+async fn http_get(addr: SocketAddr, path: &str, host: &str) -> (u16, String) {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut s = TcpStream::connect(("127.0.0.1", addr.port())).await.unwrap();
+    s.write_all(format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n").as_bytes()).await.unwrap();
+    let mut out = Vec::new();
+    s.read_to_end(&mut out).await.unwrap();
+    let text = String::from_utf8_lossy(&out).to_string();
+    let head = text.split("\r\n\r\n").next().unwrap_or("").to_string();
+    (head.split_whitespace().nth(1).and_then(|c| c.parse().ok()).expect("an HTTP status line"), head)
+}
+
+/// A WebSocket upgrade of `path` with these headers (beside the
+/// upgrade's own): the socket, or the HTTP status it was refused with.
+async fn upgrade(addr: SocketAddr, path: &str, headers: &[(&str, &str)]) -> Result<Ws, u16> {
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    use tokio_tungstenite::tungstenite::http::{HeaderName, HeaderValue};
+    let mut req = format!("ws://127.0.0.1:{}{path}", addr.port()).into_client_request().unwrap();
+    for (k, v) in headers {
+        req.headers_mut().insert(HeaderName::from_bytes(k.as_bytes()).unwrap(), HeaderValue::from_str(v).unwrap());
+    }
+    match connect_async(req).await {
+        Ok((ws, _)) => Ok(ws),
+        Err(tokio_tungstenite::tungstenite::Error::Http(r)) => Err(r.status().as_u16()),
+        Err(e) => panic!("the upgrade failed with no HTTP answer: {e}"),
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn no_other_page_and_no_stranger_opens_the_socket_on_loopback() {
+    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let port = t.addr.port();
+    let here = format!("127.0.0.1:{port}");
+    // The page's load sets the session cookie: HttpOnly (no script reads
+    // it), SameSite=Strict (no other site's request carries it), and the
+    // page may not be framed.
+    let (status, head) = http_get(t.addr, "/", &here).await;
+    assert_eq!(status, 200, "{head}");
+    let cookie_line = head
+        .lines()
+        .find_map(|l| l.strip_prefix("set-cookie: ").or_else(|| l.strip_prefix("Set-Cookie: ")))
+        .unwrap_or_else(|| panic!("a session cookie: {head}"));
+    assert!(cookie_line.contains("HttpOnly") && cookie_line.contains("SameSite=Strict"), "{cookie_line}");
+    let cookie = cookie_line.split(';').next().unwrap().to_string();
+    assert!(cookie.starts_with(&format!("vine_session_{port}=")) && cookie.len() > 40, "{cookie}");
+    assert!(head.to_ascii_lowercase().contains("x-frame-options: deny"), "{head}");
+    let own = format!("http://{here}");
+    // No token and no cookie (a script, or a page that is not ours): 401.
+    assert_eq!(upgrade(t.addr, "/ws", &[]).await.err(), Some(401));
+    assert_eq!(upgrade(t.addr, "/ws", &[("Origin", &own)]).await.err(), Some(401));
+    let wrong = format!("vine_session_{port}=0123456789abcdef0123456789abcdef");
+    assert_eq!(upgrade(t.addr, "/ws", &[("Origin", &own), ("Cookie", &wrong)]).await.err(), Some(401));
+    // A page served from another local port, or from localhost (whose
+    // requests would carry the cookie: cookies ignore ports): 403, with
+    // the cookie and even with the token.
+    let with_token = format!("/ws?token={}", t.token);
+    for foreign in ["http://127.0.0.1:1", "http://localhost:3000", "null", "http://127.0.0.1"] {
+        assert_eq!(
+            upgrade(t.addr, "/ws", &[("Origin", foreign), ("Cookie", &cookie)]).await.err(),
+            Some(403),
+            "{foreign}"
+        );
+        assert_eq!(upgrade(t.addr, &with_token, &[("Origin", foreign)]).await.err(), Some(403), "{foreign}");
+    }
+    // A page that made its own name point here (DNS rebinding) gets no
+    // page, no cookie and no socket.
+    let (status, head) = http_get(t.addr, "/", &format!("attacker.example:{port}")).await;
+    assert_eq!(status, 403, "{head}");
+    assert!(!head.to_ascii_lowercase().contains("set-cookie"), "{head}");
+    let rebound = format!("http://attacker.example:{port}");
+    let named = format!("attacker.example:{port}");
+    let r = upgrade(t.addr, "/ws", &[("Origin", &rebound), ("Host", &named), ("Cookie", &cookie)]).await;
+    assert_eq!(r.err(), Some(403));
+    // Nothing of that moved the robot or took control. The page itself
+    // (its origin and its cookie) controls and moves it; so does a script
+    // with the token.
+    let mut ws = upgrade(t.addr, "/ws", &[("Origin", &own), ("Cookie", &cookie)]).await.expect("the page's socket");
+    let w = next(&mut ws, "welcome").await;
+    assert_eq!(w["can_control"], true, "{w}");
+    assert!(w["controller"].is_null(), "nobody took control: {w}");
+    take(&mut ws).await;
+    let before = main_reel(&mut ws).await;
+    assert!(before.abs() < 0.01, "nothing moved: {before} mm");
+    for i in 0..5 {
+        let r = ask(&mut ws, json!({"type": "jog", "what": "grow"}), 10.0 + i as f64).await;
+        assert_eq!(r["type"], "ack", "{r}");
+        tokio::time::sleep(Duration::from_millis(80)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert!(main_reel(&mut ws).await > before + 1.0);
+    let mut script = connect(t.addr, Some(&t.token)).await;
+    assert_eq!(next(&mut script, "welcome").await["can_control"], true);
     t.stop().await.unwrap();
 }
 
@@ -175,8 +272,8 @@ async fn watchers_without_the_token_only_watch() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_watcher_cannot_command_and_control_is_never_taken_silently() {
     let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
-    assert!(t.token.is_none(), "loopback needs no token");
-    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    assert!(!t.url().contains("token"), "the page on loopback needs no token: {}", t.url());
+    let (mut a, mut b) = (connect(t.addr, Some(&t.token)).await, connect(t.addr, Some(&t.token)).await);
     take(&mut a).await;
     let ca = next(&mut a, "control").await;
     let a_id = ca["controller"].clone();
@@ -201,6 +298,7 @@ async fn a_watcher_cannot_command_and_control_is_never_taken_silently() {
     let r = ask(&mut b, json!({"type": "take_control"}), 20.0).await;
     assert_eq!(r["type"], "ack");
     assert!(r["what"].as_str().unwrap().contains("waiting"), "{r}");
+    assert_eq!(r["pending"], true, "the ack says the request is still open: {r}");
     let req = next(&mut a, "control_request").await;
     let b_id = req["from"].clone();
     assert_ne!(b_id, a_id);
@@ -208,6 +306,7 @@ async fn a_watcher_cannot_command_and_control_is_never_taken_silently() {
     assert_eq!(r["type"], "ack");
     let refused = next(&mut b, "error").await;
     assert!(refused["message"].as_str().unwrap().contains("refused"), "{refused}");
+    assert_eq!(refused["id"], 20.0, "the refusal answers the request: {refused}");
     assert_eq!(next(&mut a, "telemetry").await["controller"], a_id);
     // Asked again and allowed: B controls, and both are told.
     ask(&mut b, json!({"type": "take_control"}), 22.0).await;
@@ -230,7 +329,7 @@ async fn a_watcher_cannot_command_and_control_is_never_taken_silently() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn malformed_and_oversized_messages_get_an_error_and_change_nothing() {
     let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
-    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    let (mut a, mut b) = (connect(t.addr, Some(&t.token)).await, connect(t.addr, Some(&t.token)).await);
     take(&mut a).await;
     let before = main_reel(&mut a).await;
     let big = format!("{{\"type\":\"heartbeat\",\"pad\":\"{}\"}}", "x".repeat(20_000));
@@ -258,6 +357,16 @@ async fn malformed_and_oversized_messages_get_an_error_and_change_nothing() {
             assert!(!text.contains('\n'), "one line: {text:?}");
         }
     }
+    // A value the message check refuses is answered with the message's id.
+    for (m, want) in [
+        (json!({"type": "set_pressure", "which": "main", "kpa": -3}), "kpa = -3"),
+        (json!({"type": "plan", "x_mm": 0, "y_mm": 300, "phi_deg": 0, "max_locks": 7}), "max_locks = 7"),
+        (json!({"type": "jog", "what": "up"}), "unknown variant"),
+    ] {
+        let r = ask(&mut a, m, 41.0).await;
+        assert_eq!(r["type"], "error", "{r}");
+        assert!(r["message"].as_str().unwrap().contains(want), "{r}");
+    }
     let r = ask(&mut a, json!({"type": "set_pressure", "which": "main", "kpa": 900}), 5.0).await;
     assert_eq!(r["type"], "error");
     assert!(r["message"].as_str().unwrap().contains("900.0 kPa: expected 0 to"), "{r}");
@@ -277,7 +386,7 @@ async fn malformed_and_oversized_messages_get_an_error_and_change_nothing() {
 async fn a_controller_that_goes_quiet_loses_control_and_the_robot_stops() {
     let log = std::env::temp_dir().join(format!("vine-terminal-quiet-{}.mcap", std::process::id()));
     let t = Terminal::start(Options { log: Some(log.clone()), ..options("127.0.0.1:0") }).await.unwrap();
-    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    let (mut a, mut b) = (connect(t.addr, Some(&t.token)).await, connect(t.addr, Some(&t.token)).await);
     take(&mut a).await;
     // Grow with heartbeats for a while, then go quiet (the socket stays
     // open: a frozen tab).
@@ -326,7 +435,7 @@ async fn a_controller_that_goes_quiet_loses_control_and_the_robot_stops() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn reset_sim_puts_the_simulated_robot_back_at_the_base() {
     let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
-    let mut a = connect(t.addr, None).await;
+    let mut a = connect(t.addr, Some(&t.token)).await;
     take(&mut a).await;
     for i in 0..6 {
         let r = ask(&mut a, json!({"type": "jog", "what": "grow"}), 10.0 + i as f64).await;
@@ -361,7 +470,7 @@ async fn a_serial_device_is_driven_the_same_way() {
     });
     let device = DeviceSpec::Serial { path, baud: vine_host::link::DEFAULT_BAUD };
     let t = Terminal::start(Options { device, ..options("127.0.0.1:0") }).await.unwrap();
-    let mut a = connect(t.addr, None).await;
+    let mut a = connect(t.addr, Some(&t.token)).await;
     assert_eq!(next(&mut a, "welcome").await["device"].as_str().unwrap().split(':').next(), Some("serial"));
     take(&mut a).await;
     let before = main_reel(&mut a).await;
@@ -387,7 +496,7 @@ async fn a_serial_device_is_driven_the_same_way() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn control_is_never_handed_to_a_client_that_left() {
     let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
-    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    let (mut a, mut b) = (connect(t.addr, Some(&t.token)).await, connect(t.addr, Some(&t.token)).await);
     take(&mut a).await;
     ask(&mut b, json!({"type": "take_control"}), 2.0).await;
     next(&mut a, "control_request").await;
@@ -408,12 +517,16 @@ struct Raw {
     buf: Vec<u8>,
 }
 
-async fn raw(addr: SocketAddr) -> Raw {
+async fn raw(addr: SocketAddr, token: &str) -> Raw {
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
     let mut tcp = TcpStream::connect(("127.0.0.1", addr.port())).await.unwrap();
     tcp.write_all(
-        b"GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
-          Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
+        format!(
+            "GET /ws?token={token} HTTP/1.1\r\nHost: 127.0.0.1:{}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+             Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
+            addr.port()
+        )
+        .as_bytes(),
     )
     .await
     .unwrap();
@@ -511,7 +624,7 @@ async fn every_oversized_message_gets_an_error_or_a_close_frame() {
     use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
     use vine_terminal::protocol::HARD_LIMIT;
     let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
-    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    let (mut a, mut b) = (connect(t.addr, Some(&t.token)).await, connect(t.addr, Some(&t.token)).await);
     take(&mut a).await;
     let a_id = next(&mut a, "control").await["controller"].clone();
     // At the limit: an error reply, and the socket carries on.
@@ -580,7 +693,7 @@ async fn every_oversized_message_gets_an_error_or_a_close_frame() {
         (frame(true, 1, 2, &[0xff, 0xfe]), 1007, "a text message that is not UTF-8".into()),
     ];
     for (bytes, want_code, want_reason) in cases {
-        let mut r = raw(t.addr).await;
+        let mut r = raw(t.addr, &t.token).await;
         r.send(&bytes).await;
         let (errors, code, reason) = r.until_close().await;
         assert_eq!((code, reason.as_str()), (want_code, want_reason.as_str()));
@@ -598,7 +711,7 @@ async fn every_oversized_message_gets_an_error_or_a_close_frame() {
 async fn stopping_the_terminal_sends_every_client_a_close_frame() {
     use tokio_tungstenite::tungstenite::protocol::frame::coding::CloseCode;
     let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
-    let (mut a, mut b) = (connect(t.addr, None).await, connect(t.addr, None).await);
+    let (mut a, mut b) = (connect(t.addr, Some(&t.token)).await, connect(t.addr, Some(&t.token)).await);
     take(&mut a).await;
     next(&mut b, "telemetry").await;
     let stopping = tokio::spawn(t.stop());
@@ -616,4 +729,27 @@ async fn stopping_the_terminal_sends_every_client_a_close_frame() {
         assert!(end.is_none() || end.is_some_and(|e| e.is_err()), "nothing after the close frame");
     }
     tokio::time::timeout(Duration::from_secs(10), stopping).await.expect("stops within 10 s").unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unreachable_plan_comes_with_the_nearest_pose_and_its_shape() {
+    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let mut a = connect(t.addr, Some(&t.token)).await;
+    next(&mut a, "welcome").await;
+    // 700 mm straight up: the robot is 600 mm long.
+    send(&mut a, json!({"type": "plan", "x_mm": 0, "y_mm": 700, "phi_deg": 0, "max_locks": 1, "id": 3})).await;
+    let p = next(&mut a, "plan").await;
+    assert_eq!((p["id"].as_f64(), p["ok"].as_bool()), (Some(3.0), Some(false)), "{p}");
+    assert!(p["message"].as_str().unwrap().starts_with("unreachable"), "{p}");
+    let n = &p["nearest"];
+    let (nx, ny) = (n["x_mm"].as_f64().unwrap(), n["y_mm"].as_f64().unwrap());
+    let body = p["body"].as_array().unwrap();
+    let pt = |v: &Value| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap());
+    assert!(body.len() > 2, "a shape, not the base twice: {p}");
+    assert_eq!(pt(&body[0]), (0.0, 0.0), "from the base");
+    let (ex, ey) = pt(body.last().unwrap());
+    assert!((ex - nx).hypot(ey - ny) < 0.5, "the shape ends at the nearest pose: ({ex}, {ey}) vs ({nx}, {ny})");
+    let length: f64 = body.windows(2).map(|w| (pt(&w[1]).0 - pt(&w[0]).0).hypot(pt(&w[1]).1 - pt(&w[0]).1)).sum();
+    assert!(length > 500.0 && length <= 600.5, "as long as the robot reaches: {length} mm");
+    t.stop().await.unwrap();
 }

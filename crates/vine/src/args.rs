@@ -243,13 +243,14 @@ pub struct TerminalArgs {
     /// file.
     #[arg(long, default_value = "free")]
     pub scene: String,
-    /// Where to listen, IP:PORT. A loopback address needs no token; any
-    /// other (e.g. 0.0.0.0:8080, for tablets on the network) requires the
-    /// token printed at start on the page and the socket.
+    /// Where to listen, IP:PORT. On a loopback address the page needs no
+    /// token (its load gives it a session cookie); any other (e.g.
+    /// 0.0.0.0:8080, for tablets on the network) requires the token
+    /// printed at start on the page. Scripts give the token everywhere.
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub listen: String,
-    /// The token off loopback (16 to 128 of A-Z a-z 0-9 - _); default: a
-    /// fresh random one, printed.
+    /// The token (16 to 128 of A-Z a-z 0-9 - _); default: a fresh random
+    /// one, printed.
     #[arg(long)]
     pub token: Option<String>,
     /// Clients without the token may connect and watch (never command).

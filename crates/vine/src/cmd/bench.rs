@@ -533,7 +533,7 @@ fn terminal(a: BenchArgs) -> Result<()> {
             force: false,
         })
         .await?;
-        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{}/ws", t.addr)).await?;
+        let (mut ws, _) = tokio_tungstenite::connect_async(t.ws_url()).await?;
         let send = |v: serde_json::Value| Message::Text(v.to_string().into());
         ws.send(send(serde_json::json!({"type": "take_control", "id": -1}))).await?;
         for i in 0..n {

@@ -61,6 +61,7 @@ pub fn run(a: TerminalArgs) -> Result<()> {
             t.url()
         };
         say(format_args!("vine terminal: open {open}"));
+        say(format_args!("  scripts: {} (the WebSocket API, docs/terminal.md)", t.ws_url()));
         say(format_args!(
             "  device {}, robot {}, scene {}; every frame logged to {}; Ctrl-C stops the robot and exits",
             a.device.device,
