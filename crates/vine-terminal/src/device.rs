@@ -16,7 +16,8 @@ use vine_host::log::{Recorder, ShapeKind, body_points};
 use vine_host::plan_file::{PlanFile, arcs, implied_segments};
 use vine_host::run::{Progress, Tolerance, limits_of, reel_positions, run_plan_paused};
 use vine_host::session::{HostError, Session, fault_text};
-use vine_model::{Pose, RobotParams, Segment, tip_pose};
+use vine_model::statics::hold_check;
+use vine_model::{Pose, RobotParams, RobotState, Segment, tip_pose};
 use vine_protocol::{Actuator, DeviceState, HostMsg, Jog, Limits, Targets, Telemetry};
 
 use crate::protocol::{JogWhat, PointMm, PoseMm, Which};
@@ -34,8 +35,11 @@ const JOG_RATE: f64 = 0.5;
 /// The link the terminal drives: the simulated robot in real time (or
 /// faster), or a serial port.
 pub enum TermLink {
-    /// In this process (boxed: the simulated robot is large).
-    Sim(Box<PacedSimLink>),
+    /// In this process (boxed: the simulated robot is large), and how long
+    /// it ran before its last reset: the session's clock goes on across a
+    /// reset (the device's own starts again at 0), so the log's time never
+    /// steps back.
+    Sim(Box<PacedSimLink>, Duration),
     /// A board or `vine sim-device --pty`.
     Serial(SerialLink),
 }
@@ -43,19 +47,19 @@ pub enum TermLink {
 impl Link for TermLink {
     fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
         match self {
-            TermLink::Sim(l) => l.send(bytes),
+            TermLink::Sim(l, _) => l.send(bytes),
             TermLink::Serial(l) => l.send(bytes),
         }
     }
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         match self {
-            TermLink::Sim(l) => l.recv(buf, timeout),
+            TermLink::Sim(l, _) => l.recv(buf, timeout),
             TermLink::Serial(l) => l.recv(buf, timeout),
         }
     }
     fn now(&self) -> Duration {
         match self {
-            TermLink::Sim(l) => l.now(),
+            TermLink::Sim(l, before) => *before + l.now(),
             TermLink::Serial(l) => l.now(),
         }
     }
@@ -172,6 +176,16 @@ pub struct View {
     pub applied: Option<f64>,
     /// A plan run's progress.
     pub run: Option<RunView>,
+    /// Whether the drawn body is the robot's as far as the device can
+    /// tell: false while any reason in `uncertain` holds.
+    pub certain: bool,
+    /// Why the drawn body may not be where the robot is (one line each).
+    pub uncertain: Vec<String>,
+    /// Whether the locked part is held: both locking bodies reach its end,
+    /// its locks hold at the measured pressures (docs/MODEL.md hold check)
+    /// and the locking pressure is at least a fifth of the robot's locking
+    /// pressure. False when nothing is locked.
+    pub locked_held: bool,
 }
 
 impl View {
@@ -193,6 +207,9 @@ impl View {
             tip: PoseMm { x_mm: 0.0, y_mm: 0.0, phi_deg: 0.0 },
             applied: None,
             run: None,
+            certain: false,
+            uncertain: vec!["offline: no telemetry from the device yet".into()],
+            locked_held: false,
         }
     }
 }
@@ -206,6 +223,12 @@ struct Shared {
     /// (device sequence number, message id), oldest first.
     pending: VecDeque<(u32, f64)>,
     applied: Option<f64>,
+    /// The locked part was held at some frame since it was locked.
+    held_once: bool,
+    /// Doubts that last (until unlocked or reset): the locked part lost
+    /// its hold; the device restarted and its reels count from 0 again.
+    lock_doubt: Option<String>,
+    body_doubt: Option<String>,
 }
 
 fn state_name(s: DeviceState) -> &'static str {
@@ -244,6 +267,36 @@ fn view_of(params: &RobotParams, base: Pose, t: &Telemetry, shared: &mut Shared)
         Vec::new()
     };
     let tip = base.compose(tip_pose(&all));
+    let locked_held = holds(params, &shared.locked, t);
+    if locked_held {
+        shared.held_once = true;
+    } else if shared.held_once && shared.lock_doubt.is_none() {
+        shared.lock_doubt = Some(format!(
+            "the locked part lost its hold at {:.1} s (locking {:.1} kPa, main {:.1} kPa): it may have slipped; \
+             unlock to draw the body from the reels again",
+            t.time_us as f64 * 1e-6,
+            t.locking_pressure_pa as f64 / 1e3,
+            t.main_pressure_pa as f64 / 1e3
+        ));
+    }
+    let mut uncertain = Vec::new();
+    match t.state {
+        DeviceState::EStopped => uncertain
+            .push("e-stopped: every motor off and both pressures vented; the body may sag or spring back".to_string()),
+        DeviceState::Fault => uncertain.push(format!(
+            "fault ({}): the device stopped; the body may not be where its reels say",
+            fault_text(t.faults)
+        )),
+        _ => {}
+    }
+    if !shared.locked.is_empty() && !locked_held && !shared.held_once {
+        uncertain.push(format!(
+            "locking: the locked part is not held yet (locking {:.1} kPa)",
+            t.locking_pressure_pa as f64 / 1e3
+        ));
+    }
+    uncertain.extend(shared.lock_doubt.iter().cloned());
+    uncertain.extend(shared.body_doubt.iter().cloned());
     View {
         at: Some(Instant::now()),
         t_s: t.time_us as f64 * 1e-6,
@@ -265,6 +318,32 @@ fn view_of(params: &RobotParams, base: Pose, t: &Telemetry, shared: &mut Shared)
         tip: PoseMm::of(tip),
         applied: shared.applied,
         run: shared.run.clone(),
+        certain: uncertain.is_empty(),
+        uncertain,
+        locked_held,
+    }
+}
+
+/// Whether `locked` (non-empty) holds at the frame's measured pressures:
+/// both locking bodies out to its end, every lock's friction at least its
+/// tension (the hold check the plan runs use), and the locking pressure at
+/// least a fifth of the robot's locking pressure (a straight lock needs no
+/// friction, yet a vented lock holds nothing).
+fn holds(params: &RobotParams, locked: &[Segment], t: &Telemetry) -> bool {
+    let locked: Vec<Segment> = locked.iter().copied().filter(|s| s.length > 0.0).collect();
+    if locked.is_empty() || (t.locking_pressure_pa as f64) < 0.2 * params.max_locking_pressure {
+        return false;
+    }
+    // Both locking bodies reach the end of the locked part (each advances
+    // half its reel's payout), within 2 mm.
+    let length: f64 = locked.iter().map(|s| s.length).sum();
+    let reels = reel_positions(t);
+    if reels.iter().skip(3).take(2).any(|x| x / 2.0 < length - 0.002) || reels.len() < 5 {
+        return false;
+    }
+    match RobotState::from_segments(locked, Segment::default(), params) {
+        Ok(state) => hold_check(params, &state, t.main_pressure_pa as f64, t.locking_pressure_pa as f64).holds(),
+        Err(_) => false,
     }
 }
 
@@ -282,6 +361,11 @@ pub struct Device {
     main_pa: f64,
     locking_pa: f64,
     growing: bool,
+    /// Where the terminal last sent the locking reels (m; lock and unlock
+    /// set it), so a later command that holds the other reels where they
+    /// are does not stop the locking bodies half way out. `None`: held
+    /// where they are.
+    locking_goal: Option<[f64; 2]>,
     /// When the last jog came (wall time: the page repeats jogs in wall
     /// time, whatever the simulated robot's speed).
     last_jog: Option<Instant>,
@@ -331,6 +415,7 @@ impl Device {
             flags,
             events,
             growing: false,
+            locking_goal: None,
             last_jog: None,
             last_shape: Duration::ZERO,
         };
@@ -346,9 +431,19 @@ impl Device {
         self.main_pa = self.params.hold_pressure;
         self.locking_pa = 0.0;
         self.growing = false;
-        self.lock_shared().locked.clear();
+        self.locking_goal = None;
+        // What is locked stays as it was (nothing moved it); whether it is
+        // held is the telemetry's to say.
         let t = self.targets(None);
         self.session.command(HostMsg::SetTargets(t))
+    }
+
+    /// Nothing is locked, and no doubt about a lock remains.
+    fn forget_lock(&self) {
+        let mut s = self.lock_shared();
+        s.locked.clear();
+        s.held_once = false;
+        s.lock_doubt = None;
     }
 
     fn lock_shared(&self) -> std::sync::MutexGuard<'_, Shared> {
@@ -377,8 +472,12 @@ impl Device {
         let _ = tendons.push(r[0].min(0.0) as f32);
         let _ = tendons.push(r[1].min(0.0) as f32);
         let main = r[2].max(0.0);
-        let _ = locking.push(r[3].clamp(0.0, main) as f32);
-        let _ = locking.push(r[4].clamp(0.0, main) as f32);
+        let goal = match (reels, self.locking_goal) {
+            (None, Some(g)) => g,
+            _ => [r[3], r[4]],
+        };
+        let _ = locking.push(goal[0].clamp(0.0, main) as f32);
+        let _ = locking.push(goal[1].clamp(0.0, main) as f32);
         Targets {
             tendons_m: tendons,
             main_reel_m: main as f32,
@@ -496,8 +595,15 @@ impl Device {
         reels[4] = p[2];
         let t = self.targets(Some(reels));
         self.command(HostMsg::SetTargets(t), id)?;
+        self.locking_goal = Some([reels[3], reels[4]]);
         let n = segs.len();
-        self.lock_shared().locked = segs;
+        {
+            // A doubt about a part locked before stays: that part is in
+            // the new lock as it was drawn.
+            let mut s = self.lock_shared();
+            s.locked = segs;
+            s.held_once = false;
+        }
         Ok(format!("locked ({n} segment(s))"))
     }
 
@@ -508,7 +614,8 @@ impl Device {
         reels[4] = 0.0;
         let t = self.targets(Some(reels));
         self.command(HostMsg::SetTargets(t), id)?;
-        self.lock_shared().locked.clear();
+        self.locking_goal = Some([0.0, 0.0]);
+        self.forget_lock();
         Ok("unlocked".into())
     }
 
@@ -544,10 +651,11 @@ impl Device {
         self.last_jog = None;
         self.growing = false;
         self.command(HostMsg::EStop, id)?;
-        // Both pressures are vented: nothing stays locked.
+        // Both pressures are vented. What was locked is still drawn where
+        // it was (nothing moved it); the telemetry tells that it is no
+        // longer held, and the body is drawn as uncertain.
         self.main_pa = 0.0;
         self.locking_pa = 0.0;
-        self.lock_shared().locked.clear();
         Ok("emergency stop: every motor off, both pressures vented; clear the fault to go on".into())
     }
 
@@ -558,11 +666,23 @@ impl Device {
     }
 
     fn reset_sim(&mut self) -> Result<String, String> {
-        match self.session.link_mut() {
-            TermLink::Sim(l) => l.reset(&self.params).map_err(|e| e.to_string())?,
+        let ran = match self.session.link_mut() {
+            TermLink::Sim(l, before) => {
+                let ran = l.now();
+                l.reset(&self.params).map_err(|e| e.to_string())?;
+                *before += ran;
+                ran
+            }
             TermLink::Serial(_) => return Err("reset_sim: the device is a serial port, not the simulated robot".into()),
-        }
+        };
         self.session.device_restarted();
+        self.forget_lock();
+        self.lock_shared().body_doubt = None;
+        self.log_event(&format!(
+            "terminal: the simulated robot was reset after {:.3} s of its time; its clock starts again at 0 s, \
+             the log's runs on",
+            ran.as_secs_f64()
+        ));
         self.start().map_err(|e| e.to_string())?;
         Ok("the simulated robot is back at the base".into())
     }
@@ -573,7 +693,7 @@ impl Device {
             return Err(format!(
                 "execute: a plan starts at the base and the main reel is at {:.1} mm; retract to 0 mm first{}",
                 p[2] * 1e3,
-                if matches!(self.session.link(), TermLink::Sim(_)) { " (or reset the simulated robot)" } else { "" }
+                if matches!(self.session.link(), TermLink::Sim(..)) { " (or reset the simulated robot)" } else { "" }
             ));
         }
         let f = self.flags.clone();
@@ -588,10 +708,8 @@ impl Device {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             f(&mut s);
         };
-        set_run(&|s| {
-            s.locked.clear();
-            s.run = Some(RunView { step: 0, of: n, note: String::new(), paused: false });
-        });
+        self.forget_lock();
+        set_run(&|s| s.run = Some(RunView { step: 0, of: n, note: String::new(), paused: false }));
         let mut progress = |p: &Progress| match p {
             Progress::Step { index, of, note } => {
                 set_run(&|s| s.run = Some(RunView { step: *index, of: *of, note: note.clone(), paused: false }));
@@ -602,7 +720,10 @@ impl Device {
                     && st.action == "lock"
                 {
                     let segs = st.segments();
-                    set_run(&|s| s.locked = segs.clone());
+                    set_run(&|s| {
+                        s.locked = segs.clone();
+                        s.held_once = false;
+                    });
                 }
                 let _ = events.send(event(serde_json::json!({
                     "event": "reached", "step": index, "of": n,
@@ -640,6 +761,7 @@ impl Device {
         set_run(&|s| s.run = None);
         // What the device holds now: the last step's targets.
         self.growing = false;
+        self.locking_goal = None;
         self.main_pa = plan.pressures.hold_kpa * 1e3;
         self.locking_pa = if self.lock_shared().locked.is_empty() { 0.0 } else { plan.pressures.locking_kpa * 1e3 };
         match r {
@@ -720,6 +842,11 @@ impl Device {
             if let Err(e) = self.session.poll(Duration::from_millis(2)) {
                 if let HostError::Reset { .. } = e {
                     let _ = self.events.send(event(serde_json::json!({"event": "failed", "message": e.to_string()})));
+                    self.lock_shared().body_doubt = Some(
+                        "the device restarted: its reels count from where they stood then, so the drawn body \
+                         may not be the robot's"
+                            .to_string(),
+                    );
                     let _ = self.start();
                 } else {
                     std::thread::sleep(Duration::from_millis(50));

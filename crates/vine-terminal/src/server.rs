@@ -98,6 +98,20 @@ struct Roles {
     request: Option<(u64, Instant, Option<f64>)>,
 }
 
+/// What the server remembers of plan runs.
+#[derive(Default)]
+struct RunMemory {
+    /// The plan last executed (its `plan` message) and who ran it.
+    plan: Option<serde_json::Value>,
+    by: Option<u64>,
+    /// The step the run going on is at, of how many.
+    step: Option<u64>,
+    of: Option<u64>,
+    /// How the last run ended: its `run` event (done, failed, aborted)
+    /// with the step and client, and when.
+    last: Option<serde_json::Value>,
+}
+
 /// The server's state.
 pub struct App {
     cfg: Config,
@@ -107,7 +121,12 @@ pub struct App {
     view: watch::Receiver<Arc<View>>,
     events: broadcast::Sender<String>,
     next_id: AtomicU64,
-    plans: Mutex<HashMap<u64, PlanFile>>,
+    /// Each client's last plan: the file a run executes and the `plan`
+    /// message it was sent as.
+    plans: Mutex<HashMap<u64, (PlanFile, serde_json::Value)>>,
+    /// The run going on and the last one's end, for a page that loads
+    /// (or reloads) later.
+    runs: Mutex<RunMemory>,
     /// Set when the terminal closes: the background duties end.
     pub closed: std::sync::atomic::AtomicBool,
     /// True once the terminal stops: the listener stops accepting, kept-alive
@@ -139,6 +158,7 @@ impl App {
             events,
             next_id: AtomicU64::new(1),
             plans: Mutex::new(HashMap::new()),
+            runs: Mutex::new(RunMemory::default()),
             closed: std::sync::atomic::AtomicBool::new(false),
             closing: watch::channel(false).0,
             gate: Arc::new(Gate::default()),
@@ -158,6 +178,40 @@ impl App {
     pub async fn all_closed(&self, within: Duration) -> bool {
         let mut open = self.gate.open.subscribe();
         tokio::time::timeout(within, open.wait_for(|&n| n == 0)).await.is_ok()
+    }
+
+    fn runs(&self) -> std::sync::MutexGuard<'_, RunMemory> {
+        self.runs.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// A run event as the run memory keeps it: the last step seen, and the
+    /// end (done, failed, aborted) with the step it ended at.
+    fn remember_run(&self, text: &str) {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(text) else {
+            return;
+        };
+        let mut runs = self.runs();
+        match v["event"].as_str() {
+            Some("step") => {
+                runs.step = v["step"].as_u64();
+                runs.of = v["of"].as_u64();
+            }
+            Some("done" | "failed" | "aborted") => {
+                let mut end = v.clone();
+                end["step"] = json!(runs.step);
+                end["of"] = json!(runs.of);
+                end["by"] = json!(runs.by);
+                end["ended_unix_ms"] = json!(
+                    std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0, |d| d.as_millis() as u64)
+                );
+                runs.last = Some(end);
+                runs.step = None;
+                runs.of = None;
+            }
+            _ => {}
+        }
     }
 
     fn roles(&self) -> std::sync::MutexGuard<'_, Roles> {
@@ -402,9 +456,15 @@ fn welcome(app: &App, id: u64, authed: bool) -> String {
             pts
         })
         .collect();
+    let run = {
+        let runs = app.runs();
+        let running = app.flags.running.load(Ordering::Relaxed);
+        json!({"plan": if running { runs.plan.clone() } else { None }, "by": if running { runs.by } else { None },
+               "last": runs.last})
+    };
     let r = app.roles();
     json!({
-        "type": "welcome", "client": id,
+        "type": "welcome", "client": id, "run": run,
         "role": if r.controller == Some(id) { "controller" } else { "watcher" },
         "can_control": authed, "controller": r.controller, "device": c.device,
         "robot": {"name": p.name, "max_length_mm": p.max_length * 1e3, "diameter_mm": p.body_diameter * 1e3},
@@ -638,9 +698,14 @@ async fn on_text(app: &Arc<App>, id: u64, authed: bool, text: &str) {
             return app.send_to(id, v.to_string());
         }
         ClientMsg::Execute { .. } => {
-            let Some(file) = app.plans.lock().unwrap_or_else(|e| e.into_inner()).get(&id).cloned() else {
+            let Some((file, shown)) = app.plans.lock().unwrap_or_else(|e| e.into_inner()).get(&id).cloned() else {
                 return reply(app, id, mid, Err("execute: no plan to run; plan to a target first".into()));
             };
+            {
+                let mut runs = app.runs();
+                runs.plan = Some(shown);
+                runs.by = Some(id);
+            }
             // The answer comes when the run ends; the socket stays free for
             // pause and abort meanwhile.
             let app2 = app.clone();
@@ -789,9 +854,10 @@ fn plan(app: &App, id: u64, target: Pose, max_locks: u32) -> serde_json::Value {
         p.total_time_s,
         err.unwrap_or(0.0)
     );
-    app.plans.lock().unwrap_or_else(|e| e.into_inner()).insert(id, file);
-    json!({"type": "plan", "ok": true, "message": message, "target": PoseMm::of(target), "tip": tip,
-           "tip_error_mm": err, "steps": steps, "body": draw(&segs)})
+    let shown = json!({"type": "plan", "ok": true, "message": message, "target": PoseMm::of(target), "tip": tip,
+           "tip_error_mm": err, "steps": steps, "body": draw(&segs)});
+    app.plans.lock().unwrap_or_else(|e| e.into_inner()).insert(id, (file, shown.clone()));
+    shown
 }
 
 /// The background duties: telemetry to everyone, run events to everyone,
@@ -826,6 +892,17 @@ pub fn spawn_duties(app: Arc<App>) {
             j["age_ms"] = json!(age.map(|d| d.as_millis() as u64));
             if age.is_none_or(|d| d > OFFLINE_AFTER) {
                 j["state"] = json!("offline");
+                j["certain"] = json!(false);
+                let why = match age {
+                    Some(d) => {
+                        format!("offline: no telemetry for {} ms; the body is drawn as last reported", d.as_millis())
+                    }
+                    None => "offline: no telemetry from the device yet".to_string(),
+                };
+                if let Some(list) = j["uncertain"].as_array_mut() {
+                    list.retain(|r| !r.as_str().is_some_and(|r| r.starts_with("offline")));
+                    list.insert(0, json!(why));
+                }
             }
             j["link"] = json!(if age.is_some_and(|d| d <= OFFLINE_AFTER) { "ok" } else { "no telemetry" });
             j["controller"] = json!(a.roles().controller);
@@ -858,7 +935,10 @@ pub fn spawn_duties(app: Arc<App>) {
         while !app.closed.load(Ordering::Relaxed) {
             tokio::select! {
                 e = events.recv() => match e {
-                    Ok(text) => app.broadcast(&text),
+                    Ok(text) => {
+                        app.remember_run(&text);
+                        app.broadcast(&text);
+                    }
                     Err(broadcast::error::RecvError::Lagged(_)) => continue,
                     Err(broadcast::error::RecvError::Closed) => break,
                 },

@@ -4,6 +4,7 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, mpsc};
+use std::time::Duration;
 
 use tokio::sync::{broadcast, watch};
 use vine_host::link::{DeviceSpec, PacedSimLink, SerialLink};
@@ -82,7 +83,7 @@ impl Terminal {
         let link = match &o.device {
             DeviceSpec::Sim => {
                 let dev = vine_sim::SimDevice::new(&o.robot).map_err(|e| TermError::Other(e.to_string()))?;
-                TermLink::Sim(Box::new(PacedSimLink::new(dev, o.sim_speed).map_err(TermError::Other)?))
+                TermLink::Sim(Box::new(PacedSimLink::new(dev, o.sim_speed).map_err(TermError::Other)?), Duration::ZERO)
             }
             DeviceSpec::Serial { path, baud } => TermLink::Serial(
                 SerialLink::open(path, *baud).map_err(|e| TermError::Other(format!("device serial:{path}: {e}")))?,

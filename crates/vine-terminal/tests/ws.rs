@@ -434,24 +434,40 @@ async fn a_controller_that_goes_quiet_loses_control_and_the_robot_stops() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn reset_sim_puts_the_simulated_robot_back_at_the_base() {
-    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let log = std::env::temp_dir().join(format!("vine-terminal-reset-{}.mcap", std::process::id()));
+    let t = Terminal::start(Options { log: Some(log.clone()), ..options("127.0.0.1:0") }).await.unwrap();
     let mut a = connect(t.addr, Some(&t.token)).await;
     take(&mut a).await;
-    for i in 0..6 {
-        let r = ask(&mut a, json!({"type": "jog", "what": "grow"}), 10.0 + i as f64).await;
+    for round in 0..2 {
+        for i in 0..6 {
+            let r = ask(&mut a, json!({"type": "jog", "what": "grow"}), 10.0 + i as f64).await;
+            assert_eq!(r["type"], "ack", "{r}");
+            tokio::time::sleep(Duration::from_millis(90)).await;
+        }
+        tokio::time::sleep(Duration::from_millis(400)).await;
+        assert!(main_reel(&mut a).await > 1.0);
+        let r = ask(&mut a, json!({"type": "reset_sim"}), 30.0 + round as f64).await;
         assert_eq!(r["type"], "ack", "{r}");
-        tokio::time::sleep(Duration::from_millis(90)).await;
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        let tel = next(&mut a, "telemetry").await;
+        assert!(tel["reels_mm"][2].as_f64().unwrap() < 0.01, "{tel}");
+        assert!(tel["t_s"].as_f64().unwrap() < 1.0, "the device clock starts again: {tel}");
+        assert_ne!(tel["state"], "offline");
     }
-    tokio::time::sleep(Duration::from_millis(400)).await;
-    assert!(main_reel(&mut a).await > 1.0);
-    let r = ask(&mut a, json!({"type": "reset_sim"}), 30.0).await;
-    assert_eq!(r["type"], "ack", "{r}");
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    let tel = next(&mut a, "telemetry").await;
-    assert!(tel["reels_mm"][2].as_f64().unwrap() < 0.01, "{tel}");
-    assert!(tel["t_s"].as_f64().unwrap() < 1.0, "the device clock starts again: {tel}");
-    assert_ne!(tel["state"], "offline");
+    drop(a);
     t.stop().await.unwrap();
+    // The log runs on one clock: no message is logged before the one
+    // before it, across both resets, and each reset is an event.
+    let (msgs, complete) = vine_host::log::read_log(&std::fs::read(&log).unwrap()).unwrap();
+    assert!(complete);
+    let back = msgs.windows(2).filter(|w| w[1].time_ns < w[0].time_ns).count();
+    assert_eq!(back, 0, "log times that step back, of {} messages", msgs.len());
+    let resets = msgs
+        .iter()
+        .filter(|m| m.topic == "/vine/event" && m.json.to_string().contains("the simulated robot was reset"))
+        .count();
+    assert_eq!(resets, 2, "each reset is an event");
+    let _ = std::fs::remove_file(&log);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -751,5 +767,133 @@ async fn an_unreachable_plan_comes_with_the_nearest_pose_and_its_shape() {
     assert!((ex - nx).hypot(ey - ny) < 0.5, "the shape ends at the nearest pose: ({ex}, {ey}) vs ({nx}, {ny})");
     let length: f64 = body.windows(2).map(|w| (pt(&w[1]).0 - pt(&w[0]).0).hypot(pt(&w[1]).1 - pt(&w[0]).1)).sum();
     assert!(length > 500.0 && length <= 600.5, "as long as the robot reaches: {length} mm");
+    t.stop().await.unwrap();
+}
+
+/// Jog `what` `n` times, 100 ms apart, each acked.
+async fn jogs(ws: &mut Ws, what: &str, n: usize, first_id: f64) {
+    for i in 0..n {
+        let r = ask(ws, json!({"type": "jog", "what": what}), first_id + i as f64).await;
+        assert_eq!(r["type"], "ack", "{r}");
+        tokio::time::sleep(Duration::from_millis(90)).await;
+    }
+}
+
+/// Telemetry until `pred` holds, within 5 s (with heartbeats, as a page
+/// sends them, so control stays).
+async fn until(ws: &mut Ws, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+    let end = Instant::now() + Duration::from_secs(5);
+    loop {
+        send(ws, json!({"type": "heartbeat", "t": 0})).await;
+        let t = next(ws, "telemetry").await;
+        if pred(&t) {
+            return t;
+        }
+        assert!(Instant::now() < end, "{what}: not within 5 s ({t})");
+    }
+}
+
+fn points(v: &Value) -> Vec<(f64, f64)> {
+    v.as_array().unwrap().iter().map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())).collect()
+}
+
+/// The largest distance between corresponding points of two bodies (mm);
+/// infinite when they differ in length.
+fn shape_change(a: &[(f64, f64)], b: &[(f64, f64)]) -> f64 {
+    if a.len() != b.len() {
+        return f64::INFINITY;
+    }
+    a.iter().zip(b).map(|(p, q)| (p.0 - q.0).hypot(p.1 - q.1)).fold(0.0, f64::max)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_estop_keeps_the_locked_shape_and_draws_it_as_uncertain() {
+    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let mut a = connect(t.addr, Some(&t.token)).await;
+    take(&mut a).await;
+    jogs(&mut a, "grow", 25, 100.0).await;
+    jogs(&mut a, "right", 10, 200.0).await;
+    ask(&mut a, json!({"type": "stop"}), 300.0).await;
+    let r = ask(&mut a, json!({"type": "lock"}), 301.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    until(&mut a, "the lock held", |t| t["locked_held"] == true && t["certain"] == true).await;
+    // The free part grows on from the lock, steered back: the body is no
+    // longer one arc, so a redraw from the reels alone would change it.
+    jogs(&mut a, "grow", 15, 400.0).await;
+    jogs(&mut a, "left", 8, 500.0).await;
+    ask(&mut a, json!({"type": "stop"}), 600.0).await;
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    let held = next(&mut a, "telemetry").await;
+    assert_eq!((&held["locked_held"], &held["certain"]), (&json!(true), &json!(true)), "{held}");
+    let body = points(&held["body"]);
+    let locked = points(&held["locked"]);
+    assert!(locked.len() > 2 && body.len() >= locked.len(), "{held}");
+    let bent = held["tip"]["phi_deg"].as_f64().unwrap();
+    assert!(bent > 2.0, "a bent body, so a redraw from the reels would show: {held}");
+    // E-stop: nothing moves, the shape stays; it is drawn as uncertain,
+    // and the locked part as not held.
+    let r = ask(&mut a, json!({"type": "estop"}), 302.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    let stopped =
+        until(&mut a, "e-stopped and vented", |t| t["state"] == "estopped" && t["locking_kpa"].as_f64().unwrap() < 2.0)
+            .await;
+    assert!(shape_change(&body, &points(&stopped["body"])) < 0.5, "the drawn body kept its shape: {stopped}");
+    assert!(shape_change(&locked, &points(&stopped["locked"])) < 0.5, "the locked part too: {stopped}");
+    assert_eq!(stopped["certain"], false, "{stopped}");
+    assert_eq!(stopped["locked_held"], false, "{stopped}");
+    let why = stopped["uncertain"].to_string();
+    assert!(why.contains("e-stopped") && why.contains("lost its hold"), "{why}");
+    // Cleared: still the same shape, still in doubt about the lock (it
+    // was not held for a while), until unlocked.
+    let r = ask(&mut a, json!({"type": "clear_fault"}), 303.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    let cleared = until(&mut a, "cleared", |t| t["state"] != "estopped" && t["state"] != "fault").await;
+    assert!(shape_change(&body, &points(&cleared["body"])) < 0.5, "{cleared}");
+    assert_eq!(cleared["certain"], false, "{cleared}");
+    assert!(cleared["uncertain"].to_string().contains("lost its hold"), "{cleared}");
+    let r = ask(&mut a, json!({"type": "unlock"}), 304.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    let free = until(&mut a, "unlocked and certain", |t| t["certain"] == true).await;
+    assert!(free["locked"].as_array().unwrap().is_empty(), "{free}");
+    t.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_page_that_loads_during_or_after_a_run_learns_of_it() {
+    let t = Terminal::start(options("127.0.0.1:0")).await.unwrap();
+    let mut a = connect(t.addr, Some(&t.token)).await;
+    let w = next(&mut a, "welcome").await;
+    assert!(w["run"]["plan"].is_null() && w["run"]["last"].is_null(), "{w}");
+    take(&mut a).await;
+    send(&mut a, json!({"type": "plan", "x_mm": 100, "y_mm": 350, "phi_deg": 30, "max_locks": 1, "id": 4})).await;
+    let p = next(&mut a, "plan").await;
+    assert_eq!(p["ok"], true, "{p}");
+    send(&mut a, json!({"type": "execute", "id": 5})).await;
+    let step = next(&mut a, "run").await;
+    assert_eq!(step["event"], "step", "{step}");
+    // A page loaded now (a reload) is told of the run and its plan.
+    let mut b = connect(t.addr, Some(&t.token)).await;
+    let w = next(&mut b, "welcome").await;
+    assert_eq!(w["run"]["plan"]["steps"], p["steps"], "{w}");
+    assert_eq!(w["run"]["by"], next(&mut a, "telemetry").await["controller"], "{w}");
+    drop(b);
+    let r = ask(&mut a, json!({"type": "abort"}), 6.0).await;
+    assert_eq!(r["type"], "ack", "{r}");
+    let end = loop {
+        let e = next(&mut a, "run").await;
+        if e["event"] != "step" && e["event"] != "reached" {
+            break e;
+        }
+    };
+    assert_eq!(end["event"], "aborted", "{end}");
+    // Loaded after it: the outcome and its reason, with the step it ended at.
+    let mut c = connect(t.addr, Some(&t.token)).await;
+    let w = next(&mut c, "welcome").await;
+    let last = &w["run"]["last"];
+    assert_eq!(last["event"], "aborted", "{w}");
+    assert_eq!(last["message"], end["message"], "{w}");
+    assert_eq!(last["of"], step["of"], "{w}");
+    assert!(last["step"].is_u64() && last["ended_unix_ms"].as_u64().unwrap() > 1_600_000_000_000, "{w}");
+    assert!(w["run"]["plan"].is_null(), "no run goes on: {w}");
     t.stop().await.unwrap();
 }
