@@ -1,0 +1,81 @@
+#!/usr/bin/env python3
+"""The pseudo-terminal of the emulated board, for bridge.mjs (Node has no
+pseudo-terminal of its own).
+
+Makes a pseudo-terminal pair in raw mode and relays bytes: what a host
+writes to the terminal comes out on stdout, what arrives on stdin goes to
+the host. File descriptor 3 carries one event a line: `path PATH` first,
+then `open` when a host opens the terminal and `close` when the last one
+closes it (the master reports a hang-up while no one has the terminal
+open), which the bridge turns into the USB port's DTR, as a USB host does.
+
+While no host has the terminal open, bytes from stdin are dropped (a closed
+port); bytes a host does not read are dropped once the terminal's buffer
+is full, as a serial line drops them. Ends when stdin ends.
+
+Standard library only.
+"""
+
+import errno
+import os
+import select
+import sys
+import tty
+
+# How often to look for a host while none has the terminal open (s).
+IDLE_POLL_S = 0.002
+
+
+def main():
+    events = os.fdopen(3, "w", buffering=1)
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    path = os.ttyname(slave)
+    # Closed here, so that the master reports a hang-up until a host opens it.
+    os.close(slave)
+    os.set_blocking(master, False)
+    events.write(f"path {path}\n")
+    stdin, stdout = sys.stdin.fileno(), sys.stdout.fileno()
+    master_poll = select.poll()
+    master_poll.register(master, select.POLLIN)
+    both = select.poll()
+    both.register(master, select.POLLIN)
+    both.register(stdin, select.POLLIN)
+    host_open = False
+    while True:
+        hung_up = any(ev & select.POLLHUP for _, ev in master_poll.poll(0))
+        if hung_up == host_open:
+            host_open = not hung_up
+            events.write("open\n" if host_open else "close\n")
+        if host_open:
+            ready = dict(both.poll())
+        else:
+            # With no host the master reports the hang-up at once, every
+            # time: look again after a while, taking stdin meanwhile.
+            r, _, _ = select.select([stdin], [], [], IDLE_POLL_S)
+            ready = {stdin: select.POLLIN} if r else {}
+        if host_open and ready.get(master, 0) & select.POLLIN:
+            try:
+                data = os.read(master, 4096)
+            except OSError as e:
+                if e.errno not in (errno.EIO, errno.EAGAIN):
+                    raise
+                data = b""
+            while data:
+                data = data[os.write(stdout, data) :]
+        if ready.get(stdin):
+            data = os.read(stdin, 65536)
+            if not data:
+                return
+            if host_open:
+                try:
+                    os.write(master, data)
+                except OSError as e:
+                    if e.errno not in (errno.EIO, errno.EAGAIN):
+                        raise
+
+if __name__ == "__main__":
+    try:
+        main()
+    except (BrokenPipeError, KeyboardInterrupt):
+        pass
