@@ -17,9 +17,10 @@ use embassy_rp::peripherals::{PIO0, PIO1};
 use embassy_rp::pwm::PwmOutput;
 use embedded_hal::digital::{ErrorType, OutputPin};
 use embedded_hal::pwm::SetDutyCycle;
+use vine_board_rp2040_pico::calib;
+use vine_board_rp2040_pico::map::{REELS, channel_index, reel_index};
 use vine_firmware::{Channel, Encoder, HBridge, Hardware, HwError, Motor, PressureRegulator, ReelId};
 
-use crate::calib;
 use crate::quadrature::Quadrature;
 
 /// The H-bridges' enable, which is not wired to the Pico: all 26 GPIOs are
@@ -46,20 +47,6 @@ impl OutputPin for StrappedEnable {
 
 /// One reel motor: PWM for speed, a GPIO for direction.
 pub type Bridge = HBridge<PwmOutput<'static>, Output<'static>, StrappedEnable>;
-
-/// Reels fitted, in the core's flat order.
-pub const REELS: usize = (calib::TENDONS + 1 + calib::LOCKING_BODIES) as usize;
-
-/// The flat index (tendons, main, locking) of a reel this board has.
-fn reel_index(reel: ReelId) -> Result<usize, HwError> {
-    let (nt, nl) = (calib::TENDONS, calib::LOCKING_BODIES);
-    match reel {
-        ReelId::Tendon(i) if i < nt => Ok(i as usize),
-        ReelId::Main => Ok(nt as usize),
-        ReelId::Locking(i) if i < nl => Ok((nt + 1 + i) as usize),
-        _ => Err(HwError::NoSuchDevice),
-    }
-}
 
 /// The five encoders, one field per state machine type.
 pub struct Encoders {
@@ -98,13 +85,11 @@ pub struct Regulator {
 }
 
 impl PressureRegulator for Regulator {
-    /// Close the vent and command `pa` (clamped to the regulator's range:
-    /// the core never asks for more than its caps, which are below it).
+    /// Close the vent and command `pa` ([`calib::regulator_steps`]: clamped
+    /// to the regulator's range; the core never asks for more than its
+    /// caps, which are below it).
     fn set_pa(&mut self, pa: f32) -> Result<(), HwError> {
-        let frac = if pa.is_finite() { (pa / calib::REGULATOR_FULL_SCALE_PA).clamp(0.0, 1.0) } else { 0.0 };
-        let max = self.setpoint.max_duty_cycle();
-        let steps = libm::roundf(frac * max as f32);
-        let steps = if steps >= max as f32 { max } else { steps as u16 };
+        let steps = calib::regulator_steps(pa, self.setpoint.max_duty_cycle());
         self.vent.set_low();
         self.setpoint.set_duty_cycle(steps).map_err(|_| HwError::Device)
     }
@@ -130,14 +115,6 @@ pub struct PicoBoard {
     pub sensors: [adc::Channel<'static>; 2],
     /// The regulators: main, locking.
     pub regulators: [Regulator; 2],
-}
-
-/// Index of a pressure channel in the board's arrays.
-fn channel_index(channel: Channel) -> usize {
-    match channel {
-        Channel::Main => 0,
-        Channel::Locking => 1,
-    }
 }
 
 impl PicoBoard {
@@ -178,7 +155,7 @@ impl Hardware for PicoBoard {
         for _ in 0..calib::ADC_SAMPLES {
             sum += u32::from(self.adc.blocking_read(ch).map_err(|_| HwError::Device)?);
         }
-        Ok(calib::counts_to_pa(sum as f32 / calib::ADC_SAMPLES as f32))
+        Ok(calib::sum_to_pa(sum, calib::ADC_SAMPLES))
     }
 
     fn set_pressure(&mut self, channel: Channel, pa: f32) -> Result<(), HwError> {

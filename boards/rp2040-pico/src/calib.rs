@@ -105,6 +105,11 @@ pub fn counts_to_pa(counts: f32) -> f32 {
     (counts - ZERO_COUNTS) * PA_PER_COUNT
 }
 
+/// Gauge pressure (Pa) of `samples` conversions adding up to `sum`.
+pub fn sum_to_pa(sum: u32, samples: u32) -> f32 {
+    counts_to_pa(sum as f32 / samples.max(1) as f32)
+}
+
 /// Lowest plausible reading (Pa): 5 kPa of zero drift below ambient.
 pub const SENSOR_MIN_PA: f32 = -5_000.0;
 /// Highest plausible reading (Pa): 5 % over the transducer's full scale (a
@@ -116,6 +121,17 @@ pub const SENSOR_MAX_PA: f32 = 1.05 * SENSOR_FULL_SCALE_PA;
 pub const REGULATOR_FULL_SCALE_PA: f32 = 100_000.0;
 /// Regulator PWM counter top: 4096 steps, 125 MHz / 4096 = 30.5 kHz.
 pub const REGULATOR_PWM_TOP: u16 = 4095;
+
+/// The PWM steps (of `max`, the channel's full duty) that command `pa` on
+/// a regulator: the fraction of [`REGULATOR_FULL_SCALE_PA`], clamped to
+/// 0..=1 (the core never asks for more than its caps, which are below the
+/// full scale), rounded to the nearest step; 0 for a value that is not
+/// finite.
+pub fn regulator_steps(pa: f32, max: u16) -> u16 {
+    let frac = if pa.is_finite() { (pa / REGULATOR_FULL_SCALE_PA).clamp(0.0, 1.0) } else { 0.0 };
+    let steps = libm::roundf(frac * max as f32);
+    if steps >= max as f32 { max } else { steps as u16 }
+}
 
 // ----- the core --------------------------------------------------------
 
@@ -173,3 +189,74 @@ pub const HARD_LIMITS: Limits = Limits {
     locking_pressure_max_pa: 34_500.0,
     growth_threshold_pa: 34_500.0,
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vine_firmware::Firmware;
+
+    fn close(a: f32, b: f32, tol: f32) -> bool {
+        (a - b).abs() <= tol
+    }
+
+    #[test]
+    fn the_core_accepts_the_board_and_its_hard_limits() {
+        // main.rs `expect`s this at start-up: a mistake here would only show
+        // on a board, as a panic and a watchdog reset loop.
+        let fw = Firmware::new(board_config(), HARD_LIMITS).expect("the compiled-in board and limits");
+        assert_eq!(fw.board().reels(), crate::map::REELS);
+        assert!(board_config().firmware.len() <= 24, "the handshake carries 24 bytes of name");
+        assert!(board_config().firmware.starts_with("vine-pico "));
+    }
+
+    #[test]
+    fn the_reel_calibration_is_the_documented_arithmetic() {
+        // 48 counts x 34.014 / (2 pi r).
+        assert!(close(TENDON_COUNTS_PER_M, 25_984.6, 0.5), "{TENDON_COUNTS_PER_M}");
+        assert!(close(MAIN_COUNTS_PER_M, 12_992.3, 0.5), "{MAIN_COUNTS_PER_M}");
+        assert_eq!(LOCKING_COUNTS_PER_M, TENDON_COUNTS_PER_M);
+        // 20 kHz motor PWM: 6250 steps of the 125 MHz clock.
+        assert_eq!(MOTOR_PWM_TOP, 6249);
+        assert_eq!(SYS_CLK_HZ / (u32::from(MOTOR_PWM_TOP) + 1), MOTOR_PWM_HZ);
+    }
+
+    #[test]
+    fn adc_codes_map_to_the_transducer_range_and_bad_inputs_fault() {
+        assert!(close(PA_PER_COUNT, 30.212, 0.001), "{PA_PER_COUNT}");
+        assert!(close(ZERO_COUNTS, 413.7, 0.05), "{ZERO_COUNTS}");
+        // 0.5 V and 4.5 V at the transducer, 2/3 of them at the pin.
+        let code = |v: f32| v * DIVIDER_GAIN / ADC_VREF_V * ADC_COUNTS;
+        assert!(close(counts_to_pa(code(0.5)), 0.0, 0.01));
+        assert!(close(counts_to_pa(code(4.5)), 100_000.0, 1.0));
+        // The mean of the samples: four codes of 1000 and 1001.
+        assert!(close(sum_to_pa(2 * 1000 + 2 * 1001, ADC_SAMPLES), (1000.5 - ZERO_COUNTS) * PA_PER_COUNT, 0.01));
+        // An open or grounded input (code 0) reads -12.5 kPa, below the range
+        // the core accepts, so it latches SENSOR; a saturated ADC (4095)
+        // reads 111 kPa, above it.
+        assert!(close(counts_to_pa(0.0), -12_499.0, 5.0), "{}", counts_to_pa(0.0));
+        assert!(counts_to_pa(0.0) < SENSOR_MIN_PA);
+        assert!(counts_to_pa(4095.0) > SENSOR_MAX_PA);
+        // The hard limits sit inside what the parts measure and command.
+        for cap in [HARD_LIMITS.main_pressure_max_pa, HARD_LIMITS.locking_pressure_max_pa] {
+            assert!(cap < SENSOR_FULL_SCALE_PA && cap < REGULATOR_FULL_SCALE_PA, "{cap}");
+        }
+    }
+
+    #[test]
+    fn regulator_set_points_round_to_the_nearest_step_within_the_duty() {
+        let max = REGULATOR_PWM_TOP + 1;
+        assert_eq!(regulator_steps(0.0, max), 0);
+        assert_eq!(regulator_steps(50_000.0, max), 2048);
+        assert_eq!(regulator_steps(REGULATOR_FULL_SCALE_PA, max), max);
+        // 24.4 Pa a step: 12 Pa rounds down, 13 Pa up.
+        assert_eq!(regulator_steps(12.0, max), 0);
+        assert_eq!(regulator_steps(13.0, max), 1);
+        assert_eq!(regulator_steps(HARD_LIMITS.main_pressure_max_pa, max), 2519);
+        // Out of the regulator's range, or not a number: the nearest end, or 0.
+        assert_eq!(regulator_steps(150_000.0, max), max);
+        assert_eq!(regulator_steps(-1.0, max), 0);
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            assert_eq!(regulator_steps(bad, max), 0, "{bad}");
+        }
+    }
+}

@@ -12,7 +12,8 @@
 //! - **the encoders** count in the PIO with no CPU work ([`quadrature`]).
 //!
 //! Where everything is wired is [`pins`], what every count and duty means
-//! in SI is [`calib`]. A panic (a start-up `expect`, or a bug) stops the
+//! in SI is [`calib`] (in the crate's library, `src/lib.rs`, with the
+//! other logic that is tested on the host). A panic (a start-up `expect`, or a bug) stops the
 //! loop; the hardware watchdog then resets the chip within
 //! [`WATCHDOG_TIMEOUT`], which puts every output back to its reset state
 //! (inputs with pull-downs: PWM low, vent valves closed). Logs go out over
@@ -27,7 +28,6 @@
 #![deny(unsafe_code)]
 
 mod board;
-mod calib;
 mod link;
 mod pins;
 mod quadrature;
@@ -45,6 +45,7 @@ use embassy_time::{Duration, Instant, Ticker};
 use embassy_usb::class::cdc_acm::{CdcAcmClass, State};
 use embassy_usb::{Builder, Config as UsbConfig};
 use static_cell::StaticCell;
+use vine_board_rp2040_pico::{calib, map};
 use vine_firmware::{Clock, Firmware, HBridge, Outbox};
 use vine_protocol::{FrameDecoder, HostMsg, MAX_DEVICE_FRAME, MAX_HOST_FRAME, encode};
 use {defmt_rtt as _, panic_probe as _};
@@ -222,7 +223,7 @@ async fn main(spawner: Spawner) {
     watchdog.pause_on_debug(true);
     watchdog.start(WATCHDOG_TIMEOUT);
 
-    info!("vine-pico: {} reels, control loop at 1 kHz", board::REELS);
+    info!("vine-pico: {} reels, control loop at 1 kHz", map::REELS);
     let clock = BoardClock;
     let mut decoder = FrameDecoder::<MAX_HOST_FRAME>::new();
     let mut rx_buf = [0u8; link::PACKET];

@@ -9,33 +9,29 @@
 //! - embassy-rp's `pio_programs::rotary_encoder` is for hand-turned knobs:
 //!   it reports one step per full cycle at a 12.5 kHz PIO clock and needs a
 //!   task to pop every step from the FIFO.
-//! - This program (the Raspberry Pi pico-examples' `quadrature_encoder`,
-//!   BSD-3-Clause, rewritten here for embassy-rp) keeps the count in the
-//!   state machine's Y register and decodes every edge of both channels
-//!   (x4) at up to sys_clk / 10 steps a second (12.5 M/s), so the CPU reads
-//!   a position instead of counting edges. The RP2040 has two PIO blocks of
-//!   four state machines: PIO0 counts four encoders, PIO1 the fifth.
+//! - This board's program ([`vine_board_rp2040_pico::encoder`], with the
+//!   rule for reading a fresh count) keeps the count in the state machine's
+//!   Y register and decodes every edge of both channels (x4) at up to
+//!   sys_clk / 10 steps a second (12.5 M/s), so the CPU reads a position
+//!   instead of counting edges. The RP2040 has two PIO blocks of four state
+//!   machines: PIO0 counts four encoders, PIO1 the fifth.
 //!
-//! The program uses a computed jump (`mov pc, isr`) on the 4-bit (previous
-//! B A, new B A) state, so it must sit at address 0 (`.origin 0`) and takes
-//! 24 of the block's 32 instruction words: one copy per PIO block, shared
-//! by its state machines.
+//! The program sits at address 0 (a computed jump) and takes 24 of the
+//! block's 32 instruction words: one copy per PIO block, shared by its
+//! state machines.
 //!
 //! Counting direction: the count rises when B leads A. The reel's
-//! `encoder_sign` in [`crate::calib`] turns that into the position's sign.
+//! `encoder_sign` in [`vine_board_rp2040_pico::calib`] turns that into the
+//! position's sign.
 
 use embassy_rp::Peri;
 use embassy_rp::gpio::Pull;
 use embassy_rp::pio::{
     Common, Config, Direction, FifoJoin, Instance, LoadedProgram, PioPin, ShiftConfig, ShiftDirection, StateMachine,
+    StateMachineRx,
 };
+use vine_board_rp2040_pico::encoder::{self, RxFifo};
 use vine_firmware::{Encoder, HwError};
-
-/// Polls of the RX FIFO allowed for one fresh count. A running state
-/// machine pushes one at least every 10 PIO cycles (80 ns at 125 MHz), far
-/// less than this many polls take; a state machine that stopped gives
-/// [`HwError::Device`] instead of a stale count.
-const FRESH_SAMPLE_POLLS: u32 = 1_000;
 
 /// The quadrature program, loaded at address 0 of one PIO block.
 pub struct QuadratureProgram<'d, PIO: Instance> {
@@ -46,51 +42,7 @@ impl<'d, PIO: Instance> QuadratureProgram<'d, PIO> {
     /// Load the program at address 0 of `common`'s block (panics at start-up
     /// if anything else is loaded there: this crate loads nothing else).
     pub fn load(common: &mut Common<'d, PIO>) -> Self {
-        let prg = pio::pio_asm!(
-            ".origin 0",
-            // Addresses 0-15: the action for each (previous BA, new BA).
-            // Previous 00.
-            "    jmp update",    // new 00
-            "    jmp decrement", // new 01
-            "    jmp increment", // new 10
-            "    jmp update",    // new 11 (invalid: both changed)
-            // Previous 01.
-            "    jmp increment", // new 00
-            "    jmp update",    // new 01
-            "    jmp update",    // new 10 (invalid)
-            "    jmp decrement", // new 11
-            // Previous 10.
-            "    jmp decrement", // new 00
-            "    jmp update",    // new 01 (invalid)
-            "    jmp update",    // new 10
-            "    jmp increment", // new 11
-            // Previous 11; its last two entries are code.
-            "    jmp update",    // new 00 (invalid)
-            "    jmp increment", // new 01
-            "decrement:",
-            // new 10. `jmp y--` to the next address: a pure decrement.
-            "    jmp y--, update",
-            ".wrap_target",
-            "update:",
-            // new 11 (address 15): publish the count, never blocking (the
-            // FIFO holds the latest values; a reader drains it).
-            "    mov isr, y",
-            "    push noblock",
-            // ISR = previous BA (the low bits of the last state), then the
-            // new BA shifted in after it: the 4-bit jump target.
-            "    out isr, 2",
-            "    in pins, 2",
-            "    mov osr, isr",
-            "    mov pc, isr",
-            "increment:",
-            // No increment instruction: negate, decrement, negate.
-            "    mov y, ~y",
-            "    jmp y--, increment_cont",
-            "increment_cont:",
-            "    mov y, ~y",
-            ".wrap",
-        );
-        QuadratureProgram { prg: common.load_program(&prg.program) }
+        QuadratureProgram { prg: common.load_program(&encoder::program()) }
     }
 }
 
@@ -135,27 +87,22 @@ impl<'d, PIO: Instance, const SM: usize> Quadrature<'d, PIO, SM> {
     }
 }
 
+/// The state machine's RX FIFO as the encoder module reads it.
+struct Rx<'a, 'd, PIO: Instance, const SM: usize>(&'a mut StateMachineRx<'d, PIO, SM>);
+
+impl<PIO: Instance, const SM: usize> RxFifo for Rx<'_, '_, PIO, SM> {
+    fn level(&mut self) -> usize {
+        usize::from(self.0.level())
+    }
+    fn try_pull(&mut self) -> Option<u32> {
+        self.0.try_pull()
+    }
+}
+
 impl<PIO: Instance, const SM: usize> Encoder for Quadrature<'_, PIO, SM> {
-    /// The current count. The FIFO holds up to eight values, possibly old
-    /// (the program pushes without blocking, so a full FIFO keeps its
-    /// oldest): drain what is there, then take one more, which the state
-    /// machine pushed after the drain began.
+    /// The current count: [`encoder::fresh_count`] on the state machine's
+    /// FIFO.
     fn count(&mut self) -> Result<i32, HwError> {
-        let rx = self.sm.rx();
-        let mut value = 0u32;
-        for _ in 0..=rx.level() {
-            let mut polls = 0;
-            value = loop {
-                if let Some(v) = rx.try_pull() {
-                    break v;
-                }
-                polls += 1;
-                if polls >= FRESH_SAMPLE_POLLS {
-                    return Err(HwError::Device);
-                }
-            };
-        }
-        // The Y register is two's complement: reinterpret, do not convert.
-        Ok(value as i32)
+        encoder::fresh_count(&mut Rx(self.sm.rx()))
     }
 }
