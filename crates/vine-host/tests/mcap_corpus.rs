@@ -630,7 +630,10 @@ fn the_mcap_reader_keeps_its_contract_on_a_generated_corpus() {
 fn write_seeds() {
     let dir = seed_dir();
     std::fs::create_dir_all(&dir).unwrap();
-    let names = ["recorder_finished", "recorder_killed", "recorder_killed_early"];
+    // `recorder_killed*.mcap` are kept as they are: logs of the writer
+    // before its unfinished tail (an open chunk at the end), which vine
+    // still reads.
+    let names = ["recorder_finished", "recorder_unfinished", "recorder_unfinished_early"];
     for (name, log) in names.iter().zip(recorder_logs()) {
         std::fs::write(dir.join(format!("{name}.mcap")), log).unwrap();
     }

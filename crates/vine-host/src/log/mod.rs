@@ -18,22 +18,31 @@
 //!
 //! **Writing** ([`Recorder`]): a log for `run.mcap` is written as
 //! `run.mcap.partial` beside it and renamed to `run.mcap` when the run
-//! finishes, so a file under the log's name is always complete. The writer
-//! finishes its chunk at least every second ([`FLUSH_EVERY`]): a host
-//! killed mid-run leaves `run.mcap.partial`, which reads (with `vine log`)
-//! up to its last finished chunk, under a second before the kill. An
-//! existing `run.mcap` or `run.mcap.partial` is never truncated: it is
-//! refused unless the caller allows replacing it, and even then it is
-//! replaced only by the rename at the end. A directory, a symbolic link, a
-//! device or a FIFO is never written to or replaced.
+//! finishes, so a file under the log's name is always complete. Each chunk
+//! is built in memory and reaches the file whole (its header, its records
+//! and its message indexes), at least every second ([`FLUSH_EVERY`]), and
+//! the file always ends as an MCAP file without a summary (a data end
+//! record, a footer and the end magic, after a private record that marks
+//! it unfinished; see `tail.rs`). So a host killed mid-run, even in the
+//! middle of a write, leaves `run.mcap.partial` that opens in the default
+//! readers of other tools (the Python `mcap` package's `make_reader`, the
+//! `mcap` crate's `MessageStream`, Foxglove) with every message up to its
+//! last finished chunk, under a second before the kill; `vine log` reads
+//! the same and says it was cut short. An existing `run.mcap` or
+//! `run.mcap.partial` is never truncated: it is refused unless the caller
+//! allows replacing it, and even then it is replaced only by the rename at
+//! the end. A directory, a symbolic link, a device or a FIFO is never
+//! written to or replaced.
 //!
 //! **Reading** ([`LogReader`], [`open`]): a regular file only (the rule of
 //! `vine_config::files::open_regular`), at most [`LOG_FILE_LIMIT`] bytes,
 //! streamed record by record, so memory is bounded by [`RECORD_LIMIT`] and
 //! the channel table, not by the file (see [`RECORD_LIMIT`], [`LogReader`]). A file that does
 //! not begin with the MCAP magic bytes and a header record is refused as
-//! not a log. A file without its end (a killed writer) reads up to where it
-//! stops making sense; a complete file that does not read is an error.
+//! not a log. An unfinished log (a killed writer's) reads up to its mark;
+//! a file without its end (a writer of older versions killed, a file cut
+//! short) reads up to where it stops making sense; a complete file that
+//! does not read is an error.
 //!
 //! Reading back: [`CsvExport`] (CSV files), [`replay`] (the commands on the
 //! simulated robot). Every number either writes is finite and short.
@@ -43,6 +52,7 @@ mod newfile;
 mod reader;
 mod records;
 pub mod replay;
+mod tail;
 mod writer;
 
 use vine_model::error::{Clean, Quoted};

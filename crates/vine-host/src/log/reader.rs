@@ -9,6 +9,7 @@ use mcap::records::op;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Serialize;
 
+use super::tail::{self, TAIL, TAIL_LEN};
 use super::{LogError, reason};
 
 /// Largest log read (bytes): 16 GiB, about three days of a run at the
@@ -64,9 +65,14 @@ pub struct Message<'a> {
 /// - A file that ends properly (footer and end magic) is *complete*: any
 ///   record that does not read is an error ([`LogError::Damaged`]), and
 ///   chunk and data CRCs are checked.
-/// - A file without its end (a writer killed mid-run) is read up to the
-///   first record that does not read: the messages of its finished chunks.
-///   Why it stopped is [`LogReader::cut`].
+/// - An unfinished log (the tail vine's writer keeps at the end until it
+///   finishes: a private "unfinished" record, a data end, a footer without
+///   a summary) is not complete: it is read up to its unfinished record,
+///   every message of its finished chunks.
+/// - A file without its end (a writer of an older vine killed mid-run, a
+///   file cut short) is read up to the first record that does not read:
+///   the messages of its finished chunks. Why it stopped is
+///   [`LogReader::cut`].
 /// - Records larger than [`RECORD_LIMIT`], topics longer than
 ///   [`TOPIC_LIMIT`] and a channel redefined with another topic are
 ///   damage; compressed chunks are not read (vine writes none).
@@ -276,7 +282,16 @@ impl<R: Read + Seek> LogReader<R> {
         if len == 0 {
             return Err(not("the file is empty".into()));
         }
-        let complete = if len >= (mcap::MAGIC.len() + FOOTER_TAIL) as u64 {
+        // The tail of a log whose writer was killed (an unfinished record,
+        // a data end and a footer without a summary) is not an end.
+        let unfinished = if len >= (mcap::MAGIC.len() + TAIL_LEN) as u64 {
+            let mut end = [0u8; TAIL_LEN];
+            source.seek(SeekFrom::End(-(TAIL_LEN as i64))).map_err(io)?;
+            read_up_to(&mut source, &mut end).map_err(io)? == TAIL_LEN && end == TAIL
+        } else {
+            false
+        };
+        let complete = if !unfinished && len >= (mcap::MAGIC.len() + FOOTER_TAIL) as u64 {
             let mut tail = [0u8; FOOTER_TAIL];
             source.seek(SeekFrom::End(-(FOOTER_TAIL as i64))).map_err(io)?;
             let n = read_up_to(&mut source, &mut tail).map_err(io)?;
@@ -464,6 +479,14 @@ impl<R: Read + Seek> LogReader<R> {
                     };
                     self.remaining -= n as u64;
                     self.reader.notify_read(n);
+                }
+                // Where the data of a log whose writer was killed end (what
+                // follows it, if anything, is a chunk being added then).
+                LinearReadEvent::Record { opcode: tail::UNFINISHED, data }
+                    if !self.complete && data == tail::UNFINISHED_BODY =>
+                {
+                    self.done = true;
+                    return Ok(None);
                 }
                 LinearReadEvent::Record { opcode: op::CHUNK, data } => match chunk_records(data) {
                     Ok(records) => {

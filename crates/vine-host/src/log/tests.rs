@@ -301,3 +301,309 @@ fn the_chunk_crc_is_ieee_crc32() {
         assert_eq!(reader::crc32(&data[..n]), bitwise(&data[..n]), "length {n}");
     }
 }
+
+// ---------------------------------------------------------------------------
+// A log whose writer stops at any moment reads in the default readers.
+
+#[path = "../../tests/py/python.rs"]
+mod python;
+
+use std::cell::RefCell;
+use std::io;
+use std::rc::Rc;
+
+use super::tail::{self, PAGE, Storage, TAIL_LEN};
+use super::writer::Stream;
+
+/// One write the log made to its file.
+#[derive(Clone, Debug)]
+enum Op {
+    Write(u64, Vec<u8>),
+    SetLen(u64),
+}
+
+/// A file that records its writes (failing the write numbered `fail_at`,
+/// as a full disk would).
+#[derive(Default)]
+struct Ops {
+    ops: Rc<RefCell<Vec<Op>>>,
+    writes: usize,
+    fail_at: Option<usize>,
+}
+
+impl Storage for Ops {
+    fn write_at(&mut self, at: u64, data: &[u8]) -> io::Result<()> {
+        self.writes += 1;
+        if self.fail_at == Some(self.writes) {
+            return Err(io::Error::other("no space left"));
+        }
+        self.ops.borrow_mut().push(Op::Write(at, data.to_vec()));
+        Ok(())
+    }
+
+    fn set_len(&mut self, len: u64) -> io::Result<()> {
+        self.ops.borrow_mut().push(Op::SetLen(len));
+        Ok(())
+    }
+}
+
+/// `file` after `op`, of which only the first `cut` bytes landed.
+fn apply(file: &mut Vec<u8>, op: &Op, cut: usize) {
+    match op {
+        Op::Write(at, data) => {
+            let (at, data) = (*at as usize, &data[..cut]);
+            if file.len() < at + data.len() {
+                file.resize(at + data.len(), 0);
+            }
+            file[at..at + data.len()].copy_from_slice(data);
+        }
+        Op::SetLen(len) => file.resize(*len as usize, 0),
+    }
+}
+
+/// `op` whole.
+fn apply_all(file: &mut Vec<u8>, op: &Op) {
+    apply(file, op, if let Op::Write(_, d) = op { d.len() } else { 0 });
+}
+
+/// Message `k`'s content in the test logs.
+fn content(k: u32) -> String {
+    if k.is_multiple_of(5) {
+        format!(r#"{{"msg":"Heartbeat","seq":{k}}}"#)
+    } else {
+        format!(r#"{{"seq":{k},"pad":"{}"}}"#, "x".repeat(k as usize * 37 % 160))
+    }
+}
+
+/// Message `k` of the test logs (telemetry, or every fifth a command).
+fn message(stream: &mut Stream<Ops>, k: u32) {
+    let c = stream.channels;
+    let channel = if k.is_multiple_of(5) { c.command } else { c.telemetry };
+    stream.message(channel, 1_000 + k as u64, content(k).as_bytes()).unwrap();
+}
+
+/// The writes a log made, and after each how many messages a reader must
+/// find.
+struct Run {
+    ops: Vec<Op>,
+    visible: Vec<u32>,
+}
+
+/// A log of `chunks` chunks of varied sizes (their records ending at every
+/// kind of place in a page) and then a message never flushed, finished if
+/// `finish`, its storage failing at write `fail_at`.
+fn stream_log(chunks: u32, finish: bool, fail_at: Option<usize>) -> Run {
+    let ops = Rc::new(RefCell::new(Vec::new()));
+    let storage = Ops { ops: ops.clone(), writes: 0, fail_at };
+    let mut visible: Vec<u32> = Vec::new();
+    // Until the write that shows them, the messages of the last append.
+    let upto = |visible: &mut Vec<u32>, shown: u32| {
+        let n = ops.borrow().len();
+        let before = visible.last().copied().unwrap_or(0);
+        visible.resize(n, before);
+        if let Some(last) = visible.last_mut() {
+            *last = shown;
+        }
+    };
+    let Ok(mut stream) = Stream::start(storage) else {
+        let ops = ops.borrow().clone();
+        return Run { visible: vec![0; ops.len()], ops };
+    };
+    upto(&mut visible, 0);
+    let mut k = 0;
+    let mut done = 0;
+    for c in 0..chunks {
+        for _ in 0..=(c * 7 % 5) {
+            k += 1;
+            message(&mut stream, k);
+        }
+        if stream.flush().is_err() {
+            upto(&mut visible, done);
+            let ops = ops.borrow().clone();
+            return Run { ops, visible };
+        }
+        done = k;
+        upto(&mut visible, done);
+    }
+    k += 1;
+    message(&mut stream, k);
+    if finish {
+        let finished = stream.finish().is_ok();
+        upto(&mut visible, done);
+        if finished {
+            // The last write shows every message; the cut after it keeps them.
+            let n = visible.len();
+            visible[n - 2] = k;
+            visible[n - 1] = k;
+        }
+    }
+    let ops = ops.borrow().clone();
+    Run { ops, visible }
+}
+
+/// Messages as the tests compare them: sequence, log time, content.
+type Messages = Vec<(u32, u64, String)>;
+
+/// What a reader must find: messages 1 to `n`, as [`message`] wrote them.
+fn expected(n: u32) -> Messages {
+    (1..=n).map(|k| (k, 1_000 + k as u64, content(k))).collect()
+}
+
+/// The messages of `file` by vine's reader (and whether it is complete).
+fn vine_read(file: &[u8]) -> Result<(Messages, bool), String> {
+    let mut r = LogReader::new(std::io::Cursor::new(file), "t.mcap").map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    while let Some(m) = r.next().map_err(|e| e.to_string())? {
+        out.push((m.sequence, m.log_time, String::from_utf8_lossy(m.data).into_owned()));
+    }
+    if r.cut().is_some() {
+        return Err(format!("cut: {:?}", r.cut()));
+    }
+    Ok((out, r.complete()))
+}
+
+/// The messages of `file` by the `mcap` crate's default reader, which
+/// must end without an error.
+fn mcap_read(file: &[u8]) -> Result<Messages, String> {
+    mcap::MessageStream::new(file)
+        .map_err(|e| e.to_string())?
+        .map(|m| {
+            m.map(|m| (m.sequence, m.log_time, String::from_utf8_lossy(&m.data).into_owned()))
+                .map_err(|e| e.to_string())
+        })
+        .collect()
+}
+
+/// Every file a writer could leave: killed after any write, or during
+/// one, where a write lands cut at a page boundary (how Linux stops a
+/// write when its process is killed) or, for the records inside the
+/// padding, anywhere (every byte near their ends, every 13th between).
+fn every_state(ops: &[Op], visible: &[u32], mut check: impl FnMut(&[u8], u32, &str)) {
+    let mut file = Vec::new();
+    for (i, op) in ops.iter().enumerate() {
+        let before = if i == 0 { None } else { Some(visible[i - 1]) };
+        if let Op::Write(at, data) = op {
+            let small = data.len() <= TAIL_LEN;
+            if small {
+                assert_eq!(
+                    at / PAGE,
+                    (at + data.len() as u64 - 1) / PAGE,
+                    "write {i} ({} bytes at {at}) crosses a page",
+                    data.len()
+                );
+            }
+            let cuts: Vec<usize> = if small || i == 0 {
+                (1..data.len()).filter(|c| (at + *c as u64).is_multiple_of(PAGE)).collect()
+            } else {
+                let n = data.len();
+                (1..n)
+                    .filter(|&c| c < 40 || c + 40 > n || c.is_multiple_of(13) || (at + c as u64).is_multiple_of(PAGE))
+                    .collect()
+            };
+            for cut in cuts {
+                let mut torn = file.clone();
+                apply(&mut torn, op, cut);
+                if let Some(n) = before {
+                    check(&torn, n, &format!("write {i} cut after {cut} of {} bytes", data.len()));
+                }
+            }
+        }
+        apply_all(&mut file, op);
+        check(&file, visible[i], &format!("after write {i}"));
+    }
+}
+
+#[test]
+fn a_log_stopped_at_any_write_reads_its_finished_chunks_in_vine_and_the_mcap_crate() {
+    for finish in [false, true] {
+        let Run { ops, visible } = stream_log(80, finish, None);
+        assert!(ops.len() > 300, "{} writes", ops.len());
+        // Some chunks needed padding to keep the next tail inside a page
+        // (it then starts a page).
+        let padded = ops
+            .iter()
+            .filter(|o| matches!(o, Op::Write(at, d) if d.len() == TAIL_LEN && at.is_multiple_of(PAGE)))
+            .count();
+        assert!(padded >= 2, "{padded} tails moved to a page's start");
+        let last = ops.len() - 1;
+        let mut states = 0;
+        every_state(&ops, &visible, |file, n, when| {
+            states += 1;
+            let want = expected(n);
+            let (got, complete) = vine_read(file).unwrap_or_else(|e| panic!("{when}: vine: {e}"));
+            assert_eq!(got, want, "{when}: vine's reader");
+            assert_eq!(complete, finish && when == format!("after write {last}"), "{when}");
+            let got = mcap_read(file).unwrap_or_else(|e| panic!("{when}: the mcap crate: {e}"));
+            assert_eq!(got, want, "{when}: the mcap crate's default reader");
+        });
+        assert!(states > 5_000, "{states} states");
+    }
+}
+
+#[test]
+fn a_log_stopped_at_any_write_reads_its_finished_chunks_in_python() {
+    if let Some(why) = python::missing() {
+        return python::skip("a_log_stopped_at_any_write_reads_its_finished_chunks_in_python", &why);
+    }
+    let dir = temp_dir("py-states");
+    let Run { ops, visible } = stream_log(12, true, None);
+    // Every write complete, and each bulk write cut in its middle.
+    let mut files = Vec::new();
+    let mut file = Vec::new();
+    for (i, op) in ops.iter().enumerate() {
+        if let Op::Write(_, data) = op
+            && i > 0
+            && data.len() > TAIL_LEN
+        {
+            let mut torn = file.clone();
+            apply(&mut torn, op, data.len() / 2);
+            files.push((torn, visible[i - 1]));
+        }
+        apply_all(&mut file, op);
+        files.push((file.clone(), visible[i]));
+    }
+    let paths: Vec<PathBuf> = (0..files.len()).map(|i| dir.join(format!("{i}.mcap"))).collect();
+    for ((bytes, _), p) in files.iter().zip(&paths) {
+        std::fs::write(p, bytes).unwrap();
+    }
+    let refs: Vec<&std::path::Path> = paths.iter().map(|p| p.as_path()).collect();
+    for (((_, n), p), read) in files.iter().zip(&paths).zip(python::read(&refs)) {
+        let got = read.unwrap_or_else(|e| panic!("{}: the Python reader raised {e}", p.display()));
+        let got: Vec<_> = got.into_iter().map(|m| (m.sequence, m.log_time, m.data)).collect();
+        assert_eq!(got, expected(*n), "{}", p.display());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A full disk at any write leaves what was finished before it readable.
+#[test]
+fn a_failed_write_leaves_the_finished_chunks_readable() {
+    let all = stream_log(8, true, None);
+    let writes = all.ops.iter().filter(|o| matches!(o, Op::Write(..))).count();
+    for fail_at in 2..=writes {
+        let Run { ops, visible } = stream_log(8, true, Some(fail_at));
+        let mut file = Vec::new();
+        for op in &ops {
+            apply_all(&mut file, op);
+        }
+        let want = expected(*visible.last().unwrap());
+        let (got, _) = vine_read(&file).unwrap_or_else(|e| panic!("failing write {fail_at}: {e}"));
+        assert_eq!(got, want, "failing write {fail_at}");
+        assert_eq!(mcap_read(&file).unwrap(), want, "failing write {fail_at}");
+    }
+}
+
+#[test]
+fn the_tail_is_a_footer_and_padding_keeps_it_inside_a_page() {
+    let t = tail::TAIL;
+    assert_eq!(&t[TAIL_LEN - 8..], mcap::MAGIC);
+    assert_eq!(t[TAIL_LEN - 37], 0x02, "a footer before the magic");
+    for end in (0..3 * PAGE).step_by(7) {
+        for len in [0usize, 1, 60, TAIL_LEN, 100, 5000] {
+            let p = tail::padding(end, len);
+            assert!(p == 0 || p >= 9, "a padding record is at least its header");
+            assert!(len + p >= TAIL_LEN && tail::fits(end + (len + p) as u64), "end {end} len {len} pad {p}");
+            assert!(p < 9 + 2 * TAIL_LEN, "end {end} len {len} pad {p}");
+        }
+    }
+}
