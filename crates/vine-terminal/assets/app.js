@@ -40,6 +40,8 @@
     canControl: false,
     controller: null,
     takePending: false,
+    note: null,              // the newest log line, for the band: {text, kind, at}
+    lastRun: null,           // how the last run ended (a `run` event, kept by the server)
     device: null,
     robot: { name: '', max_length_mm: 600, diameter_mm: 30 },
     scene: { name: '', base: { x_mm: 0, y_mm: 0, phi_deg: 0 }, obstacles: [], region: null },
@@ -90,24 +92,44 @@
   }
 
   // ------------------------------------------------------------------
-  // Messages (#messages): newest first, at most 5
+  // The log (#log, outside the canvas): newest first, a message repeated
+  // at once counted on its line, at most MAX_LOG lines. The newest shows
+  // in the log's summary and, for a while, on the status band.
   // ------------------------------------------------------------------
 
-  const MAX_MESSAGES = 5;
+  const MAX_LOG = 100;
 
   function toast(text, kind = 'info') {
-    const box = $('messages');
-    const div = document.createElement('div');
-    div.className = 'msg ' + kind;
-    const time = document.createElement('time');
-    time.textContent = clockText();
-    div.append(time, document.createTextNode(String(text)));
-    div.title = 'tap to dismiss';
-    div.addEventListener('click', () => div.remove());
-    box.prepend(div);
-    while (box.children.length > MAX_MESSAGES) box.lastElementChild.remove();
-    // Informational notes fade after a while; errors stay until pushed out.
-    if (kind === 'info' || kind === 'ok') setTimeout(() => div.remove(), 8000);
+    text = String(text);
+    const ol = $('log');
+    const first = ol.firstElementChild;
+    let n = 1;
+    if (first && first.dataset.text === text && first.dataset.kind === kind) {
+      n = Number(first.dataset.n) + 1;
+      first.dataset.n = String(n);
+      setText(first.querySelector('time'), clockText());
+      setText(first.querySelector('.times'), '×' + n);
+    } else {
+      const li = document.createElement('li');
+      li.className = kind;
+      li.dataset.text = text;
+      li.dataset.kind = kind;
+      li.dataset.n = '1';
+      const time = document.createElement('time');
+      time.textContent = clockText();
+      const span = document.createElement('span');
+      span.textContent = text;
+      const times = document.createElement('span');
+      times.className = 'times';
+      li.append(time, span, times);
+      ol.prepend(li);
+      while (ol.children.length > MAX_LOG) ol.lastElementChild.remove();
+    }
+    const latest = $('log-latest');
+    setText(latest, text + (n > 1 ? ' ×' + n : ''));
+    latest.className = 'log-latest ' + kind;
+    S.note = { text: text + (n > 1 ? ' ×' + n : ''), kind, at: performance.now() };
+    renderBand();
   }
 
   // ------------------------------------------------------------------
@@ -258,10 +280,24 @@
     S.telemetryAt = 0;
     S.takePending = false;
     setupSetpoints();
-    renderPlan();
     setText($('plan-status'), 'no plan');
+    $('plan-status').className = 'status-line';
     setText($('run-progress'), 'no run');
     setRunBar(0, '');
+    // What the server remembers: a run going on (its plan is drawn and
+    // listed) and how the last one ended, so a reload loses neither.
+    const run = m.run && typeof m.run === 'object' ? m.run : {};
+    S.lastRun = run.last && typeof run.last === 'object' ? run.last : null;
+    if (S.lastRun) showLastRun(S.lastRun);
+    if (run.plan && typeof run.plan === 'object') {
+      S.plan = parsePlan(run.plan);
+      S.runPlan = S.plan;
+      S.run = freshRun();
+      S.run.active = true;
+      S.run.ours = S.clientId !== null && num(run.by) === S.clientId;
+      setText($('plan-status'), 'running the plan client ' + (num(run.by) ?? '?') + ' started');
+    }
+    renderPlan();
 
     clearInterval(S.heartbeatTimer);
     heartbeat();
@@ -374,7 +410,10 @@
       S.executeId = num(m.id);
       S.run.ours = true;
     }
-    if (what === 'take_control' || what === 'release_control') S.takePending = false;
+    // A request the holder must answer stays pending until `control` or
+    // `error` ends it.
+    if (what === 'take_control') S.takePending = m.pending === true;
+    if (what === 'release_control') S.takePending = false;
     render();
   }
 
@@ -396,13 +435,9 @@
     render();
   }
 
-  function onPlan(m) {
+  function parsePlan(m) {
     const id = num(m.id);
-    // Only the answer to the latest request counts.
-    if (id !== null && S.planRequestId !== null && id !== S.planRequestId) return;
-    S.planRequestId = null;
-    S.draft = null;
-    S.plan = {
+    return {
       id,
       ok: m.ok === true,
       message: typeof m.message === 'string' ? m.message : '',
@@ -419,6 +454,15 @@
       })) : [],
       raw: m,
     };
+  }
+
+  function onPlan(m) {
+    const id = num(m.id);
+    // Only the answer to the latest request counts.
+    if (id !== null && S.planRequestId !== null && id !== S.planRequestId) return;
+    S.planRequestId = null;
+    S.draft = null;
+    S.plan = parsePlan(m);
     if (S.plan.target) S.planPhi = S.plan.target.phi_deg;
     const st = $('plan-status');
     if (S.plan.ok) {
@@ -479,7 +523,7 @@
     switch (ev) {
       case 'step':
         // Events come in order: a step after an end is a new run.
-        if (!S.run.active) { S.run = freshRun(); S.run.ours = S.executeId !== null; }
+        if (!S.run.active) { S.run = freshRun(); S.run.ours = S.executeId !== null; S.lastRun = null; }
         S.run.active = true;
         if (num(m.step) !== null) setRunStep(m.step, num(m.of) ?? S.run.of, typeof m.note === 'string' ? m.note : '', S.run.paused);
         renderRun();
@@ -502,6 +546,7 @@
         break;
       case 'done': {
         const e = num(m.tip_error_mm), s = num(m.seconds);
+        S.lastRun = { ...m, step: S.run.index, of: S.run.of };
         endRun('done');
         st.className = 'status-line good';
         setText(st, 'done: tip error ' + fmt(e) + ' mm in ' + fmt(s) + ' s');
@@ -512,6 +557,7 @@
         const msg = typeof m.message === 'string' && m.message ? m.message : ev;
         // The server's messages may already start with "aborted: ...".
         const text = msg.startsWith(ev) ? msg : ev + ': ' + msg;
+        S.lastRun = { ...m, step: S.run.index, of: S.run.of };
         endRun(ev);
         st.className = 'status-line bad';
         setText(st, text);
@@ -523,6 +569,26 @@
     }
     render();
     scheduleDraw();
+  }
+
+  // The last run's end as the server kept it (after a reload).
+  function showLastRun(l) {
+    const ev = typeof l.event === 'string' ? l.event : 'ended';
+    const step = num(l.step), of = num(l.of);
+    const at = step !== null && of ? ' at step ' + (step + 1) + ' of ' + of : '';
+    const msg = typeof l.message === 'string' && l.message ? l.message : '';
+    const st = $('plan-status');
+    if (ev === 'done') {
+      st.className = 'status-line good';
+      setText(st, 'last run done: tip error ' + fmt(num(l.tip_error_mm)) + ' mm in ' + fmt(num(l.seconds)) + ' s');
+      setText($('run-progress'), 'last run done');
+      setRunBar(1, 'done');
+    } else {
+      st.className = 'status-line bad';
+      setText(st, 'last run ' + ev + at + (msg ? ': ' + msg.replace(/^(aborted|failed): /, '') : ''));
+      setText($('run-progress'), 'last run ' + ev + at);
+      setRunBar(of ? (step ?? 0) / of : 0, 'failed');
+    }
   }
 
   function endRun(outcome) {
@@ -538,7 +604,7 @@
       setText($('run-progress'), 'run ' + outcome + at);
       setRunBar(S.run.of ? S.run.index / S.run.of : 0, 'failed');
     }
-    if (S.run.ours && S.plan === S.runPlan) markSteps(outcome === 'done' ? Infinity : S.run.index, -1);
+    if (S.plan === S.runPlan) markSteps(outcome === 'done' ? Infinity : S.run.index, -1);
   }
 
   // ------------------------------------------------------------------
@@ -563,7 +629,7 @@
     role.title = S.controller === null ? 'control is free' : 'client ' + S.controller + ' has control' +
       (S.clientId !== null ? ' (you are client ' + S.clientId + ')' : '');
     const take = $('btn-take');
-    setText(take, S.role === 'controller' ? 'Release control' : 'Take control');
+    setText(take, S.role === 'controller' ? 'Release control' : S.takePending ? 'Asking…' : 'Take control');
     take.disabled = !(S.connected && S.welcomed && S.canControl) || S.takePending;
 
     // Plan controls: planning is open to every authenticated client;
@@ -599,9 +665,79 @@
     setText(badge, state);
     const known = ['idle', 'running', 'holding', 'fault', 'estopped', 'offline'];
     badge.className = 'badge state-' + (known.includes(state) ? state : 'offline');
-    const faults = t && typeof t.faults === 'string' ? t.faults : '—';
-    setText($('faults'), faults);
-    $('faults-wrap').classList.toggle('has-fault', !!t && faults !== 'none' && faults !== '');
+    badge.title = 'device state' + (t && typeof t.faults === 'string' && t.faults !== 'none' ? '; faults: ' + t.faults : '');
+    renderBand();
+  }
+
+  // What the band says now: [kind, the state line, the note line].
+  function bandText() {
+    const t = S.telemetry;
+    const ctl = isController();
+    const age = t ? Math.round(performance.now() - S.telemetryAt) : null;
+    const unsure = t && t.certain === false && Array.isArray(t.uncertain)
+      ? t.uncertain.filter((r) => typeof r === 'string') : [];
+    const clear = ctl ? 'Press Clear fault.' : 'The controller presses Clear fault.';
+    let kind, state;
+    if (!S.connected) {
+      kind = 'danger';
+      state = 'NOT CONNECTED to the terminal: reconnecting every 2 s (the robot stops when its controller goes)';
+    } else if (!S.welcomed || !t) {
+      kind = 'info';
+      state = 'connected; waiting for the device';
+    } else if (age > 1000 || t.state === 'offline') {
+      kind = 'danger';
+      state = 'OFFLINE: no telemetry for ' + (t.age_ms > age ? t.age_ms : age) + ' ms; the body is drawn as last reported';
+    } else if (t.state === 'estopped') {
+      kind = 'danger';
+      state = 'E-STOPPED: motors off, pressures vented. ' + clear;
+    } else if (t.state === 'fault') {
+      kind = 'danger';
+      state = 'FAULT: ' + (typeof t.faults === 'string' ? t.faults : 'latched') + '; motion stopped. ' + clear;
+    } else if (S.run.active) {
+      kind = 'info';
+      const r = S.run;
+      state = 'RUNNING the plan: step ' + (r.index + 1) + ' of ' + (r.of || '?') + (r.note ? ': ' + r.note : '') +
+        (r.paused ? ' (paused: Resume goes on)' : '');
+    } else if (unsure.length) {
+      kind = 'warn';
+      state = 'SHAPE UNCERTAIN: ' + unsure.join('; ');
+    } else if (S.lastRun && S.lastRun.event !== 'done') {
+      kind = 'warn';
+      const l = S.lastRun, step = num(l.step), of = num(l.of);
+      state = 'LAST RUN ' + String(l.event).toUpperCase() + (step !== null && of ? ' at step ' + (step + 1) + ' of ' + of : '') +
+        (typeof l.message === 'string' && l.message ? ': ' + l.message.replace(/^(aborted|failed): /, '') : '');
+    } else {
+      kind = 'ok';
+      const who = ctl ? 'you have control' : S.controller === null
+        ? (S.canControl ? 'control is free: Take control to drive' : 'watching (no token: watch only)')
+        : 'client ' + S.controller + ' has control';
+      state = (typeof t.state === 'string' ? t.state : '') + ' · ' + who;
+    }
+    // The note: the newest message while it is fresh (errors longer), else
+    // what the state line leaves out of an uncertain shape.
+    let note = '', noteKind = '';
+    const n = S.note;
+    if (n && performance.now() - n.at < (n.kind === 'error' || n.kind === 'ask' ? 12000 : 5000)) {
+      note = n.text;
+      noteKind = n.kind;
+    } else if (unsure.length && kind !== 'warn') {
+      note = 'shape uncertain: ' + unsure.filter((r) => !state.toLowerCase().startsWith(r.split(':')[0])).join('; ');
+      if (note === 'shape uncertain: ') note = 'shape uncertain';
+    }
+    return [kind, state, note, noteKind];
+  }
+
+  function renderBand() {
+    const [kind, state, note, noteKind] = bandText();
+    const band = $('band');
+    const cls = 'band band-' + kind;
+    if (band.className !== cls) band.className = cls;
+    setText($('band-state'), state);
+    $('band-state').title = state;
+    const n = $('band-note');
+    setText(n, note);
+    n.title = note;
+    n.classList.toggle('is-error', noteKind === 'error');
   }
 
   function renderLink() {
@@ -621,22 +757,36 @@
     el.className = 'chip ' + (bad ? 'link-warn' : 'link-ok');
   }
 
+  // The track runs to a quarter past the cap: the cap is its own mark
+  // (the hatched zone past it), apart from the marked value even when the
+  // two are equal.
+  const GAUGE_SPAN = 1.25;
+
   function setGauge(id, value, max, mark, markText) {
     const g = $(id);
     const v = num(value);
+    const full = max * GAUGE_SPAN;
     setText(g.querySelector('.gauge-value'), v === null ? '— kPa' : v.toFixed(1) + ' kPa');
-    const frac = v === null || !(max > 0) ? 0 : Math.min(1, Math.max(0, v / max));
+    const frac = v === null || !(full > 0) ? 0 : Math.min(1, Math.max(0, v / full));
     g.querySelector('.gauge-fill').style.width = (frac * 100).toFixed(1) + '%';
     g.classList.toggle('over', v !== null && v > max);
-    const mf = max > 0 ? Math.min(1, Math.max(0, mark / max)) : 0;
+    const capf = 1 / GAUGE_SPAN;
+    g.querySelector('.gauge-over').style.width = ((1 - capf) * 100).toFixed(1) + '%';
+    const mf = full > 0 ? Math.min(1, Math.max(0, mark / full)) : 0;
     g.querySelector('.gauge-mark').style.left = (mf * 100).toFixed(1) + '%';
-    // The mark's label centred on the mark, kept inside the gauge.
+    const tw = g.clientWidth;
+    // A label centred on its place, kept inside the gauge.
+    const place = (el, f) => {
+      const lw = el.offsetWidth;
+      const x = tw > lw ? Math.min(tw - lw / 2, Math.max(lw / 2, f * tw)) : tw / 2;
+      el.style.left = x.toFixed(1) + 'px';
+    };
     const ml = g.querySelector('.gauge-mark-label');
-    setText(ml, markText + ' ' + fmt(mark) + ' kPa');
-    const tw = g.clientWidth, lw = ml.offsetWidth;
-    const x = tw > lw ? Math.min(tw - lw / 2, Math.max(lw / 2, mf * tw)) : tw / 2;
-    ml.style.left = x.toFixed(1) + 'px';
-    setText(g.querySelector('.gauge-cap'), 'cap ' + fmt(max) + ' kPa');
+    setText(ml, markText + ' ' + fmt(mark) + ' kPa' + (Math.abs(mark - max) < 0.05 ? ' (the cap)' : ''));
+    place(ml, mf);
+    const cap = g.querySelector('.gauge-cap');
+    setText(cap, 'cap ' + fmt(max) + ' kPa');
+    place(cap, capf);
   }
 
   function renderTelemetry() {
@@ -648,6 +798,15 @@
     const dds = $('reels').querySelectorAll('dd');
     dds.forEach((dd, i) => setText(dd, fmt(num(reels[i])) + ' mm'));
     setText($('length'), t && num(t.length_mm) !== null ? t.length_mm.toFixed(1) + ' mm' : '— mm');
+    const tip = t ? pose(t.tip) : null;
+    const unsure = !t || t.certain === false || performance.now() - S.telemetryAt > 1000;
+    const cells = [['tip-x', tip && fmt(tip.x_mm) + ' mm'], ['tip-y', tip && fmt(tip.y_mm) + ' mm'],
+      ['tip-phi', tip && fmt(tip.phi_deg) + ' deg']];
+    for (const [id, text] of cells) {
+      const dd = $(id);
+      setText(dd, text || '—');
+      dd.classList.toggle('uncertain', !!tip && unsure);
+    }
   }
 
   function renderPlan() {
@@ -708,7 +867,7 @@
     setText($('run-progress'), 'step ' + n + ' of ' + (r.of || '?') + (r.note ? ': ' + r.note : '') + (r.paused ? ' (paused)' : ''));
     const done = doneThrough !== undefined ? doneThrough : r.index;
     setRunBar(r.of ? done / r.of : 0, '');
-    if (r.ours && S.plan === S.runPlan) markSteps(done, r.index);
+    if (S.plan === S.runPlan) markSteps(done, r.index);
   }
 
   // ------------------------------------------------------------------
@@ -763,6 +922,13 @@
     b.addEventListener('contextmenu', (ev) => ev.preventDefault()); // long press on touch
   }
   document.addEventListener('visibilitychange', () => { if (document.visibilityState === 'hidden') endJog(); });
+  // Leaving (or reloading) during a run: the browser asks first. The run
+  // goes on without the page; a page loaded later is told of it.
+  window.addEventListener('beforeunload', (ev) => {
+    if (!S.run.active) return;
+    ev.preventDefault();
+    ev.returnValue = '';
+  });
   window.addEventListener('blur', endJog);
   window.addEventListener('pagehide', endJog);
 
@@ -959,23 +1125,28 @@
     });
   }
 
-  // A body as a band of the robot's diameter, to scale, with a dark edge.
-  function band(pts, fill, edge) {
+  // A body as a band of the robot's diameter, to scale, with a dark edge
+  // (dashed: a shape that is not certain).
+  function band(pts, fill, edge, dashed) {
     if (pts.length < 1) return;
     const w = Math.max(2, S.robot.diameter_mm * view.s);
-    ctx.lineCap = 'round';
+    ctx.save();
+    ctx.lineCap = dashed ? 'butt' : 'round';
     ctx.lineJoin = 'round';
     if (pts.length === 1) pts = [pts[0], pts[0]];
     if (edge) {
       polyline(pts);
+      if (dashed) ctx.setLineDash([10, 7]);
       ctx.strokeStyle = edge;
-      ctx.lineWidth = w + 3;
+      ctx.lineWidth = w + (dashed ? 5 : 3);
       ctx.stroke();
+      ctx.setLineDash([]);
     }
     polyline(pts);
     ctx.strokeStyle = fill;
     ctx.lineWidth = w;
     ctx.stroke();
+    ctx.restore();
   }
 
   function drawGrid() {
@@ -1181,17 +1352,25 @@
     // The plan's predicted shape; while our run goes on, the shape its
     // current step should end in.
     const p = S.plan;
-    const rp = S.run.active && S.run.ours ? S.runPlan : null;
+    const rp = S.run.active && S.runPlan ? S.runPlan : null;
     if (p && p !== rp) drawPredicted(p.body, p.ok ? '122,63,196' : '224,123,0');
     if (rp) {
       const s = rp.steps[S.run.index];
       drawPredicted(s && s.body.length > 1 ? s.body : rp.body, '122,63,196');
     }
 
+    // The base under the body: the body's first centimetres matter more.
+    drawBase();
+
     const t = S.telemetry;
     if (t) {
-      band(points(t.body), '#2b7bd6', '#174a85');
-      band(points(t.locked), '#d6452b', '#7e2213');
+      // A body the device cannot be sure of is drawn as such: grey, a
+      // dashed edge; a locked part that is not held, pale and dashed.
+      const unsure = t.certain === false || !S.connected || performance.now() - S.telemetryAt > 1000;
+      canvas.dataset.certain = unsure ? 'false' : 'true';
+      band(points(t.body), unsure ? '#a9b4c0' : '#2b7bd6', unsure ? '#3f4750' : '#174a85', unsure);
+      const held = t.locked_held !== false && !unsure;
+      band(points(t.locked), held ? '#d6452b' : '#e6b3a9', '#7e2213', !held);
       drawLockingBodies(points(t.body), Array.isArray(t.locking_mm) ? t.locking_mm : []);
       const r = Math.max(5, Math.min(12, 0.25 * S.robot.diameter_mm * view.s));
       for (const lp of points(t.lock_points)) {
@@ -1209,14 +1388,25 @@
         const c = toCanvas(tip.x_mm, tip.y_mm);
         ctx.beginPath();
         ctx.arc(c.x, c.y, 6, 0, 2 * Math.PI);
-        ctx.fillStyle = '#111';
+        ctx.fillStyle = unsure ? '#8a6d00' : '#111';
         ctx.fill();
         ctx.strokeStyle = '#fff';
         ctx.lineWidth = 2;
         ctx.stroke();
+        if (unsure) {
+          ctx.font = '700 13px system-ui, sans-serif';
+          ctx.textAlign = 'left';
+          ctx.textBaseline = 'middle';
+          const label = 'shape uncertain';
+          const tw = ctx.measureText(label).width;
+          const x = Math.min(view.w - tw - 8, c.x + 14), y = Math.max(12, c.y - 14);
+          ctx.fillStyle = 'rgba(255,236,179,0.95)';
+          ctx.fillRect(x - 4, y - 10, tw + 8, 20);
+          ctx.fillStyle = '#6e3900';
+          ctx.fillText(label, x, y);
+        }
       }
     }
-    drawBase();
 
     if (S.draft) {
       drawPoseMarker({ x_mm: S.draft.x, y_mm: S.draft.y, phi_deg: S.draft.phi }, '#c2187a',
@@ -1331,7 +1521,7 @@
   };
 
   // Link and staleness text age with time, not only with messages.
-  setInterval(() => { renderState(); renderLink(); }, 200);
+  setInterval(() => { renderState(); renderLink(); renderTelemetry(); }, 200);
 
   computeView();
   render();

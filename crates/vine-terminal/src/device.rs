@@ -127,6 +127,16 @@ pub struct Flags {
     pub abort: AtomicBool,
     /// Hold before the next step.
     pub pause: AtomicBool,
+    /// Why the run was told to stop (who and how), for its `aborted` event.
+    pub why: Mutex<String>,
+}
+
+impl Flags {
+    /// Stop the run now, saying why ("abort from client 3").
+    pub fn stop_run(&self, why: String) {
+        *self.why.lock().unwrap_or_else(|e| e.into_inner()) = why;
+        self.abort.store(true, Ordering::Relaxed);
+    }
 }
 
 /// A plan run's progress, as drawn.
@@ -272,11 +282,11 @@ fn view_of(params: &RobotParams, base: Pose, t: &Telemetry, shared: &mut Shared)
         shared.held_once = true;
     } else if shared.held_once && shared.lock_doubt.is_none() {
         shared.lock_doubt = Some(format!(
-            "the locked part lost its hold at {:.1} s (locking {:.1} kPa, main {:.1} kPa): it may have slipped; \
-             unlock to draw the body from the reels again",
+            "the lock lost its hold at {:.1} s (main {:.1}, locking {:.1} kPa) and may have slipped; \
+             Unlock redraws the body from the reels",
             t.time_us as f64 * 1e-6,
-            t.locking_pressure_pa as f64 / 1e3,
-            t.main_pressure_pa as f64 / 1e3
+            t.main_pressure_pa as f64 / 1e3,
+            t.locking_pressure_pa as f64 / 1e3
         ));
     }
     let mut uncertain = Vec::new();
@@ -698,6 +708,7 @@ impl Device {
         }
         let f = self.flags.clone();
         f.abort.store(false, Ordering::Relaxed);
+        f.why.lock().unwrap_or_else(|e| e.into_inner()).clear();
         f.pause.store(false, Ordering::Relaxed);
         f.running.store(true, Ordering::Relaxed);
         self.last_jog = None;
@@ -780,7 +791,12 @@ impl Device {
                 Ok(msg)
             }
             Err(HostError::Interrupted) => {
-                let msg = "aborted: the robot was told to stop".to_string();
+                let why = std::mem::take(&mut *self.flags.why.lock().unwrap_or_else(|e| e.into_inner()));
+                let msg = if why.is_empty() {
+                    "aborted: the robot was told to stop".to_string()
+                } else {
+                    format!("aborted: {why}; the robot was told to stop")
+                };
                 self.log_event(&format!("terminal: {msg}"));
                 let _ = self.events.send(event(serde_json::json!({"event": "aborted", "message": msg})));
                 Err(msg)

@@ -314,7 +314,7 @@ impl App {
             r.request = None;
         }
         if self.flags.running.load(Ordering::Relaxed) {
-            self.flags.abort.store(true, Ordering::Relaxed);
+            self.flags.stop_run(format!("client {holder} {why}"));
         }
         self.tell(holder, DevCmd::ControllerLost);
         self.broadcast(&json!({"type": "error", "id": null, "message": format!("client {holder} {why}: control is free and the robot was told to stop")}).to_string());
@@ -656,12 +656,12 @@ async fn on_text(app: &Arc<App>, id: u64, authed: bool, text: &str) {
         ClientMsg::Estop { .. } => {
             // Anyone may stop the robot; a run ends first.
             if running {
-                app.flags.abort.store(true, Ordering::Relaxed);
+                app.flags.stop_run(format!("e-stop from client {id}"));
             }
             app.ask(id, DevCmd::EStop, mid).await
         }
         ClientMsg::Stop { .. } if running => {
-            app.flags.abort.store(true, Ordering::Relaxed);
+            app.flags.stop_run(format!("stop from client {id}"));
             Ok("the run is stopping".into())
         }
         ClientMsg::Jog { .. }
@@ -729,7 +729,7 @@ async fn on_text(app: &Arc<App>, id: u64, authed: bool, text: &str) {
             Ok("resuming".into())
         }
         ClientMsg::Abort { .. } => {
-            app.flags.abort.store(true, Ordering::Relaxed);
+            app.flags.stop_run(format!("abort from client {id}"));
             Ok("aborting: the robot is told to stop".into())
         }
     };
