@@ -396,6 +396,8 @@ impl PoseMm {
 /// and in range, or a one-line error that says nothing was done; never a
 /// panic.
 pub fn fuzz_check(text: &str) {
+    // The id an error reply carries is a finite number or none.
+    assert!(id_of(text).is_none_or(f64::is_finite));
     match parse(text) {
         Ok(m) => {
             if let ClientMsg::SetPressure { kpa, .. } = m {
