@@ -44,7 +44,7 @@ const HERE = path.dirname(fileURLToPath(import.meta.url));
 
 // ----- arguments -----------------------------------------------------------
 
-const USAGE = 'usage: node bridge.mjs FIRMWARE.elf [--stats-every SECONDS]';
+const USAGE = 'usage: node bridge.mjs FIRMWARE.elf [--stats-every SECONDS] [--xip-miss-cycles N]';
 
 /** User text in a message: escaped, quoted, cut to 120 characters. */
 function quoted(text) {
@@ -59,7 +59,7 @@ function refuse(message) {
 }
 
 function parseArgs(argv) {
-  const args = { elf: null, statsEvery: 0 };
+  const args = { elf: null, statsEvery: 0, xipMissCycles: 0 };
   for (let i = 0; i < argv.length; i++) {
     const a = argv[i];
     if (a === '--stats-every') {
@@ -69,11 +69,18 @@ function parseArgs(argv) {
         refuse(`--stats-every ${quoted(v ?? '')}: allowed 0.1 to 3600 (seconds of wall time)`);
       }
       args.statsEvery = n;
+    } else if (a === '--xip-miss-cycles') {
+      const v = argv[++i];
+      const n = Number(v);
+      if (v === undefined || !Number.isInteger(n) || n < 0 || n > 1000) {
+        refuse(`--xip-miss-cycles ${quoted(v ?? '')}: allowed a whole number from 0 to 1000 (core cycles)`);
+      }
+      args.xipMissCycles = n;
     } else if (a === '-h' || a === '--help') {
       process.stdout.write(`${USAGE}\n`);
       process.exit(0);
     } else if (a.startsWith('-')) {
-      refuse(`option ${quoted(a)}: allowed --stats-every SECONDS; ${USAGE}`);
+      refuse(`option ${quoted(a)}: allowed --stats-every, --xip-miss-cycles; ${USAGE}`);
     } else if (args.elf === null) {
       args.elf = a;
     } else {
@@ -160,6 +167,35 @@ export function flashSegments(elf, name) {
   }
   if (!out.some(([off]) => off === 0)) bad('no segment at 0x10000000 (the second-stage boot loader)');
   return out;
+}
+
+/**
+ * The address of the first function symbol (STT_FUNC) of an ELF32 file
+ * whose name holds every one of `parts`, Thumb bit cleared; null if none.
+ */
+export function findFunction(elf, parts) {
+  const shoff = elf.readUInt32LE(32);
+  const shentsize = elf.readUInt16LE(46);
+  const shnum = elf.readUInt16LE(48);
+  if (shoff === 0 || shentsize < 40 || shoff + shnum * shentsize > elf.length) return null;
+  for (let i = 0; i < shnum; i++) {
+    const sh = shoff + i * shentsize;
+    if (elf.readUInt32LE(sh + 4) !== 2) continue; // SHT_SYMTAB
+    const [off, size, link] = [elf.readUInt32LE(sh + 16), elf.readUInt32LE(sh + 20), elf.readUInt32LE(sh + 24)];
+    const strSh = shoff + link * shentsize;
+    const strOff = elf.readUInt32LE(strSh + 16);
+    const strEnd = strOff + elf.readUInt32LE(strSh + 20);
+    if (off + size > elf.length || strEnd > elf.length) return null;
+    for (let e = off; e + 16 <= off + size; e += 16) {
+      if ((elf[e + 12] & 0xf) !== 2) continue; // STT_FUNC
+      const nameOff = strOff + elf.readUInt32LE(e);
+      const nameEnd = elf.indexOf(0, nameOff);
+      if (nameEnd < 0 || nameEnd > strEnd) continue;
+      const name = elf.toString('latin1', nameOff, nameEnd);
+      if (parts.every((p) => name.includes(p))) return elf.readUInt32LE(e + 4) & ~1;
+    }
+  }
+  return null;
 }
 
 // ----- the rig ------------------------------------------------------------------
@@ -279,6 +315,8 @@ const CYCLE_NS = 8;
 const RIG_PERIOD_NS = 100_000;
 /** Emulated time run between looks at the wall clock and the I/O. */
 const SLICE_NS = 1_000_000;
+/** Wall time one slice may take before the bridge gives up on the emulation (ms). */
+const STUCK_MS = 5000;
 /** The most PIO cycles run to bring the PIO up to the core's time (see catchUpPio). */
 const PIO_CATCH_UP = 96;
 /** How far the emulated clock may run ahead of the wall clock in a burst. */
@@ -286,8 +324,23 @@ const MAX_CREDIT_NS = 2_000_000;
 /** Device time run before the terminal's path is given (see announce). */
 const WARM_UP_NS = 300_000_000;
 
+/**
+ * The control loop's body: the poll function of embassy's main task (one
+ * call a period once started: host frames, the core's step, the frames
+ * out), found by name in the ELF's symbols.
+ */
+export const CONTROL_LOOP_SYMBOL = ['____embassy_main_task_inner_function', 'closure'];
+
+/** The control period (us), src/main.rs's STEP. */
+const STEP_US = 1000;
+
 export class Emulator {
-  constructor(bootrom, segments) {
+  /**
+   * `stepEntry`: the address of the control loop's body, or null.
+   * `xipMissCycles`: core cycles a flash read that misses the XIP cache
+   * costs (0: every flash read as fast as SRAM, as rp2040js has it).
+   */
+  constructor(bootrom, segments, stepEntry = null, xipMissCycles = 0) {
     this.sim = new Simulator();
     this.mcu = this.sim.rp2040;
     this.clock = this.sim.clock;
@@ -330,7 +383,47 @@ export class Emulator {
     this.cycles = 0;
     this.busyStart = null;
     this.busy = { count: 0, sumNs: 0, maxNs: 0 };
+    // The control loop's body, call by call: from its entry to the return
+    // to its caller (interrupts that preempt it included, as on the chip),
+    // the first call (start-up, then the first period) left out.
+    this.stepEntry = stepEntry;
+    this.stepReturn = null; // [return address, stack pointer] while inside
+    this.stepStartNs = 0;
+    this.steps = { calls: 0, count: 0, sumNs: 0, maxNs: 0, late: 0, expectedNs: null };
+    // The XIP cache (RP2040 datasheet 2.6.3: 16 KiB, two ways, 8-byte
+    // lines) in front of the flash, when its misses are to cost time.
+    this.xip = { missCycles: xipMissCycles, tags: new Int32Array(2048).fill(-1), lru: new Uint8Array(1024), hits: 0, misses: 0 };
+    this.penalty = 0;
+    if (xipMissCycles > 0) {
+      const mcu = this.mcu;
+      for (const name of ['readUint8', 'readUint16', 'readUint32']) {
+        const read = mcu[name].bind(mcu);
+        mcu[name] = (address) => {
+          if (address >>> 24 === 0x10) this.xipAccess(address);
+          return read(address);
+        };
+      }
+    }
     this.mcu.core.PC = FLASH_START;
+  }
+
+  /** A read through the cached flash window: a hit, or a miss that costs time. */
+  xipAccess(address) {
+    const line = (address & 0xffffff) >>> 3;
+    const set = line & 1023;
+    const tag = line >>> 10;
+    const { xip } = this;
+    const way = xip.tags[2 * set] === tag ? 0 : xip.tags[2 * set + 1] === tag ? 1 : -1;
+    if (way >= 0) {
+      xip.hits++;
+      xip.lru[set] = 1 - way; // the other way goes next
+      return;
+    }
+    xip.misses++;
+    const victim = xip.lru[set];
+    xip.tags[2 * set + victim] = tag;
+    xip.lru[set] = 1 - victim;
+    this.penalty += xip.missCycles;
   }
 
   /**
@@ -351,6 +444,36 @@ export class Emulator {
       if (pio.stopped) continue;
       for (const m of pio.machines) if (m.enabled) m.step();
       pio.checkChangedPins();
+    }
+  }
+
+  /** Note the control loop's body entering and returning (before `core` runs its next instruction). */
+  trackStep(core) {
+    const pc = core.PC & ~1;
+    if (this.stepReturn === null) {
+      if (pc !== this.stepEntry) return;
+      this.stepReturn = [core.LR & ~1, core.SP];
+      this.stepStartNs = this.clock.nanos;
+      const st = this.steps;
+      if (st.calls > 0) {
+        // Late: it started more than a period after it was due (as
+        // src/main.rs counts late steps).
+        st.expectedNs = st.expectedNs === null ? this.clock.nanos : st.expectedNs + STEP_US * 1e3;
+        if (this.clock.nanos > st.expectedNs + STEP_US * 1e3) {
+          st.late++;
+          st.expectedNs = this.clock.nanos;
+        }
+      }
+    } else if (pc === this.stepReturn[0] && core.SP === this.stepReturn[1]) {
+      const st = this.steps;
+      if (st.calls > 0) {
+        const ns = this.clock.nanos - this.stepStartNs;
+        st.count++;
+        st.sumNs += ns;
+        st.maxNs = Math.max(st.maxNs, ns);
+      }
+      st.calls++;
+      this.stepReturn = null;
     }
   }
 
@@ -375,7 +498,17 @@ export class Emulator {
   runUntil(targetNs) {
     const { core } = this.mcu;
     const { clock } = this;
+    const started = Date.now();
+    let spins = 0;
     while (clock.nanos < targetNs && this.stopped === null) {
+      // A guard against the emulation itself hanging (one slice is a
+      // millisecond of device time, normally a few of wall time).
+      if ((++spins & 0xffff) === 0 && Date.now() - started > STUCK_MS) {
+        this.stopped =
+          `the emulator spent ${STUCK_MS / 1000} s of wall time short of ${(targetNs / 1e6).toFixed(3)} ms of device time ` +
+          `(at ${(clock.nanos / 1e6).toFixed(3)} ms, PC 0x${core.PC.toString(16)}, ${core.waiting ? 'asleep' : 'running'})`;
+        break;
+      }
       if (core.waiting) {
         if (this.busyStart !== null) {
           const ns = clock.nanos - this.busyStart;
@@ -389,7 +522,9 @@ export class Emulator {
         clock.tick(Math.max(0, Math.min(toAlarm, targetNs - clock.nanos)));
       } else {
         if (this.busyStart === null) this.busyStart = clock.nanos;
-        const cycles = core.executeInstruction();
+        if (this.stepEntry !== null) this.trackStep(core);
+        const cycles = core.executeInstruction() + this.penalty;
+        this.penalty = 0;
         this.cycles += cycles;
         clock.tick(cycles * CYCLE_NS);
       }
@@ -482,9 +617,13 @@ export class Port {
   }
 }
 
-/** The pseudo-terminal helper (pty_relay.py): bytes both ways, and the host's open and close. */
+/**
+ * The pseudo-terminal helper (pty_relay.py): bytes to the host on its
+ * stdin; its records (path, open, close, host bytes) on its stdout, in
+ * order, so a host's DTR comes before what it writes.
+ */
 function startRelay(onPath, onOpen, onBytes) {
-  const child = spawn('python3', [path.join(HERE, 'pty_relay.py')], { stdio: ['pipe', 'pipe', 'inherit', 'pipe'] });
+  const child = spawn('python3', [path.join(HERE, 'pty_relay.py')], { stdio: ['pipe', 'pipe', 'inherit'] });
   child.on('error', (e) => {
     process.stderr.write(`vine-emulator: cannot start the pseudo-terminal helper (python3): ${e.code ?? e.message}\n`);
     process.exit(2);
@@ -495,17 +634,19 @@ function startRelay(onPath, onOpen, onBytes) {
       process.exit(1);
     }
   });
-  child.stdout.on('data', onBytes);
-  let events = '';
-  child.stdio[3].on('data', (d) => {
-    events += d.toString('latin1');
-    let nl;
-    while ((nl = events.indexOf('\n')) >= 0) {
-      const line = events.slice(0, nl);
-      events = events.slice(nl + 1);
-      if (line.startsWith('path ')) onPath(line.slice(5));
-      else if (line === 'open') onOpen(true);
-      else if (line === 'close') onOpen(false);
+  let pending = Buffer.alloc(0);
+  child.stdout.on('data', (chunk) => {
+    pending = Buffer.concat([pending, chunk]);
+    while (pending.length >= 3) {
+      const len = pending.readUInt16BE(1);
+      if (pending.length < 3 + len) break;
+      const kind = String.fromCharCode(pending[0]);
+      const body = pending.subarray(3, 3 + len);
+      pending = pending.subarray(3 + len);
+      if (kind === 'P') onPath(body.toString('utf8'));
+      else if (kind === 'O') onOpen(true);
+      else if (kind === 'C') onOpen(false);
+      else if (kind === 'D') onBytes(body);
     }
   });
   return child;
@@ -519,7 +660,11 @@ function main() {
   const args = parseArgs(process.argv.slice(2));
   // A release ELF with its debug information is about 2 MiB.
   const elf = readRegular(args.elf, 'firmware', 256 << 20);
-  const emu = new Emulator(loadBootrom(), flashSegments(elf, args.elf));
+  const stepEntry = findFunction(elf, CONTROL_LOOP_SYMBOL);
+  if (stepEntry === null) {
+    process.stderr.write('vine-emulator: no control loop symbol in the ELF (stripped?): no step times\n');
+  }
+  const emu = new Emulator(loadBootrom(), flashSegments(elf, args.elf), stepEntry, args.xipMissCycles);
   const port = new Port(emu.mcu);
   let ptyPath = null;
   let announced = false;
@@ -580,6 +725,13 @@ function main() {
       longest_wake_us: b.maxNs / 1e3,
       mean_wake_us: b.count ? b.sumNs / b.count / 1e3 : 0,
       bytes_to_host: toHost,
+      steps: emu.steps.count,
+      step_max_us: emu.steps.maxNs / 1e3,
+      step_mean_us: emu.steps.count ? emu.steps.sumNs / emu.steps.count / 1e3 : 0,
+      late_steps: emu.steps.late,
+      xip_miss_cycles: emu.xip.missCycles,
+      xip_hits: emu.xip.hits,
+      xip_misses: emu.xip.misses,
       pwm: emu.pwmSettings(),
     };
   };
@@ -591,6 +743,7 @@ function main() {
       `(rate ${rate.toFixed(3)}, ${m.ready_rate === null ? 'never ready' : `${m.ready_rate.toFixed(3)} since ready`}, ` +
       `slowest second ${m.slowest_second_rate === null ? 'none' : m.slowest_second_rate.toFixed(3)}); ` +
       `core busy ${(m.core_busy * 100).toFixed(1)} % (${m.core_cycles} cycles at 125 MHz); ` +
+      `control step longest ${m.step_max_us.toFixed(1)} us, mean ${m.step_mean_us.toFixed(1)} us over ${m.steps}, ${m.late_steps} late; ` +
       `longest run between sleeps ${m.longest_wake_us.toFixed(1)} us, mean ${m.mean_wake_us.toFixed(1)} us over ${m.wakes}; ` +
       `${m.bytes_to_host} bytes to the host`
     );

@@ -2,12 +2,16 @@
 """The pseudo-terminal of the emulated board, for bridge.mjs (Node has no
 pseudo-terminal of its own).
 
-Makes a pseudo-terminal pair in raw mode and relays bytes: what a host
-writes to the terminal comes out on stdout, what arrives on stdin goes to
-the host. File descriptor 3 carries one event a line: `path PATH` first,
-then `open` when a host opens the terminal and `close` when the last one
-closes it (the master reports a hang-up while no one has the terminal
-open), which the bridge turns into the USB port's DTR, as a USB host does.
+Makes a pseudo-terminal pair in raw mode and relays bytes: what arrives on
+stdin goes to the host; stdout carries records, each a type byte, a 16-bit
+big-endian length and that many bytes, in the order they happened:
+
+- `P` and the terminal's path, first;
+- `O` (no bytes) when a host opens the terminal, `C` when the last one
+  closes it (the master reports a hang-up while no one has the terminal
+  open), which the bridge turns into the USB port's DTR, as a USB host
+  sets it on open, before anything the host writes;
+- `D` and bytes the host wrote.
 
 While no host has the terminal open, bytes from stdin are dropped (a closed
 port); bytes a host does not read are dropped once the terminal's buffer
@@ -26,16 +30,22 @@ import tty
 IDLE_POLL_S = 0.002
 
 
+def record(out, kind, data=b""):
+    """One record on `out` (a blocking pipe): type, length, bytes."""
+    frame = kind + len(data).to_bytes(2, "big") + data
+    while frame:
+        frame = frame[os.write(out, frame) :]
+
+
 def main():
-    events = os.fdopen(3, "w", buffering=1)
+    stdin, stdout = sys.stdin.fileno(), sys.stdout.fileno()
     master, slave = os.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)
     # Closed here, so that the master reports a hang-up until a host opens it.
     os.close(slave)
     os.set_blocking(master, False)
-    events.write(f"path {path}\n")
-    stdin, stdout = sys.stdin.fileno(), sys.stdout.fileno()
+    record(stdout, b"P", os.fsencode(path))
     master_poll = select.poll()
     master_poll.register(master, select.POLLIN)
     both = select.poll()
@@ -46,7 +56,7 @@ def main():
         hung_up = any(ev & select.POLLHUP for _, ev in master_poll.poll(0))
         if hung_up == host_open:
             host_open = not hung_up
-            events.write("open\n" if host_open else "close\n")
+            record(stdout, b"O" if host_open else b"C")
         if host_open:
             ready = dict(both.poll())
         else:
@@ -61,8 +71,8 @@ def main():
                 if e.errno not in (errno.EIO, errno.EAGAIN):
                     raise
                 data = b""
-            while data:
-                data = data[os.write(stdout, data) :]
+            if data:
+                record(stdout, b"D", data)
         if ready.get(stdin):
             data = os.read(stdin, 65536)
             if not data:

@@ -130,11 +130,12 @@ impl Board {
         format!("serial:{}", self.path)
     }
 
-    /// Stop the bridge (SIGINT) and return what it wrote on stderr.
+    /// Stop the bridge (SIGTERM: a process started in the background may
+    /// have SIGINT ignored) and return what it wrote on stderr.
     fn stop(&mut self) -> String {
         // SAFETY: kill with a valid pid and signal number has no memory
         // preconditions; the child is ours and not yet reaped.
-        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGINT) };
+        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
         let _ = self.child.wait();
         self.log.recv_timeout(Duration::from_secs(10)).unwrap_or_default()
     }
