@@ -28,9 +28,10 @@
 //   bytes for it (see Port).
 //
 // Output: the pseudo-terminal's path alone on stdout once the device has
-// enumerated; messages on stderr; at exit (SIGINT, SIGTERM) one summary
-// line on stderr. Exit 0 when stopped, 1 when the firmware stopped (a
-// panic's breakpoint, the hardware watchdog), 2 for bad arguments or files.
+// enumerated and run 300 ms; messages on stderr; at exit (SIGINT, SIGTERM)
+// a summary line on stderr and its JSON twin. Exit 0 when stopped, 1 when
+// the firmware stopped (a panic's breakpoint, the hardware watchdog) or
+// the emulation did, 2 for bad arguments or files.
 
 import { spawn } from 'node:child_process';
 import { createHash } from 'node:crypto';
