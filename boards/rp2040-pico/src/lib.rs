@@ -5,7 +5,9 @@
 //!   counts, ADC codes and PWM steps;
 //! - [`map`]: which reel and pressure channel is which on this board;
 //! - [`encoder`]: the PIO quadrature program and the rule for reading a
-//!   fresh count from its FIFO.
+//!   fresh count from its FIFO;
+//! - [`params`]: where the persistent parameters live in flash, and the
+//!   header that says how many bytes are stored.
 //!
 //! No embassy, no registers: `cargo test --lib --target <host triple>` in
 //! this folder runs the tests (the default target here is the Pico's). The
@@ -19,3 +21,4 @@
 pub mod calib;
 pub mod encoder;
 pub mod map;
+pub mod params;
