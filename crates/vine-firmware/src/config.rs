@@ -47,6 +47,19 @@ impl Default for Gains {
     }
 }
 
+/// What a motor does when it is not driven (`Idle`, `Fault`, after a
+/// goodbye, a reel without a reading).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopMode {
+    /// The driver's outputs off: the load may back-drive the reel (a
+    /// tendon's tension unwinds it, the main body's pressure pays it out).
+    Coast,
+    /// Both motor leads shorted through the driver (its outputs on at duty
+    /// 0): the back-EMF resists back-driving. Only where the H-bridge does
+    /// that ([`crate::hw::Motor::brake`]).
+    Brake,
+}
+
 /// One reel's calibration and loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReelConfig {
@@ -60,16 +73,20 @@ pub struct ReelConfig {
     pub motor_sign: Sign,
     /// Position-loop gains.
     pub gains: Gains,
+    /// What the motor does when not driven.
+    pub stop: StopMode,
 }
 
 impl Default for ReelConfig {
-    /// 100 000 counts per metre, both signs as wired, [`Gains::default`].
+    /// 100 000 counts per metre, both signs as wired, [`Gains::default`],
+    /// braking when not driven.
     fn default() -> Self {
         ReelConfig {
             counts_per_m: 100_000.0,
             encoder_sign: Sign::Positive,
             motor_sign: Sign::Positive,
             gains: Gains::default(),
+            stop: StopMode::Brake,
         }
     }
 }
@@ -126,9 +143,37 @@ pub struct BoardConfig {
     /// A reel further than this from its set point while driven latches
     /// `TRACKING` (m).
     pub tracking_error_max_m: f32,
+    /// A pressure further than this from its set point ...
+    pub pressure_tracking_error_pa: f32,
+    /// ... for longer than this latches `PRESSURE_TRACKING` (us).
+    pub pressure_tracking_time_us: u32,
+    /// How fast a reel seeks its home (m/s).
+    pub homing_rate_m_s: f32,
+    /// The farthest a seek goes before `HOMING` (m).
+    pub homing_travel_m: f32,
+    /// A seeking reel that moves less than [`HOMING_STILL_M`] in this long
+    /// has found its stop (us).
+    pub homing_stall_us: u32,
+    /// The largest duty a seeking reel is driven with (it pushes against
+    /// its stop with no more).
+    pub homing_max_duty: f32,
+    /// The largest jog of a reel without a position reference (m).
+    pub unhomed_jog_max_m: f32,
+    /// Whether the reels have their reference at start: true for a
+    /// simulated plant, which starts at every reel's zero; false for a board
+    /// with incremental encoders, which count from wherever the reels are
+    /// at power-up.
+    pub homed_at_start: bool,
+    /// The control step's period (us; 1000 = 1 kHz): a step more than half
+    /// a period late is counted in `Stats::late_steps`.
+    pub step_period_us: u32,
     /// Firmware name and version for the handshake (cut to 24 bytes).
     pub firmware: &'static str,
 }
+
+/// A seeking reel has stalled when it moves less than this (m) in the
+/// homing stall time.
+pub const HOMING_STILL_M: f32 = 0.5e-3;
 
 impl BoardConfig {
     /// A board of `tendons` tendon reels and `locking_bodies` locking reels,
@@ -136,7 +181,10 @@ impl BoardConfig {
     /// zero drift allowed), 100 Hz telemetry, a 100 ms watchdog, 10 ms
     /// longest step, 1 mm and 500 Pa tolerances, 1 kPa below the threshold
     /// in a fault, 2 kPa of overshoot, 5 mm of travel margin, 20 mm of
-    /// tracking error.
+    /// tracking error; a pressure 5 kPa off its set point for 2 s latches
+    /// `PRESSURE_TRACKING`; homing at 5 mm/s over at most 2 m, a stall of
+    /// 0.3 s, at most 0.3 duty; unhomed jogs of at most 20 mm; reels not
+    /// homed at start; a 1 kHz step.
     pub fn new(tendons: u8, locking_bodies: u8) -> Self {
         let sensor = SensorRange { min_pa: -5_000.0, max_pa: 500_000.0 };
         BoardConfig {
@@ -156,6 +204,15 @@ impl BoardConfig {
             overpressure_margin_pa: 2_000.0,
             travel_margin_m: 5e-3,
             tracking_error_max_m: 20e-3,
+            pressure_tracking_error_pa: 5_000.0,
+            pressure_tracking_time_us: 2_000_000,
+            homing_rate_m_s: 5e-3,
+            homing_travel_m: 2.0,
+            homing_stall_us: 300_000,
+            homing_max_duty: 0.3,
+            unhomed_jog_max_m: 20e-3,
+            homed_at_start: false,
+            step_period_us: 1_000,
             firmware: concat!("vine-fw ", env!("CARGO_PKG_VERSION")),
         }
     }
@@ -175,6 +232,23 @@ impl BoardConfig {
         } else {
             &self.locking_reels[(i - nt - 1).min(MAX_LOCKING - 1)]
         }
+    }
+
+    /// The calibration of the reel at flat index `i`, to change it.
+    pub fn reel_mut(&mut self, i: usize) -> &mut ReelConfig {
+        let nt = self.tendons as usize;
+        if i < nt {
+            &mut self.tendon_reels[i.min(MAX_TENDONS - 1)]
+        } else if i == nt {
+            &mut self.main_reel
+        } else {
+            &mut self.locking_reels[(i - nt - 1).min(MAX_LOCKING - 1)]
+        }
+    }
+
+    /// The reels' layout.
+    pub fn layout(&self) -> vine_protocol::Layout {
+        vine_protocol::Layout { tendons: self.tendons, locking: self.locking_bodies }
     }
 }
 
@@ -240,6 +314,14 @@ impl BoardConfig {
             || !(self.overpressure_margin_pa.is_finite() && self.overpressure_margin_pa >= 0.0)
             || !pos(self.travel_margin_m)
             || !pos(self.tracking_error_max_m)
+            || !pos(self.pressure_tracking_error_pa)
+            || self.pressure_tracking_time_us == 0
+            || !pos(self.homing_rate_m_s)
+            || !pos(self.homing_travel_m)
+            || self.homing_stall_us == 0
+            || !(pos(self.homing_max_duty) && self.homing_max_duty <= 1.0)
+            || !(self.unhomed_jog_max_m.is_finite() && self.unhomed_jog_max_m >= 0.0)
+            || self.step_period_us == 0
         {
             return Err(ConfigError::Timing);
         }

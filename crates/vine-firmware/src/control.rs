@@ -18,6 +18,10 @@
 //! at its rate limit, so the set points always move within their rates and
 //! stay within their travels, the tendon minimum and the side-arc limit of
 //! the main set point.
+//!
+//! A reel without a position reference (unhomed) has no travel to keep and
+//! takes part in no rule between reels: its set point moves toward its
+//! target at its rate limit, unbounded (the firmware bounds its jogs).
 
 use crate::config::ReelConfig;
 use crate::safety::{main_floor, tendon_floor};
@@ -39,6 +43,8 @@ pub struct ReelView<'a> {
     pub measured: &'a [f32; MAX_REELS],
     /// Whether the measured position is a good reading.
     pub valid: &'a [bool; MAX_REELS],
+    /// Bit i: reel i has a position reference.
+    pub homed: u16,
 }
 
 /// The next set points after `dt` seconds under the limits `l` (see the
@@ -49,33 +55,42 @@ pub fn next_setpoints(v: ReelView<'_>, l: &Limits, dt: f32) -> [f32; MAX_REELS] 
     let (nt, nl) = (l.tendons as usize, l.locking_bodies as usize);
     let mut out = [0.0; MAX_REELS];
     let measured = |i: usize, fallback: f32| if v.valid[i] { v.measured[i] } else { fallback };
+    let homed = |i: usize| v.homed & (1 << i) != 0;
 
     // Main reel: toward its target, never paying in below what the
     // tendons and locking reels need (the bound only holds it).
     let m = nt;
     let step = l.main_rate_max_m_s * dt;
-    let mut need = 0.0f32;
-    for i in 0..nt {
-        let d = v.setpoints[i].min(measured(i, v.setpoints[i]));
-        need = need.max(main_floor(l, d));
-    }
-    for i in nt + 1..nt + 1 + nl {
-        need = need.max(v.setpoints[i].max(measured(i, v.setpoints[i])));
-    }
     let old = v.setpoints[m];
-    let mut main = toward(old, v.targets[m].clamp(0.0, l.main_reel_max_m), step);
-    main = main.max(need.min(old));
-    main = main.clamp(0.0, l.main_reel_max_m);
+    let main = if homed(m) {
+        let mut need = 0.0f32;
+        for i in (0..nt).filter(|&i| homed(i)) {
+            let d = v.setpoints[i].min(measured(i, v.setpoints[i]));
+            need = need.max(main_floor(l, d));
+        }
+        for i in (nt + 1..nt + 1 + nl).filter(|&i| homed(i)) {
+            need = need.max(v.setpoints[i].max(measured(i, v.setpoints[i])));
+        }
+        let mut main = toward(old, v.targets[m].clamp(0.0, l.main_reel_max_m), step);
+        main = main.max(need.min(old));
+        main.clamp(0.0, l.main_reel_max_m)
+    } else {
+        toward(old, v.targets[m], step)
+    };
     out[m] = main;
     let main_now = main.min(measured(m, main));
 
     // Tendons: toward the target, never below the floor of the current
     // length; if the floor has risen above the set point, release at the
     // rate limit.
-    let floor = tendon_floor(l, main_now);
+    let floor = if homed(m) { tendon_floor(l, main_now) } else { l.tendon_min_m };
     let step = l.tendon_rate_max_m_s * dt;
     for i in 0..nt {
         let old = v.setpoints[i];
+        if !homed(i) {
+            out[i] = toward(old, v.targets[i], step);
+            continue;
+        }
         let mut d = toward(old, v.targets[i].clamp(l.tendon_min_m, 0.0), step);
         if d < floor {
             d = floor.min(old + step);
@@ -85,10 +100,14 @@ pub fn next_setpoints(v: ReelView<'_>, l: &Limits, dt: f32) -> [f32; MAX_REELS] 
 
     // Locking reels: toward the target, never past the current tip; pay in
     // at the rate limit if the tip is behind.
-    let ceiling = l.locking_reel_max_m.min(main_now);
+    let ceiling = if homed(m) { l.locking_reel_max_m.min(main_now) } else { l.locking_reel_max_m };
     let step = l.locking_rate_max_m_s * dt;
     for i in nt + 1..nt + 1 + nl {
         let old = v.setpoints[i];
+        if !homed(i) {
+            out[i] = toward(old, v.targets[i], step);
+            continue;
+        }
         let mut p = toward(old, v.targets[i].clamp(0.0, l.locking_reel_max_m), step);
         if p > ceiling {
             p = ceiling.max(old - step);

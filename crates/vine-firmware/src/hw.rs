@@ -95,8 +95,16 @@ pub trait Motor {
     /// Enable the driver and drive at `duty` in [-1, 1] (sign is direction,
     /// positive = direction pin high).
     fn drive(&mut self, duty: f32) -> Result<(), HwError>;
-    /// Duty 0 and the driver disabled (enable low).
+    /// Duty 0 and the driver disabled (enable low): the motor coasts.
     fn disable(&mut self) -> Result<(), HwError>;
+    /// Duty 0 with the driver enabled: a driver whose outputs are both
+    /// low-side on at duty 0 (slow decay, as a PWM/direction driver such as
+    /// the DRV8874 in PH/EN mode or a Pololu G2 is) shorts the motor, which
+    /// brakes it. A driver that coasts there cannot brake: give its reels
+    /// stop mode coast.
+    fn brake(&mut self) -> Result<(), HwError> {
+        self.drive(0.0)
+    }
 }
 
 /// An H-bridge through embedded-hal 1.0: a PWM channel for the magnitude,
@@ -149,8 +157,32 @@ pub trait Hardware {
     /// Drive a reel's motor at `duty` in [-1, 1] (the core has applied the
     /// motor's sign from the calibration; positive = direction pin high).
     fn drive_motor(&mut self, reel: ReelId, duty: f32) -> Result<(), HwError>;
-    /// Duty 0 and enable low.
+    /// Duty 0 and enable low: the motor coasts.
     fn disable_motor(&mut self, reel: ReelId) -> Result<(), HwError>;
+    /// Duty 0 with the motor braked ([`Motor::brake`]); by default duty 0
+    /// with the driver enabled.
+    fn brake_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
+        self.drive_motor(reel, 0.0)
+    }
+    /// A reel's home switch: `Some(true)` closed, `Some(false)` open,
+    /// `None` when the reel has none (homing then finds a hard stop by the
+    /// reel stalling).
+    fn home_switch(&mut self, reel: ReelId) -> Option<bool> {
+        let _ = reel;
+        None
+    }
+    /// Read the stored parameters into `buf` (the bytes last given to
+    /// [`Hardware::store_params`]); the count read. `NoSuchDevice` when the
+    /// hardware has no storage.
+    fn load_params(&mut self, buf: &mut [u8]) -> Result<usize, HwError> {
+        let _ = buf;
+        Err(HwError::NoSuchDevice)
+    }
+    /// Store `bytes` as the parameters, replacing the last.
+    fn store_params(&mut self, bytes: &[u8]) -> Result<(), HwError> {
+        let _ = bytes;
+        Err(HwError::NoSuchDevice)
+    }
     /// A channel's measured pressure (Pa).
     fn read_pressure(&mut self, channel: Channel) -> Result<f32, HwError>;
     /// A channel's pressure set point (Pa).
@@ -227,6 +259,9 @@ where
     }
     fn disable_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
         self.reel(reel)?.motor.disable()
+    }
+    fn brake_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
+        self.reel(reel)?.motor.brake()
     }
     fn read_pressure(&mut self, channel: Channel) -> Result<f32, HwError> {
         self.channel(channel).sensor.read_pa()

@@ -102,22 +102,54 @@
 //!   moving, a `Configure` under which the motion would be unsafe is
 //!   refused `Unsafe`.
 //! - Every frame applied is acknowledged `Ack`; every other gets one `Nack`
-//!   with its reason, and nothing of it is applied.
+//!   with its reason, and nothing of it is applied. A frame whose CRC is
+//!   good but whose bytes are not a message is refused `Malformed` by its
+//!   number when it has one ([`Firmware::undecodable`]).
+//! - `Goodbye` ends the session: the watchdog is disarmed, motion stops
+//!   into `Idle` (a latched fault or e-stop stays); nothing moves again
+//!   before the next `Hello` and `Configure`. Every host says it when done;
+//!   a host that dies without it trips the watchdog.
 //!
 //! # State machine
 //!
 //! | state | reels | pressures | left by |
 //! |---|---|---|---|
-//! | `Idle` | motors off (duty 0), set points follow the measured positions | as targeted, main at most P_g | `SetTargets` / `Jog` -> `Running`; fault -> `Fault`; `EStop` -> `EStopped` |
-//! | `Running` | moving toward the targets | as targeted | all reels within tolerance of their targets and pressures of their set points -> `Holding`; `Hello` -> `Idle`; fault; `EStop` |
-//! | `Holding` | holding the targets | as targeted | a new target or a disturbance -> `Running`; `Hello` -> `Idle`; fault; `EStop` |
-//! | `Fault` | held at the set points of the moment | main below P_g (by `threshold_margin_pa`), locking kept; a channel over its cap vented | `ClearFault` -> `Idle`; `EStop` -> `EStopped` |
-//! | `EStopped` | every motor disabled (duty 0, enable low) | both vented | `ClearFault` -> `Idle` (pressure targets 0) |
+//! | `Idle` | not driven: each motor in its stop mode (brake or coast, [`StopMode`]), set points follow the measured positions | as targeted, main at most P_g | `SetTargets` / `Jog` -> `Running`; `Home` seek -> `Homing`; fault -> `Fault`; `EStop` -> `EStopped` |
+//! | `Running` | moving toward the targets | as targeted | all reels within tolerance of their targets and pressures of their set points -> `Holding`; `Hello` / `Goodbye` -> `Idle`; fault; `EStop` |
+//! | `Holding` | holding the targets | as targeted | a new target or a disturbance -> `Running`; `Hello` / `Goodbye` -> `Idle`; fault; `EStop` |
+//! | `Homing` | the seeking reel driven slowly toward its stop (at most the homing duty), the others in their stop mode | as targeted, main at most P_g | its stop found -> `Idle` (homed); `Stop` / `Goodbye` / `Hello` -> `Idle` (unhomed); no stop within the homing travel -> `Fault` (`HOMING`); `EStop` |
+//! | `Fault` | not driven: every motor in its stop mode, set points follow the measured positions | main below P_g (by `threshold_margin_pa`), locking kept; a channel over its cap, or a main pressure stuck above its set point, vented | `ClearFault` -> `Idle`; `EStop` -> `EStopped` |
+//! | `EStopped` | every motor disabled (duty 0, enable low: coasting) | both vented | `ClearFault` -> `Idle` (pressure targets 0) |
 //!
-//! In `Fault` only `ClearFault`, `EStop`, `Hello` and `Heartbeat` are
-//! taken (others: `Faulted`); in `EStopped` only `ClearFault`, `Hello` and
-//! `Heartbeat` (others: `EStopped`). A fault found while emergency-stopped
-//! is latched but the state stays `EStopped`.
+//! In `Fault` only `ClearFault`, `EStop`, `Hello`, `Goodbye`, `Heartbeat`
+//! and `GetParam` are taken (others: `Faulted`); in `EStopped` only
+//! `ClearFault`, `Hello`, `Goodbye`, `Heartbeat` and `GetParam` (others:
+//! `EStopped`); in `Homing` only `Stop`, `EStop`, `Hello`, `Goodbye`,
+//! `Heartbeat` and `GetParam` (others: `Busy`). A fault found while
+//! emergency-stopped is latched but the state stays `EStopped`.
+//!
+//! # Position reference (homing)
+//!
+//! Incremental encoders count from wherever the reels are at power-up, so
+//! a board starts with no reel homed (`BoardConfig::homed_at_start`; a
+//! simulated plant starts at every reel's zero and is homed). An unhomed
+//! reel has no travel: `SetTargets` is refused `Unhomed` until every reel
+//! is homed, a jog of an unhomed reel is at most `unhomed_jog_max_m`
+//! (20 mm), and no travel or side-arc check applies to it. `Home` gives a
+//! reel its reference: `Here` (its position now is the given one) or
+//! `Seek` (driven toward one end until a home switch closes or it stalls
+//! against a hard stop, then that place is the given position). Changing a
+//! reel's counts per metre or encoder sign takes its reference away.
+//! Telemetry's `homed` says which reels have one.
+//!
+//! # Parameters
+//!
+//! The calibration, tuning and limit ceilings are parameters
+//! ([`vine_protocol::params`]): `GetParam`, `SetParam` (only while nothing
+//! moves: `Busy`; out of range or loosening a hard limit: `BadParam`) and
+//! `SaveParams`, which the next step writes to the hardware's storage and
+//! reads back (`Storage` when that fails). [`Firmware::load_params`] applies
+//! the stored set at start, all or nothing.
 //!
 //! # Safety rules (no host message can override them)
 //!
@@ -146,14 +178,28 @@
 //!   reel measured outside its travel latches `TRAVEL`, a tendon past its
 //!   side-arc limit `SIDE_ARC` (both with `travel_margin_m`), a driven reel
 //!   further than `tracking_error_max_m` from its set point `TRACKING`, as
-//!   does a motor or regulator that refuses a command.
+//!   does a motor or regulator that refuses a command; a pressure further
+//!   than `pressure_tracking_error_pa` from its set point for longer than
+//!   `pressure_tracking_time_us` (a regulator stuck, a leak) latches
+//!   `PRESSURE_TRACKING`, and a main pressure stuck above its set point is
+//!   vented.
+//! - **Faults stop the motors**: in `Fault` no motor is driven (each in its
+//!   stop mode), so a motor or encoder wired backwards, which makes the
+//!   loop push a reel away from its set point, stops at the fault instead
+//!   of running away.
 //! - **Watchdog**: armed by the first frame applied after `Hello`, fed by
 //!   every fresh frame of the session (a number above every number heard
 //!   since `Hello`), applied or refused: a host whose commands are refused
 //!   is alive, while a repeated or stale number (a copy, a link replaying
 //!   old bytes) proves nothing. No fresh frame for `watchdog_timeout_us`
-//!   (100 ms): `Fault` with `WATCHDOG` (reels held, main pressure below
-//!   P_g, locking pressure kept), latched until `ClearFault`.
+//!   (100 ms): `Fault` with `WATCHDOG` (motors stopped, main pressure below
+//!   P_g, locking pressure kept), latched until `ClearFault`. A `Goodbye`
+//!   disarms it.
+//! - **Timing** (telemetry's `stats`): the board reports each control
+//!   step's duration ([`Firmware::note_step_time`]: longest and mean per
+//!   telemetry period), the core counts steps more than half a period late,
+//!   and the board's bad and dropped frames ([`Firmware::note_bad_frame`],
+//!   [`Firmware::note_dropped_frame`]).
 //! - **E-stop**: every motor disabled and both pressures vented at the next
 //!   step, latched until `ClearFault`.
 //!
@@ -170,8 +216,8 @@ pub mod firmware;
 pub mod hw;
 pub mod safety;
 
-pub use config::{BoardConfig, ConfigError, Gains, ReelConfig, SensorRange, Sign};
-pub use firmware::{Firmware, OUTBOX, Outbox, PressureCommand};
+pub use config::{BoardConfig, ConfigError, Gains, HOMING_STILL_M, ReelConfig, SensorRange, Sign, StopMode};
+pub use firmware::{Firmware, MAX_PARAMS, OUTBOX, Outbox, PARAMS_BLOB_MAX, ParamsLoaded, PressureCommand, SEEK_LEAD_M};
 pub use hw::{
     Channel, Clock, Encoder, HBridge, Hardware, HwError, Motor, PressureHw, PressureRegulator, PressureSensor, ReelHw,
     ReelId, Rig,

@@ -180,9 +180,23 @@ pub enum GoalItem {
     LockingPressure,
 }
 
+/// Every reel homed (a bit per reel).
+pub const ALL_HOMED: u16 = u16::MAX;
+
 /// The first rule `g` breaks under `l`, in the order of [`check_goal`]'s
-/// list, or `None` when the goal is safe.
+/// list, or `None` when the goal is safe. Every reel is taken as homed.
 pub fn goal_breach(g: &Goal, l: &Limits) -> Option<Breach> {
+    goal_breach_homed(g, l, ALL_HOMED)
+}
+
+/// [`goal_breach`] for reels of which only those with their bit set in
+/// `homed` have a position reference: a reel without one has no travel to
+/// keep (its position counts from wherever it was at power-up), and the
+/// rules between two reels (the side-arc limit, a locking reel at most the
+/// main reel) apply only when both have one. Finiteness and the pressures'
+/// rules always apply.
+pub fn goal_breach_homed(g: &Goal, l: &Limits, homed: u16) -> Option<Breach> {
+    let is_homed = |i: usize| homed & (1 << i) != 0;
     let (nt, nl) = (l.tendons as usize, l.locking_bodies as usize);
     let n = nt + 1 + nl;
     let breach = |rule, at, value, min, max| Some(Breach { rule, at, value, min, max });
@@ -200,25 +214,26 @@ pub fn goal_breach(g: &Goal, l: &Limits) -> Option<Breach> {
         return breach(Rule::Unfitted, GoalItem::Reel(i), g.reels[i], 0.0, 0.0);
     }
     let main = g.reels[nt];
-    if !(0.0..=l.main_reel_max_m).contains(&main) {
+    let main_homed = is_homed(nt);
+    if main_homed && !(0.0..=l.main_reel_max_m).contains(&main) {
         return breach(Rule::Travel, GoalItem::Reel(nt), main, 0.0, l.main_reel_max_m);
     }
     for i in nt + 1..n {
         let p = g.reels[i];
-        if !(p >= 0.0 && p <= l.locking_reel_max_m) {
+        if is_homed(i) && !(p >= 0.0 && p <= l.locking_reel_max_m) {
             return breach(Rule::Travel, GoalItem::Reel(i), p, 0.0, l.locking_reel_max_m);
         }
-        if p > main {
+        if is_homed(i) && main_homed && p > main {
             return breach(Rule::PastTip, GoalItem::Reel(i), p, 0.0, main);
         }
     }
     let floor = tendon_floor(l, main);
     for i in 0..nt {
         let d = g.reels[i];
-        if !(d <= 0.0 && d >= l.tendon_min_m) {
+        if is_homed(i) && !(d <= 0.0 && d >= l.tendon_min_m) {
             return breach(Rule::Travel, GoalItem::Reel(i), d, l.tendon_min_m, 0.0);
         }
-        if d < floor - SIDE_ARC_SLACK_M {
+        if is_homed(i) && main_homed && d < floor - SIDE_ARC_SLACK_M {
             return breach(Rule::SideArc, GoalItem::Reel(i), d, floor, 0.0);
         }
     }
@@ -249,7 +264,13 @@ pub fn goal_breach(g: &Goal, l: &Limits) -> Option<Breach> {
 ///
 /// else `Unsafe`. [`goal_breach`] says which rule and value.
 pub fn check_goal(g: &Goal, l: &Limits) -> Result<(), NackReason> {
-    match goal_breach(g, l) {
+    check_goal_homed(g, l, ALL_HOMED)
+}
+
+/// [`check_goal`] with only the reels in `homed` referenced
+/// ([`goal_breach_homed`]).
+pub fn check_goal_homed(g: &Goal, l: &Limits, homed: u16) -> Result<(), NackReason> {
+    match goal_breach_homed(g, l, homed) {
         None => Ok(()),
         Some(b) => Err(b.rule.nack()),
     }
@@ -257,11 +278,18 @@ pub fn check_goal(g: &Goal, l: &Limits) -> Result<(), NackReason> {
 
 /// A checked goal with each tendon target raised onto its floor where it was
 /// within [`SIDE_ARC_SLACK_M`] below it, so the set points can reach it.
-pub fn settle(mut g: Goal, l: &Limits) -> Goal {
+/// Only the tendons that, like the main reel, are homed in `homed` (the
+/// floor means nothing otherwise).
+pub fn settle(mut g: Goal, l: &Limits, homed: u16) -> Goal {
     let nt = l.tendons as usize;
+    if homed & (1 << nt) == 0 {
+        return g;
+    }
     let floor = tendon_floor(l, g.reels[nt]);
-    for d in &mut g.reels[..nt] {
-        *d = d.max(floor);
+    for (i, d) in g.reels[..nt].iter_mut().enumerate() {
+        if homed & (1 << i) != 0 {
+            *d = d.max(floor);
+        }
     }
     g
 }

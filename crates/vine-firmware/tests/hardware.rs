@@ -145,7 +145,8 @@ fn rig_bundles_parts_and_the_core_drives_it() {
         locking_pressure_max_pa: 30_000.0,
         growth_threshold_pa: 34_500.0,
     };
-    let mut fw = Firmware::new(BoardConfig::new(1, 1), hard).unwrap();
+    let board = BoardConfig { homed_at_start: true, ..BoardConfig::new(1, 1) };
+    let mut fw = Firmware::new(board, hard).unwrap();
     fw.handle(Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } }, 0);
     fw.handle(Frame { seq: 2, msg: HostMsg::Configure(hard) }, 0);
     let t = vine_protocol::Targets {

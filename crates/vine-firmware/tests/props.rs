@@ -14,8 +14,9 @@
 //!   minimum and the side-arc limit of the main set point, each locking
 //!   reel at most the main reel, and (while driven) moved at most its rate
 //!   limit times the step;
-//! - duties are finite and within [-1, 1] (the plant asserts it), and
-//!   every motor is disabled when emergency-stopped;
+//! - duties are finite and within [-1, 1] (the plant asserts it), every
+//!   motor is disabled when emergency-stopped, and none is driven (duty
+//!   0) when idle or faulted;
 //! - telemetry carries only finite numbers;
 //! - every frame gets exactly one answer (two for a good `Hello`), a
 //!   refused frame changes nothing, and no sequence number is acknowledged
@@ -248,6 +249,10 @@ fn check_step(r: &Rigged, before: &[f32], dt: f32, host_grow: bool) -> Result<()
         prop_assert_eq!(r.hw.reg, [Reg::Vent, Reg::Vent]);
         prop_assert!(r.hw.enabled.iter().all(|e| !e));
     }
+    // A fault or idle device drives no motor: every duty 0.
+    if matches!(state, DeviceState::Fault | DeviceState::Idle | DeviceState::EStopped) {
+        prop_assert!(r.hw.duty.iter().all(|&d| d == 0.0), "{:?} with duties {:?}", state, r.hw.duty);
+    }
 
     // Reel set points.
     let nt = NT as usize;
@@ -263,7 +268,7 @@ fn check_step(r: &Rigged, before: &[f32], dt: f32, host_grow: bool) -> Result<()
     for &p in &sp[nt + 1..] {
         prop_assert!(p >= 0.0 && p <= l.locking_reel_max_m && p <= main + eps, "locking {} (main {})", p, main);
     }
-    if matches!(state, DeviceState::Running | DeviceState::Holding | DeviceState::Fault) {
+    if matches!(state, DeviceState::Running | DeviceState::Holding) {
         let rates = |i: usize| {
             if i < nt {
                 l.tendon_rate_max_m_s

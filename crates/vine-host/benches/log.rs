@@ -32,6 +32,8 @@ fn telemetry(seq: u32) -> Frame<DeviceMsg> {
             state: DeviceState::Running,
             faults: 0,
             last_applied: 3,
+            homed: 0b1_1111,
+            stats: vine_protocol::Stats::default(),
         }),
     }
 }

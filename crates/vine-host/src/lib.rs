@@ -6,6 +6,8 @@
 
 #![warn(missing_docs)]
 
+#[cfg(unix)]
+pub mod control;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod link;

@@ -87,13 +87,19 @@ pub struct SerialLink {
 }
 
 impl SerialLink {
-    /// Open `path` at `baud` (8N1, no flow control).
+    /// Open `path` at `baud` (8N1, no flow control) and send one lone
+    /// delimiter: whatever the line carried before (a host that died
+    /// mid-frame) ends there, so the first frame decodes (the framing's
+    /// rule for a sender that cannot know what came before it).
     pub fn open(path: &str, baud: u32) -> io::Result<Self> {
         let port = serialport::new(path, baud)
             .timeout(Duration::from_millis(10))
             .open()
             .map_err(|e| io::Error::other(format!("serial port {path}: {e}")))?;
-        Ok(SerialLink { port, opened: std::time::Instant::now() })
+        let mut link = SerialLink { port, opened: std::time::Instant::now() };
+        link.send(&[vine_protocol::frame::DELIMITER])
+            .map_err(|e| io::Error::other(format!("serial port {path}: {e}")))?;
+        Ok(link)
     }
 }
 

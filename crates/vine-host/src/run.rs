@@ -31,11 +31,17 @@ pub struct Tolerance {
     pub time_factor: f64,
     /// Extra time per step (s).
     pub slack_s: f64,
+    /// Before the first step every reel must be this close to where the
+    /// plan starts (m) ...
+    pub start_m: f64,
+    /// ... unless the run is asked to start from wherever the robot is.
+    pub from_here: bool,
 }
 
 impl Default for Tolerance {
     /// 0.5 mm on a reel, 2 kPa on a pressure, 5 mm and 3 deg on the tip,
-    /// three times the planned duration plus 10 s.
+    /// three times the planned duration plus 10 s; every reel within 2 mm
+    /// of the plan's start before the first step.
     fn default() -> Self {
         Tolerance {
             reel_m: 0.5e-3,
@@ -44,6 +50,8 @@ impl Default for Tolerance {
             heading_rad: 3f64.to_radians(),
             time_factor: 3.0,
             slack_s: 10.0,
+            start_m: 2e-3,
+            from_here: false,
         }
     }
 }
@@ -142,10 +150,50 @@ fn reels_at(step: &PlanStep, t: &Telemetry, tol: &Tolerance) -> bool {
     reels.len() >= want.len() && want.iter().zip(&reels).all(|(w, r)| (w - r).abs() <= tol.reel_m)
 }
 
-/// One turn of every wait: stop the robot if asked to (Ctrl-C), read what
-/// arrives for 10 ms, and error on a fault or an emergency stop.
-fn tick<L: Link>(session: &mut Session<L>, stop: &AtomicBool) -> Result<(), HostError> {
-    if stop.load(Ordering::Relaxed) {
+/// Someone outside the run who may ask for an emergency stop (`vine estop`
+/// through the control socket, [`crate::control::ControlSocket`]).
+pub trait EstopSource {
+    /// Whether an emergency stop was asked for since the last call.
+    fn requested(&self) -> bool;
+    /// The device acknowledged it (`true`) or did not.
+    fn answered(&self, sent: bool);
+}
+
+#[cfg(unix)]
+impl EstopSource for crate::control::ControlSocket {
+    fn requested(&self) -> bool {
+        self.estop_requested()
+    }
+    fn answered(&self, sent: bool) {
+        if sent { self.estop_sent() } else { self.estop_failed() }
+    }
+}
+
+/// What may end or hold a run from outside it.
+#[derive(Clone, Copy)]
+pub struct Control<'a> {
+    /// Set (Ctrl-C): the robot is told to stop (every reel where it is,
+    /// pressures held) and the run ends.
+    pub stop: &'a AtomicBool,
+    /// Set: the run holds before its next step.
+    pub pause: Option<&'a AtomicBool>,
+    /// An emergency stop from outside: sent to the device at once.
+    pub estop: Option<&'a dyn EstopSource>,
+}
+
+/// One turn of every wait: send an emergency stop asked for from outside,
+/// stop the robot if asked to (Ctrl-C), read what arrives for 10 ms, and
+/// error on a fault or an emergency stop.
+fn tick<L: Link>(session: &mut Session<L>, ctl: &Control) -> Result<(), HostError> {
+    if let Some(e) = ctl.estop
+        && e.requested()
+    {
+        let sent = session.command(vine_protocol::HostMsg::EStop);
+        e.answered(sent.is_ok());
+        sent?;
+        return Err(HostError::EStopRequested);
+    }
+    if ctl.stop.load(Ordering::Relaxed) {
         session.stop_now()?;
         return Err(HostError::Interrupted);
     }
@@ -159,13 +207,13 @@ fn wait_for<L: Link>(
     session: &mut Session<L>,
     step: &PlanStep,
     tol: &Tolerance,
-    stop: &AtomicBool,
+    ctl: &Control,
     limit: Duration,
     t0: Duration,
     done: impl Fn(&Telemetry) -> bool,
 ) -> Result<(), HostError> {
     loop {
-        tick(session, stop)?;
+        tick(session, ctl)?;
         if session.telemetry().is_some_and(&done) {
             return Ok(());
         }
@@ -220,6 +268,43 @@ fn reached(step: &PlanStep, t: &Telemetry, tol: &Tolerance) -> bool {
     reels_ok && pressures_ok && matches!(t.state, DeviceState::Holding | DeviceState::Running)
 }
 
+/// Before the first step: the device reports every reel homed and, unless
+/// the run starts from here, at the plan's start (every plan starts at the
+/// base: nothing everted, nothing locked, the tendons slack, every reel at
+/// 0), within `tol.start_m`; else refused, naming the reel and both
+/// positions, before anything moves.
+fn check_start<L: Link>(session: &mut Session<L>, tol: &Tolerance, ctl: &Control) -> Result<(), HostError> {
+    let start = session.now();
+    while session.telemetry().is_none() {
+        tick(session, ctl)?;
+        if session.now() > start + Duration::from_secs(2) {
+            return Err(HostError::NoAnswer { what: "telemetry".into(), waited_ms: 2000 });
+        }
+    }
+    let t = session.telemetry().cloned().unwrap_or_else(|| unreachable!("waited for above"));
+    let layout = vine_protocol::Layout::PLANAR;
+    let reels = reel_positions(&t);
+    let unhomed: Vec<&str> =
+        (0..reels.len()).filter(|&i| t.homed & (1 << i) == 0).filter_map(|i| layout.name(i)).collect();
+    if !unhomed.is_empty() {
+        return Err(HostError::Unhomed(unhomed.join(", ")));
+    }
+    if tol.from_here {
+        return Ok(());
+    }
+    for (i, &x) in reels.iter().enumerate() {
+        if x.abs() > tol.start_m {
+            return Err(HostError::NotAtStart {
+                reel: layout.name(i).unwrap_or("a reel").to_string(),
+                at_m: x,
+                start_m: 0.0,
+                tolerance_m: tol.start_m,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Execute `plan` for `params` (robot frame at `base`) over `session`:
 /// handshake and limits first, then every step. Stops, telling the device
 /// to stop, on a fault, a divergence, a lock that cannot hold at the
@@ -233,7 +318,7 @@ pub fn run_plan<L: Link>(
     stop: &AtomicBool,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunReport, HostError> {
-    run_plan_paused(session, plan, params, base, tol, stop, None, progress)
+    run_plan_with(session, plan, params, base, tol, &Control { stop, pause: None, estop: None }, progress)
 }
 
 /// [`run_plan`], holding between steps while `pause` is set (the session
@@ -249,6 +334,20 @@ pub fn run_plan_paused<L: Link>(
     pause: Option<&AtomicBool>,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<RunReport, HostError> {
+    run_plan_with(session, plan, params, base, tol, &Control { stop, pause, estop: None }, progress)
+}
+
+/// [`run_plan`] under `ctl`: Ctrl-C, a pause between steps, and an
+/// emergency stop asked for from outside.
+pub fn run_plan_with<L: Link>(
+    session: &mut Session<L>,
+    plan: &PlanFile,
+    params: &RobotParams,
+    base: Pose,
+    tol: &Tolerance,
+    ctl: &Control,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<RunReport, HostError> {
     let started = session.now();
     let hello = session.hello()?;
     // The whole plan is checked against the limits the device will have
@@ -261,6 +360,7 @@ pub fn run_plan_paused<L: Link>(
     })?;
     plan.check(&in_force)?;
     session.configure(host)?;
+    check_start(session, tol, ctl)?;
     let r = params.tendon_offset;
     let width = params.body_diameter;
     let mut locked: Vec<Segment> = Vec::new();
@@ -268,12 +368,12 @@ pub fn run_plan_paused<L: Link>(
     let mut final_tip = base;
     let n = plan.steps.len();
     for step in &plan.steps {
-        if let Some(pause) = pause
+        if let Some(pause) = ctl.pause
             && pause.load(Ordering::Relaxed)
         {
             progress(&Progress::Paused { before: step.index });
             while pause.load(Ordering::Relaxed) {
-                tick(session, stop)?;
+                tick(session, ctl)?;
             }
             progress(&Progress::Resumed { before: step.index });
         }
@@ -292,20 +392,20 @@ pub fn run_plan_paused<L: Link>(
             // (its rate limit is the eversion rate), then settle.
             let growing = step.growing_targets(plan.pressures.grow_kpa);
             session.command(HostMsg::SetTargets(growing))?;
-            wait_for(session, step, tol, stop, limit, t0, |t| {
+            wait_for(session, step, tol, ctl, limit, t0, |t| {
                 reels_at(step, t, tol)
                     && (t.main_pressure_pa as f64 - plan.pressures.grow_kpa * 1e3).abs() <= tol.pressure_pa
             })?;
             let settle = session.now();
             while session.now() < settle + GROW_SETTLE {
-                tick(session, stop)?;
+                tick(session, ctl)?;
             }
         }
         session.command(HostMsg::SetTargets(step.protocol_targets()))?;
         let mut last_shape = session.now();
         let mut slip_since: Option<Duration> = None;
         loop {
-            tick(session, stop)?;
+            tick(session, ctl)?;
             let Some(t) = session.telemetry().cloned() else { continue };
             let segs = implied_segments(&reel_positions(&t), &locked);
             let draw = session.now() >= last_shape + Duration::from_millis(100);

@@ -58,7 +58,7 @@ pub enum HostError {
         device_schema: u32,
     },
     /// A command refused.
-    #[error("the device refused {what}: {reason:?}")]
+    #[error("the device refused {what}: {}", reason_text(*.reason))]
     Refused {
         /// The command.
         what: String,
@@ -84,9 +84,33 @@ pub enum HostError {
     /// Stopped by the user.
     #[error("stopped by the user (Ctrl-C); the robot was told to stop")]
     Interrupted,
+    /// Emergency-stopped from outside the run.
+    #[error(
+        "emergency stop asked by `vine estop`: every motor off, both pressures vented (clear with `vine estop --clear` once it is safe)"
+    )]
+    EStopRequested,
     /// The run diverged from the plan.
     #[error("{0}")]
     Diverged(String),
+    /// Reels without a position reference: nothing can run.
+    #[error("the device's reels {0} have no position reference: home them first (`vine home REEL --here` or `--seek`)")]
+    Unhomed(String),
+    /// The robot is not where the plan starts.
+    #[error(
+        "the {reel} reel is at {:.1} mm and the plan starts at {:.1} mm (within {:.1} mm): bring it there first \
+         (`vine jog`), or pass --from-here to run the plan from where the robot is",
+        .at_m * 1e3, .start_m * 1e3, .tolerance_m * 1e3
+    )]
+    NotAtStart {
+        /// The reel's name.
+        reel: String,
+        /// Where it is (m).
+        at_m: f64,
+        /// Where the plan starts (m).
+        start_m: f64,
+        /// The tolerance (m).
+        tolerance_m: f64,
+    },
     /// A plan that cannot run here (checked before anything moves).
     #[error(transparent)]
     Plan(#[from] crate::plan_file::PlanFileError),
@@ -103,6 +127,27 @@ pub enum HostError {
     },
 }
 
+/// A refusal in words.
+pub fn reason_text(reason: NackReason) -> &'static str {
+    match reason {
+        NackReason::Duplicate => "a repeated frame (Duplicate)",
+        NackReason::NotConfigured => "no session or no limits yet (NotConfigured)",
+        NackReason::BadVersion => "another protocol version (BadVersion)",
+        NackReason::BadSchema => "other message definitions (BadSchema)",
+        NackReason::Unsafe => "outside the limits in force (Unsafe)",
+        NackReason::Faulted => "a fault is latched; clear it with `vine estop --clear` once it is safe (Faulted)",
+        NackReason::EStopped => "the device is emergency-stopped (EStopped)",
+        NackReason::BadActuator => "an actuator the device does not have (BadActuator)",
+        NackReason::Malformed => "a frame that makes no sense to it (Malformed)",
+        NackReason::Unhomed => {
+            "a reel has no position reference; home it first with `vine home` (Unhomed; jogs of an unhomed reel are at most its unhomed_jog_max)"
+        }
+        NackReason::BadParam => "a parameter it does not have or a value outside its range (BadParam)",
+        NackReason::Storage => "its parameter storage failed to write or read back (Storage)",
+        NackReason::Busy => "not while it moves or homes (Busy)",
+    }
+}
+
 /// The fault flags in words.
 pub fn fault_text(flags: u16) -> String {
     use vine_protocol::faults::*;
@@ -113,6 +158,8 @@ pub fn fault_text(flags: u16) -> String {
         (SIDE_ARC, "side-arc limit"),
         (SENSOR, "sensor reading"),
         (TRACKING, "a reel not following its command"),
+        (PRESSURE_TRACKING, "a pressure not following its set point (a regulator stuck or a leak)"),
+        (HOMING, "homing found no stop"),
     ];
     let v: Vec<&str> = names.iter().filter(|(f, _)| flags & f != 0).map(|(_, n)| *n).collect();
     if v.is_empty() { format!("flags {flags:#06x}") } else { v.join(", ") }
@@ -136,6 +183,8 @@ pub struct Session<L: Link> {
     epoch_ns: u64,
     waiting: bool,
     observer: Option<Observer>,
+    params: Vec<(u16, f32)>,
+    ended: bool,
 }
 
 /// Called with every telemetry frame as it arrives (see
@@ -163,6 +212,8 @@ impl<L: Link> Session<L> {
             epoch_ns,
             waiting: false,
             observer: None,
+            params: Vec::new(),
+            ended: false,
         }
     }
 
@@ -306,12 +357,17 @@ impl<L: Link> Session<L> {
                 self.hello = Some(h);
             }
             DeviceMsg::Fault { flags } => self.faults |= flags,
+            DeviceMsg::Param { id, value } => self.params.push((id, value)),
         }
         Ok(())
     }
 
     fn heartbeat_if_due(&mut self) -> Result<(), HostError> {
-        if !self.waiting && self.hello.is_some() && self.seq >= 1 && self.link.now() >= self.last_sent + HEARTBEAT_EVERY
+        if !self.waiting
+            && !self.ended
+            && self.hello.is_some()
+            && self.seq >= 1
+            && self.link.now() >= self.last_sent + HEARTBEAT_EVERY
         {
             self.seq += 1;
             let f = Frame { seq: self.seq, msg: HostMsg::Heartbeat };
@@ -324,6 +380,7 @@ impl<L: Link> Session<L> {
     pub fn hello(&mut self) -> Result<HelloAck, HostError> {
         self.seq = 1;
         self.hello = None;
+        self.ended = false;
         let frame = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } };
         let start = self.link.now();
         for _ in 0..MAX_SENDS {
@@ -414,6 +471,52 @@ impl<L: Link> Session<L> {
         Ok(())
     }
 
+    /// Read a device parameter (by its wire id).
+    pub fn get_param(&mut self, id: u16) -> Result<f32, HostError> {
+        self.params.clear();
+        self.command(HostMsg::GetParam { id })?;
+        self.params
+            .iter()
+            .rev()
+            .find(|(i, _)| *i == id)
+            .map(|&(_, v)| v)
+            .ok_or_else(|| HostError::NoAnswer { what: "the parameter's value".into(), waited_ms: 0 })
+    }
+
+    /// Set a device parameter in its memory.
+    pub fn set_param(&mut self, id: u16, value: f32) -> Result<(), HostError> {
+        self.command(HostMsg::SetParam { id, value })
+    }
+
+    /// Store every parameter in the device's persistent storage (it answers
+    /// once it has written and read them back).
+    pub fn save_params(&mut self) -> Result<(), HostError> {
+        self.command(HostMsg::SaveParams)
+    }
+
+    /// Give reel `reel` its position reference.
+    pub fn home(&mut self, reel: u8, mode: vine_protocol::HomeMode) -> Result<(), HostError> {
+        self.command(HostMsg::Home(vine_protocol::Home { reel, mode }))
+    }
+
+    /// End the session: the device disarms its watchdog and holds safely
+    /// (its motors stopped, the main pressure below the threshold, the
+    /// locking pressure kept). Said once; a session never shaken hands with
+    /// says nothing. Every front calls it when it is done, on errors and on
+    /// Ctrl-C too, so the next host finds the device unlatched.
+    pub fn goodbye(&mut self) -> Result<(), HostError> {
+        if self.ended || self.hello.is_none() {
+            return Ok(());
+        }
+        self.ended = true;
+        self.command(HostMsg::Goodbye)
+    }
+
+    /// Whether the session was ended with [`Session::goodbye`].
+    pub fn ended(&self) -> bool {
+        self.ended
+    }
+
     /// Tell the device to stop every reel (best effort: one frame, no wait).
     pub fn stop_now(&mut self) -> Result<(), HostError> {
         self.seq += 1;
@@ -436,5 +539,10 @@ fn command_name(msg: &HostMsg) -> &'static str {
         HostMsg::EStop => "the emergency stop",
         HostMsg::ClearFault => "clearing the fault",
         HostMsg::Heartbeat => "the heartbeat",
+        HostMsg::Goodbye => "the goodbye",
+        HostMsg::Home(_) => "homing",
+        HostMsg::GetParam { .. } => "reading a parameter",
+        HostMsg::SetParam { .. } => "setting a parameter",
+        HostMsg::SaveParams => "saving the parameters",
     }
 }

@@ -94,7 +94,7 @@ fn a_lossy_link_recovers_and_no_command_runs_twice() {
     let dev = s.link().inner.device();
     let main = dev.plant().reels()[2].position;
     assert!((main - 0.100).abs() < 1.5e-3, "main reel at {:.2} mm, not 100 mm", main * 1e3);
-    assert!(dev.bad_frames > 0, "the link corrupted nothing: the test tests nothing");
+    assert!(dev.firmware().stats().bad_frames > 0, "the link corrupted nothing: the test tests nothing");
 }
 
 #[test]
@@ -200,7 +200,18 @@ fn a_lock_that_cannot_hold_slips_and_the_host_says_so() {
     // The locking regulator leaks: no locking pressure at all.
     dev.plant_mut().regulators.1 = 0.0;
     let mut s = Session::new(SimLink::new(dev), None);
+    // With its default parameters the device itself latches the leak.
     let stop = AtomicBool::new(false);
+    let e = run_plan(&mut s, &file, &r, scene.base, &Tolerance::default(), &stop, &mut |_| {}).unwrap_err();
+    assert!(e.to_string().contains("a pressure not following its set point"), "{e}");
+    // With the device's pressure tracking made as loose as it goes, the
+    // host's own check at the measured pressures says the lock slips.
+    let mut dev = SimDevice::new(&r).unwrap();
+    dev.plant_mut().regulators.1 = 0.0;
+    let mut s = Session::new(SimLink::new(dev), None);
+    s.hello().unwrap();
+    let err = vine_protocol::params::ParamKey::Device(vine_protocol::params::DeviceParam::PressureTrackingError);
+    s.set_param(err.id(), 100e3).unwrap();
     let e = run_plan(&mut s, &file, &r, scene.base, &Tolerance::default(), &stop, &mut |_| {}).unwrap_err();
     let text = e.to_string();
     assert!(text.contains("slipping") || text.contains("locking pressure"), "{text}");
@@ -306,4 +317,22 @@ fn a_flood_of_refused_commands_keeps_the_link_alive() {
         vine_host::session::fault_text(s.faults())
     );
     assert!(s.check_healthy().is_ok());
+}
+
+/// A host that opens a serial port sends a lone delimiter first, so that
+/// whatever a host that died mid-frame left on the line ends there and the
+/// first frame decodes.
+#[cfg(unix)]
+#[test]
+fn a_serial_link_opens_with_a_lone_delimiter() {
+    let mut pty = vine_sim::pty::Pty::open().unwrap();
+    let link = vine_host::link::SerialLink::open(pty.path(), 115_200).unwrap();
+    let mut buf = [0u8; 16];
+    let start = std::time::Instant::now();
+    let mut n = 0;
+    while n == 0 && start.elapsed() < Duration::from_secs(5) {
+        n = pty.read_from_host(&mut buf).unwrap();
+    }
+    assert_eq!(&buf[..n], &[0x00], "the port was opened with {:?}", &buf[..n]);
+    drop(link);
 }

@@ -33,6 +33,8 @@ fn telemetry(seq: u32) -> Telemetry {
         state: DeviceState::Running,
         faults: 0,
         last_applied: seq,
+        homed: 0b1_1111,
+        stats: vine_protocol::Stats::default(),
     }
 }
 

@@ -279,6 +279,8 @@ fn telemetry(seq: u32, main_pa: f32) -> Frame<DeviceMsg> {
             state: DeviceState::Running,
             faults: 0,
             last_applied: seq,
+            homed: 0b1_1111,
+            stats: vine_protocol::Stats::default(),
         }),
     }
 }

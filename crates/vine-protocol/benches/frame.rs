@@ -6,7 +6,7 @@ use heapless::Vec;
 use std::hint::black_box;
 use vine_protocol::{
     DeviceMsg, DeviceState, Frame, FrameDecoder, HostMsg, MAX_DEVICE_FRAME, MAX_FRAME, MAX_HOST_FRAME, MAX_REELS, Reel,
-    Targets, Telemetry, encode,
+    Stats, Targets, Telemetry, encode,
 };
 
 fn telemetry() -> Frame<DeviceMsg> {
@@ -22,6 +22,8 @@ fn telemetry() -> Frame<DeviceMsg> {
             state: DeviceState::Running,
             faults: 0,
             last_applied: 4_321,
+            homed: 0b1_1111,
+            stats: Stats { step_max_us: 412, step_mean_us: 180, late_steps: 2, bad_frames: 1, dropped_frames: 0 },
         }),
     }
 }

@@ -69,11 +69,17 @@ const TARGETS: usize = (LEN + MAX_TENDONS * F32) + F32 + (LEN + MAX_LOCKING * F3
 const JOG: usize = TAG + 1 + F32;
 /// `HostMsg::Hello`: u16 and u32.
 const HELLO: usize = U16 + U32;
+/// `Home`: the reel (u8), the mode's tag, its direction's tag and an f32.
+const HOME: usize = 1 + TAG + TAG + F32;
+/// `SetParam` / `DeviceMsg::Param`: u16 and f32.
+const PARAM: usize = U16 + F32;
 /// `HelloAck`: u16, u32, up to 24 bytes of firmware name, `Limits`.
 const HELLO_ACK: usize = U16 + U32 + (LEN + 24) + LIMITS;
+/// `Stats`: five u32.
+const STATS: usize = 5 * U32;
 /// `Telemetry`: u64 time, the reels (two f32 each), two f32, the state tag,
-/// u16 faults and u32 last applied.
-const TELEMETRY: usize = U64 + (LEN + MAX_REELS * 2 * F32) + 2 * F32 + TAG + U16 + U32;
+/// u16 faults, u32 last applied, u16 homed and the stats.
+const TELEMETRY: usize = U64 + (LEN + MAX_REELS * 2 * F32) + 2 * F32 + TAG + U16 + U32 + U16 + STATS;
 /// `DeviceMsg::Nack`: u32 and the reason's tag.
 const NACK: usize = U32 + TAG;
 
@@ -83,11 +89,11 @@ const fn max(a: usize, b: usize) -> usize {
 
 /// Longest postcard encoding of a [`HostMsg`](crate::HostMsg) (its
 /// `SetTargets`).
-pub const MAX_HOST_MSG: usize = TAG + max(max(HELLO, LIMITS), max(TARGETS, JOG));
+pub const MAX_HOST_MSG: usize = TAG + max(max(max(HELLO, LIMITS), max(TARGETS, JOG)), max(HOME, PARAM));
 
 /// Longest postcard encoding of a [`DeviceMsg`](crate::DeviceMsg) (its
 /// `Telemetry` with every reel).
-pub const MAX_DEVICE_MSG: usize = TAG + max(max(HELLO_ACK, TELEMETRY), max(U32, max(NACK, U16)));
+pub const MAX_DEVICE_MSG: usize = TAG + max(max(HELLO_ACK, TELEMETRY), max(max(U32, PARAM), max(NACK, U16)));
 
 /// Bytes on the wire of a frame whose message serialises to at most `msg`
 /// bytes: sequence number, message and CRC, COBS overhead (one byte, plus one
@@ -122,8 +128,12 @@ pub enum FrameError {
     /// The CRC matches but the bytes are not a frame of the expected
     /// message type (a message of the other direction, trailing bytes, a
     /// list too long, an unknown variant: a sender built from other message
-    /// definitions).
-    Decode,
+    /// definitions). `seq` is the frame's sequence number when its first
+    /// field reads as one, so the receiver can refuse it by number.
+    Decode {
+        /// The sequence number the frame begins with, if it reads.
+        seq: Option<u32>,
+    },
     /// More bytes than the decoder holds arrived without a delimiter; they
     /// were discarded up to the next delimiter (reported once per such run).
     Overflow,
@@ -140,7 +150,7 @@ impl fmt::Display for FrameError {
         f.write_str(match self {
             FrameError::Crc => "frame CRC mismatch (corrupted or truncated frame)",
             FrameError::Cobs => "invalid COBS encoding in frame",
-            FrameError::Decode => "frame has a valid CRC but is not a message of the expected type",
+            FrameError::Decode { .. } => "frame has a valid CRC but is not a message of the expected type",
             FrameError::Overflow => "frame longer than the receive buffer, discarded up to the next delimiter",
             FrameError::BufferTooSmall => "buffer too small for the encoded frame",
             FrameError::Encode => "message could not be serialised",
@@ -208,8 +218,18 @@ fn decode_body<T: DeserializeOwned>(body: &mut [u8]) -> Result<Frame<T>, FrameEr
         Ok((frame, [])) => Ok(frame),
         // Bytes left over, or a failure before (or at) the CRC: tell line
         // noise from a message of the wrong shape by the CRC over the whole.
-        _ => Err(if crc_matches(payload) { FrameError::Decode } else { FrameError::Crc }),
+        _ if crc_matches(payload) => {
+            let seq = postcard::take_from_bytes::<u32>(payload).ok().map(|(seq, _)| seq);
+            Err(FrameError::Decode { seq })
+        }
+        _ => Err(FrameError::Crc),
     }
+}
+
+/// The CRC-32C of `bytes` (the frame check; also what a device's stored
+/// parameters carry).
+pub fn crc32c(bytes: &[u8]) -> u32 {
+    CRC32C.checksum(bytes)
 }
 
 /// Whether `payload` ends in the CRC-32C of the rest of it.

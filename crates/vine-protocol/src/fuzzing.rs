@@ -74,7 +74,18 @@ impl Summary {
                     Err(e) => panic!("frame_decoder: decoded frame does not re-encode: {e}"),
                 }
             }
-            Err(e) => self.mix(&[0xEE, *e as u8]),
+            Err(e) => {
+                let (tag, seq) = match *e {
+                    FrameError::Crc => (0, 0),
+                    FrameError::Cobs => (1, 0),
+                    FrameError::Decode { seq } => (2, seq.map_or(0, |s| s.wrapping_add(1))),
+                    FrameError::Overflow => (3, 0),
+                    FrameError::BufferTooSmall => (4, 0),
+                    FrameError::Encode => (5, 0),
+                };
+                self.mix(&[0xEE, tag]);
+                self.mix(&seq.to_le_bytes());
+            }
         }
     }
 }

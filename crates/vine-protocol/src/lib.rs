@@ -16,6 +16,8 @@
 //!   handshake, so a host and a firmware built from different message
 //!   definitions refuse each other.
 //! - [`frame`]: how a [`Frame`] travels on a byte stream.
+//! - [`layout`]: the reels' order and names; [`params`]: the device
+//!   parameters (calibration, tuning, limit ceilings) by stable id.
 //!
 //! # Framing
 //!
@@ -81,12 +83,15 @@
 pub mod frame;
 #[doc(hidden)]
 pub mod fuzzing;
+pub mod layout;
 pub mod msg;
+pub mod params;
 pub mod seq;
 
 pub use frame::{
     CRC_LEN, DELIMITER, FrameDecoder, FrameError, Frames, MAX_DEVICE_FRAME, MAX_DEVICE_MSG, MAX_FRAME, MAX_HOST_FRAME,
     MAX_HOST_MSG, decode, encode,
 };
+pub use layout::Layout;
 pub use msg::*;
 pub use seq::{Admit, Refuse, SeqGuard};

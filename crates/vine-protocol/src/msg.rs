@@ -14,7 +14,7 @@ use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
 /// The version of these definitions; a change of meaning bumps it.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// Most tendons a robot may have.
 pub const MAX_TENDONS: usize = 4;
@@ -28,19 +28,27 @@ pub const MAX_REELS: usize = MAX_TENDONS + 1 + MAX_LOCKING;
 /// The message definitions as text: the source of [`SCHEMA_HASH`]. Edit it
 /// with every change to a message type (a golden-bytes test fails until
 /// it is).
-pub const SCHEMA: &str = "vine-protocol 1;\
+pub const SCHEMA: &str = "vine-protocol 2;\
 Frame{seq:u32,msg:T};\
-HostMsg{Hello{version:u16,schema:u32},Configure(Limits),SetTargets(Targets),Jog(Jog),Stop,EStop,ClearFault,Heartbeat};\
-DeviceMsg{HelloAck(HelloAck),Telemetry(Telemetry),Ack{seq:u32},Nack{seq:u32,reason:NackReason},Fault{flags:u16}};\
+HostMsg{Hello{version:u16,schema:u32},Configure(Limits),SetTargets(Targets),Jog(Jog),Stop,EStop,ClearFault,Heartbeat,\
+Goodbye,Home(Home),GetParam{id:u16},SetParam{id:u16,value:f32},SaveParams};\
+DeviceMsg{HelloAck(HelloAck),Telemetry(Telemetry),Ack{seq:u32},Nack{seq:u32,reason:NackReason},Fault{flags:u16},\
+Param{id:u16,value:f32}};\
+Home{reel:u8,mode:HomeMode};HomeMode{Here{position_m:f32},Seek{toward:Toward,position_m:f32}};Toward{Negative,Positive};\
 Limits{tendons:u8,locking_bodies:u8,min_side_ratio:f32,tendon_min_m:f32,main_reel_max_m:f32,locking_reel_max_m:f32,\
 tendon_rate_max_m_s:f32,main_rate_max_m_s:f32,locking_rate_max_m_s:f32,main_pressure_max_pa:f32,\
 locking_pressure_max_pa:f32,growth_threshold_pa:f32};\
 Targets{tendons_m:Vec<f32,4>,main_reel_m:f32,locking_reels_m:Vec<f32,4>,main_pressure_pa:f32,locking_pressure_pa:f32,grow:bool};\
 Jog{actuator:Actuator,delta:f32};Actuator{Tendon(u8),Main,Locking(u8),MainPressure,LockingPressure};\
 HelloAck{version:u16,schema:u32,firmware:Vec<u8,24>,limits:Limits};\
-Telemetry{time_us:u64,reels:Vec<Reel,9>,main_pressure_pa:f32,locking_pressure_pa:f32,state:DeviceState,faults:u16,last_applied:u32};\
-Reel{position_m:f32,rate_m_s:f32};DeviceState{Idle,Running,Holding,Fault,EStopped};\
-NackReason{Duplicate,NotConfigured,BadVersion,BadSchema,Unsafe,Faulted,EStopped,BadActuator,Malformed}";
+Telemetry{time_us:u64,reels:Vec<Reel,9>,main_pressure_pa:f32,locking_pressure_pa:f32,state:DeviceState,faults:u16,\
+last_applied:u32,homed:u16,stats:Stats};\
+Stats{step_max_us:u32,step_mean_us:u32,late_steps:u32,bad_frames:u32,dropped_frames:u32};\
+Reel{position_m:f32,rate_m_s:f32};DeviceState{Idle,Running,Holding,Fault,EStopped,Homing};\
+NackReason{Duplicate,NotConfigured,BadVersion,BadSchema,Unsafe,Faulted,EStopped,BadActuator,Malformed,Unhomed,BadParam,\
+Storage,Busy};\
+Faults{WATCHDOG,OVERPRESSURE,TRAVEL,SIDE_ARC,SENSOR,TRACKING,PRESSURE_TRACKING,HOMING};\
+Params 1";
 
 /// FNV-1a (32 bit) of [`SCHEMA`]: exchanged by the handshake.
 pub const SCHEMA_HASH: u32 = fnv1a(SCHEMA.as_bytes());
@@ -93,6 +101,73 @@ pub enum HostMsg {
     ClearFault,
     /// Nothing but proof of life for the watchdog.
     Heartbeat,
+    /// End the session: the watchdog is disarmed and the device holds
+    /// safely (state `Idle`: every motor in its stop mode, the main
+    /// pressure below the growth threshold, the locking pressure kept). A
+    /// latched fault stays latched. Every host says it when it is done.
+    Goodbye,
+    /// Give a reel its position reference ([`Home`]).
+    Home(Home),
+    /// Read a device parameter: answered [`DeviceMsg::Param`] then `Ack`
+    /// (`Nack BadParam` for an id the device does not have).
+    GetParam {
+        /// The parameter ([`crate::params::ParamKey::id`]).
+        id: u16,
+    },
+    /// Set a device parameter in memory (`Nack BadParam` for an unknown id
+    /// or a value outside its range, `Busy` while anything moves). It lasts
+    /// until the device restarts unless `SaveParams` follows.
+    SetParam {
+        /// The parameter.
+        id: u16,
+        /// Its value (the parameter's unit, SI).
+        value: f32,
+    },
+    /// Store every parameter in the device's persistent storage (flash on a
+    /// board, a file for the simulated device), read back and verified;
+    /// `Nack Storage` when that fails, `Busy` while anything moves.
+    SaveParams,
+}
+
+/// A reel's position reference.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Home {
+    /// The reel, by flat index (tendons, main, locking reels).
+    pub reel: u8,
+    /// How.
+    pub mode: HomeMode,
+}
+
+/// How a reel is homed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum HomeMode {
+    /// The reel is where the operator says: its position now is
+    /// `position_m` (m). Nothing moves.
+    Here {
+        /// The position now (m).
+        position_m: f32,
+    },
+    /// Drive the reel slowly (the homing rate parameter) toward one end
+    /// until it stops (a hard stop: the reel stalls; or the board's limit
+    /// switch closes), then take that place as `position_m`. State
+    /// `Homing` meanwhile; `Stop` or `EStop` ends it unhomed, and no stop
+    /// within the homing travel parameter latches `HOMING`.
+    Seek {
+        /// Which end.
+        toward: Toward,
+        /// The position of that end (m).
+        position_m: f32,
+    },
+}
+
+/// A direction of travel of a reel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Toward {
+    /// Toward lower positions (a tendon lengthening; the main reel winding
+    /// in).
+    Negative,
+    /// Toward higher positions.
+    Positive,
 }
 
 /// The robot's limits (SI).
@@ -192,6 +267,13 @@ pub enum DeviceMsg {
         /// Every fault latched.
         flags: u16,
     },
+    /// A parameter's value (the answer to `GetParam`, before its `Ack`).
+    Param {
+        /// The parameter.
+        id: u16,
+        /// Its value.
+        value: f32,
+    },
 }
 
 /// The handshake's answer.
@@ -225,6 +307,30 @@ pub struct Telemetry {
     pub faults: u16,
     /// Sequence number of the last host frame applied.
     pub last_applied: u32,
+    /// Bit i set: reel i has a position reference (homed since the device
+    /// started). An unhomed reel's position counts from wherever it was at
+    /// power-up, so its travel limits mean nothing until it is homed.
+    pub homed: u16,
+    /// The control loop's timing and the link's health.
+    pub stats: Stats,
+}
+
+/// Timing of the control step and counts of the link's troubles.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Stats {
+    /// Longest control step since the last telemetry frame (us).
+    pub step_max_us: u32,
+    /// Mean control step since the last telemetry frame (us).
+    pub step_mean_us: u32,
+    /// Steps that started late (more than half a period after their due
+    /// time) since the device started.
+    pub late_steps: u32,
+    /// Frames from the host that did not decode (CRC, COBS, shape) since
+    /// the device started.
+    pub bad_frames: u32,
+    /// Frames the device could not send (its transmit buffer was full)
+    /// since it started.
+    pub dropped_frames: u32,
 }
 
 /// One reel as measured.
@@ -250,6 +356,9 @@ pub enum DeviceState {
     Fault,
     /// Emergency stop latched: motors disabled, pressures vented.
     EStopped,
+    /// A reel is seeking its home ([`HomeMode::Seek`]); only `Stop`,
+    /// `EStop`, `Heartbeat`, `GetParam` and `Goodbye` are taken.
+    Homing,
 }
 
 /// Why a host frame was not applied.
@@ -274,8 +383,20 @@ pub enum NackReason {
     EStopped,
     /// An actuator index the robot does not have.
     BadActuator,
-    /// A frame that decoded but makes no sense (lists of the wrong length).
+    /// A frame that makes no sense (lists of the wrong length), or whose
+    /// CRC is good but whose bytes are not a message (a host built from
+    /// other definitions).
     Malformed,
+    /// A target for a reel that has no position reference (home it first);
+    /// a jog of an unhomed reel beyond the unhomed jog parameter.
+    Unhomed,
+    /// A parameter id the device does not have, or a value outside its
+    /// range.
+    BadParam,
+    /// The persistent storage failed to write or to read back.
+    Storage,
+    /// Not while something moves (parameters, saving) or while homing.
+    Busy,
 }
 
 /// Fault flags of [`Telemetry::faults`] and [`DeviceMsg::Fault`].
@@ -292,4 +413,9 @@ pub mod faults {
     pub const SENSOR: u16 = 1 << 4;
     /// A reel that does not follow its command (stalled or slipping).
     pub const TRACKING: u16 = 1 << 5;
+    /// A pressure that does not follow its set point (a regulator stuck, a
+    /// leak) for longer than the pressure tracking time parameter.
+    pub const PRESSURE_TRACKING: u16 = 1 << 6;
+    /// Homing found no stop within the homing travel.
+    pub const HOMING: u16 = 1 << 7;
 }

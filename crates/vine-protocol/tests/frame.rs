@@ -49,9 +49,9 @@ fn every_device_message_round_trips() {
 /// `SCHEMA` in msg.rs to describe the change (so `SCHEMA_HASH` changes and
 /// the handshake refuses mismatched builds), bump `PROTOCOL_VERSION` if the
 /// meaning changed, then update these constants and `SCHEMA_HASH_LITERAL`.
-const GOLDEN_HOST: [&str; 8] = [
-    // Hello { version: 1, schema: SCHEMA_HASH }
-    "02010b0182eab6ca05f9b0a01300",
+const GOLDEN_HOST: [&str; 13] = [
+    // Hello { version: 2, schema: SCHEMA_HASH }
+    "02010a02bee7f54785420aa800",
     // Configure(limits)
     "050201020201011a3fcdcc4cbd9a99193f9a99193f0ad7233ccdcc4c3d0ad7233c0428204704c4064708409c463c344c0400",
     // SetTargets
@@ -66,24 +66,36 @@ const GOLDEN_HOST: [&str; 8] = [
     "0707067f59adad00",
     // Heartbeat
     "07080781d0bfb800",
+    // Goodbye
+    "070908d2740ef500",
+    // Home { reel: 2, Seek { toward: Negative, position_m: 0 } }
+    "050a0902010101010105210b36da00",
+    // GetParam { id: 0x0123 }
+    "090b0aa302450cabfa00",
+    // SetParam { id: 0x0123, value: 150 }
+    "050c0ba30201071643144765c000",
+    // SaveParams
+    "070d0c11821e7c00",
 ];
 
-const GOLDEN_DEVICE: [&str; 5] = [
+const GOLDEN_DEVICE: [&str; 6] = [
     // HelloAck
-    "0201170182eab6ca050d76696e652d667720302e312e30020201011a3fcdcc4cbd9a99193f9a99193f0ad7233ccdcc4c3d0ad7233c0428204704c4064708409c46bee9d75200",
+    "02011602bee7f5470d76696e652d667720302e312e30020201011a3fcdcc4cbd9a99193f9a99193f0ad7233ccdcc4c3d0ad7233c0428204704c4064708409c4667a302b800",
     // Telemetry with five reels
-    "0b020187ad4b050ad723bc010101090ad7a3bc6f1283ba010b803e6f12033bcdcccc3d01010105cdcccc3d01010101045cda460528c3460106037c62464b00",
+    "0b020187ad4b050ad723bc010101090ad7a3bc6f1283ba010b803e6f12033bcdcccc3d01010105cdcccc3d01010101045cda460528c3460109031f9c03b4010201052b835f2700",
     // Ack { seq: 3 }
     "0803020313a05fbe00",
     // Nack { seq: 4, reason: Unsafe }
     "0904030404844c7b5000",
     // Fault { flags: OVERPRESSURE | TRACKING }
     "08050422eb0af7d400",
+    // Param { id: 0x0123, value: 150 }
+    "050605a3020107164392d8ed2b00",
 ];
 
 /// `SCHEMA_HASH` as it is now: an edit of `SCHEMA` fails here, so that the
 /// golden bytes above are looked at in the same change.
-const SCHEMA_HASH_LITERAL: u32 = 0x594d_b502;
+const SCHEMA_HASH_LITERAL: u32 = 0x08fd_73be;
 
 #[test]
 fn golden_bytes() {
@@ -150,7 +162,7 @@ fn max_frame_holds_the_largest_instance_of_every_message() {
     assert_eq!(host.iter().max(), Some(&MAX_HOST_FRAME));
     assert_eq!(device.iter().max(), Some(&MAX_DEVICE_FRAME));
     assert_eq!(MAX_FRAME, MAX_HOST_FRAME.max(MAX_DEVICE_FRAME));
-    assert_eq!((MAX_HOST_FRAME, MAX_DEVICE_FRAME, MAX_FRAME), (59, 112, 112));
+    assert_eq!((MAX_HOST_FRAME, MAX_DEVICE_FRAME, MAX_FRAME), (59, 140, 140));
     // And the message bounds are the postcard sizes of those messages.
     let mut buf = [0u8; 256];
     let set_targets = host_max().into_iter().find(|f| matches!(f.msg, HostMsg::SetTargets(_))).unwrap();
@@ -241,19 +253,19 @@ fn corrupted_payload_is_crc_wrong_message_type_is_decode() {
     // is not a HostMsg.
     for f in device_canonical() {
         let results = decode_all::<HostMsg, MAX_FRAME>(&encoded(&f));
-        assert_eq!(results, [Err(FrameError::Decode)], "{:?}", f.msg);
+        assert_eq!(results, [Err(FrameError::Decode { seq: Some(f.seq) })], "{:?}", f.msg);
     }
     // A well-formed frame with a variant HostMsg does not have.
     let mut buf = [0u8; 64];
-    let mut raw = postcard::to_slice(&(9u32, 8u8), &mut buf).unwrap().to_vec();
+    let mut raw = postcard::to_slice(&(9u32, 100u8), &mut buf).unwrap().to_vec();
     raw.extend_from_slice(&crc::Crc::<u32>::new(&crc::CRC_32_ISCSI).checksum(&raw).to_le_bytes());
     let mut wire = cobs_encode(&raw);
-    assert_eq!(decode::<HostMsg>(&mut wire), Err(FrameError::Decode));
+    assert_eq!(decode::<HostMsg>(&mut wire), Err(FrameError::Decode { seq: Some(9) }));
     // Trailing bytes after a message, under a correct CRC: Decode.
     let mut raw = postcard::to_slice(&Frame { seq: 9, msg: HostMsg::Stop }, &mut buf).unwrap().to_vec();
     raw.push(0x55);
     raw.extend_from_slice(&crc::Crc::<u32>::new(&crc::CRC_32_ISCSI).checksum(&raw).to_le_bytes());
-    assert_eq!(decode::<HostMsg>(&mut cobs_encode(&raw)), Err(FrameError::Decode));
+    assert_eq!(decode::<HostMsg>(&mut cobs_encode(&raw)), Err(FrameError::Decode { seq: Some(9) }));
     // Too short to hold a CRC: Crc. Not COBS: Cobs.
     assert_eq!(decode_all::<HostMsg, MAX_FRAME>(&[0x02, 0x05, 0x00]), [Err(FrameError::Crc)]);
     assert_eq!(decode_all::<HostMsg, MAX_FRAME>(&[0x09, 0x05, 0x00]), [Err(FrameError::Cobs)]);
@@ -385,12 +397,12 @@ fn over_long_frames_are_reported_once_and_discarded() {
 
 #[test]
 fn decoder_capacity_boundary() {
-    // Telemetry with five reels is 62 bytes before its delimiter.
+    // Telemetry with five reels is 70 bytes before its delimiter.
     let f = device_canonical()[1].clone();
     let bytes = encoded(&f);
-    assert_eq!(bytes.len() - 1, 62);
-    assert_eq!(decode_all::<DeviceMsg, 62>(&bytes), [Ok(f)]);
-    assert_eq!(decode_all::<DeviceMsg, 61>(&bytes), [Err(FrameError::Overflow)]);
+    assert_eq!(bytes.len() - 1, 70);
+    assert_eq!(decode_all::<DeviceMsg, 70>(&bytes), [Ok(f)]);
+    assert_eq!(decode_all::<DeviceMsg, 69>(&bytes), [Err(FrameError::Overflow)]);
 }
 
 #[test]
@@ -413,7 +425,7 @@ fn reset_drops_the_partial_frame() {
 #[test]
 fn errors_display_one_line() {
     use FrameError::*;
-    let all = [Crc, Cobs, Decode, Overflow, BufferTooSmall, Encode];
+    let all = [Crc, Cobs, Decode { seq: None }, Overflow, BufferTooSmall, Encode];
     let texts: Vec<String> = all.iter().map(ToString::to_string).collect();
     for t in &texts {
         assert!(!t.is_empty() && !t.contains('\n'), "{t:?}");
@@ -485,6 +497,15 @@ fn any_host() -> impl Strategy<Value = Frame<HostMsg>> {
         Just(HostMsg::EStop),
         Just(HostMsg::ClearFault),
         Just(HostMsg::Heartbeat),
+        Just(HostMsg::Goodbye),
+        (any::<u8>(), any::<bool>(), any::<bool>(), any_f32()).prop_map(|(reel, seek, neg, position_m)| {
+            let toward = if neg { Toward::Negative } else { Toward::Positive };
+            let mode = if seek { HomeMode::Seek { toward, position_m } } else { HomeMode::Here { position_m } };
+            HostMsg::Home(Home { reel, mode })
+        }),
+        any::<u16>().prop_map(|id| HostMsg::GetParam { id }),
+        (any::<u16>(), any_f32()).prop_map(|(id, value)| HostMsg::SetParam { id, value }),
+        Just(HostMsg::SaveParams),
     ];
     (any::<u32>(), msg).prop_map(|(seq, msg)| Frame { seq, msg })
 }
@@ -508,10 +529,11 @@ fn any_device() -> impl Strategy<Value = Frame<DeviceMsg>> {
             any_f32(),
             any_f32(),
             state,
-            any::<(u16, u32)>()
+            any::<(u16, u32, u16)>(),
+            any::<(u32, u32, u32, u32, u32)>()
         )
             .prop_map(
-                |(time_us, reels, main_pressure_pa, locking_pressure_pa, state, (faults, last_applied))| {
+                |(time_us, reels, main_pressure_pa, locking_pressure_pa, state, (faults, last_applied, homed), st)| {
                     DeviceMsg::Telemetry(Telemetry {
                         time_us,
                         reels: vec(&reels),
@@ -520,12 +542,21 @@ fn any_device() -> impl Strategy<Value = Frame<DeviceMsg>> {
                         state,
                         faults,
                         last_applied,
+                        homed,
+                        stats: Stats {
+                            step_max_us: st.0,
+                            step_mean_us: st.1,
+                            late_steps: st.2,
+                            bad_frames: st.3,
+                            dropped_frames: st.4,
+                        },
                     })
                 }
             ),
         any::<u32>().prop_map(|seq| DeviceMsg::Ack { seq }),
         (any::<u32>(), reason).prop_map(|(seq, reason)| DeviceMsg::Nack { seq, reason }),
         any::<u16>().prop_map(|flags| DeviceMsg::Fault { flags }),
+        (any::<u16>(), any_f32()).prop_map(|(id, value)| DeviceMsg::Param { id, value }),
     ];
     (any::<u32>(), msg).prop_map(|(seq, msg)| Frame { seq, msg })
 }

@@ -6,9 +6,9 @@
 //! as fast as the machine allows in-process, in lockstep with a host, or in
 //! real time behind a pseudo-terminal ([`crate::pty`]).
 
-use vine_firmware::{BoardConfig, Channel, Firmware, Hardware, HwError, ReelId};
+use vine_firmware::{BoardConfig, Channel, Firmware, Hardware, HwError, ParamsLoaded, ReelId};
 use vine_model::RobotParams;
-use vine_protocol::frame::{FrameDecoder, MAX_FRAME, encode};
+use vine_protocol::frame::{FrameDecoder, FrameError, MAX_FRAME, encode};
 use vine_protocol::{HostMsg, Limits};
 
 use crate::plant::{Plant, PlantConfig};
@@ -16,15 +16,38 @@ use crate::plant::{Plant, PlantConfig};
 /// The control period (us): the firmware steps at 1 kHz.
 pub const STEP_US: u64 = 1_000;
 
-impl Hardware for Plant {
+/// Where the simulated device keeps its parameters (a board's flash).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Storage {
+    /// None: `SaveParams` is refused `Storage`.
+    None,
+    /// In memory, for the device's lifetime (the in-process simulator).
+    #[default]
+    Memory,
+    /// A file, written atomically (`vine sim-device --params FILE`).
+    File(std::path::PathBuf),
+}
+
+/// The simulated hardware: the plant, its encoders as the firmware reads
+/// them, and the parameter storage.
+struct SimHw<'a> {
+    plant: &'a mut Plant,
+    /// Counts at the firmware's start: incremental encoders count from
+    /// there (0 for a device made with its plant).
+    zero: &'a [i32; 5],
+    storage: &'a Storage,
+    memory: &'a mut Vec<u8>,
+}
+
+impl Hardware for SimHw<'_> {
     fn read_encoder(&mut self, reel: ReelId) -> Result<i32, HwError> {
         let i = reel_index(reel).ok_or(HwError::NoSuchDevice)?;
-        Ok(self.encoder(i))
+        Ok(self.plant.encoder(i).wrapping_sub(self.zero[i]))
     }
 
     fn drive_motor(&mut self, reel: ReelId, duty: f32) -> Result<(), HwError> {
         let i = reel_index(reel).ok_or(HwError::NoSuchDevice)?;
-        let r = self.reel_mut(i).ok_or(HwError::NoSuchDevice)?;
+        let r = self.plant.reel_mut(i).ok_or(HwError::NoSuchDevice)?;
         r.duty = f64::from(duty).clamp(-1.0, 1.0);
         r.enabled = true;
         Ok(())
@@ -32,24 +55,29 @@ impl Hardware for Plant {
 
     fn disable_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
         let i = reel_index(reel).ok_or(HwError::NoSuchDevice)?;
-        let r = self.reel_mut(i).ok_or(HwError::NoSuchDevice)?;
+        let r = self.plant.reel_mut(i).ok_or(HwError::NoSuchDevice)?;
         r.duty = 0.0;
         r.enabled = false;
         Ok(())
     }
 
+    fn brake_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
+        // The driver on at duty 0: the plant brakes an enabled reel at 0.
+        self.drive_motor(reel, 0.0)
+    }
+
     fn read_pressure(&mut self, channel: Channel) -> Result<f32, HwError> {
         Ok(match channel {
-            Channel::Main => self.main.value,
-            Channel::Locking => self.locking.value,
+            Channel::Main => self.plant.main.value,
+            Channel::Locking => self.plant.locking.value,
         } as f32)
     }
 
     fn set_pressure(&mut self, channel: Channel, pa: f32) -> Result<(), HwError> {
-        let gain = self.regulator_gain(channel);
+        let gain = self.plant.regulator_gain(channel);
         let p = match channel {
-            Channel::Main => &mut self.main,
-            Channel::Locking => &mut self.locking,
+            Channel::Main => &mut self.plant.main,
+            Channel::Locking => &mut self.plant.locking,
         };
         p.set_point = f64::from(pa) * gain;
         Ok(())
@@ -57,10 +85,36 @@ impl Hardware for Plant {
 
     fn vent(&mut self, channel: Channel) -> Result<(), HwError> {
         match channel {
-            Channel::Main => self.main.set_point = 0.0,
-            Channel::Locking => self.locking.set_point = 0.0,
+            Channel::Main => self.plant.main.set_point = 0.0,
+            Channel::Locking => self.plant.locking.set_point = 0.0,
         }
         Ok(())
+    }
+
+    fn load_params(&mut self, buf: &mut [u8]) -> Result<usize, HwError> {
+        let bytes = match self.storage {
+            Storage::None => return Err(HwError::NoSuchDevice),
+            Storage::Memory => self.memory.clone(),
+            Storage::File(path) => match std::fs::read(path) {
+                Ok(b) => b,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+                Err(_) => return Err(HwError::Device),
+            },
+        };
+        let n = bytes.len().min(buf.len());
+        buf[..n].copy_from_slice(&bytes[..n]);
+        Ok(n)
+    }
+
+    fn store_params(&mut self, bytes: &[u8]) -> Result<(), HwError> {
+        match self.storage {
+            Storage::None => Err(HwError::NoSuchDevice),
+            Storage::Memory => {
+                *self.memory = bytes.to_vec();
+                Ok(())
+            }
+            Storage::File(path) => vine_config::write_atomic(path, bytes).map_err(|_| HwError::Device),
+        }
     }
 }
 
@@ -102,8 +156,21 @@ pub struct SimDevice {
     decoder: FrameDecoder<MAX_FRAME>,
     time_us: u64,
     out: Vec<u8>,
-    /// Frames that failed to decode (corrupted on the link).
-    pub bad_frames: u64,
+    storage: Storage,
+    memory: Vec<u8>,
+    zero: [i32; 5],
+    /// What the parameter storage held at start.
+    pub loaded: ParamsLoaded,
+}
+
+/// How a simulated device starts.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SimOptions {
+    /// Where its parameters are kept.
+    pub storage: Storage,
+    /// Start as a board does, no reel homed (a plant starts at every reel's
+    /// zero, so by default it is homed).
+    pub unhomed: bool,
 }
 
 /// Why a simulated device cannot be made.
@@ -116,27 +183,51 @@ pub enum SimError {
 
 impl SimDevice {
     /// A device at rest for `params`: the firmware with [`hard_limits`] on a
-    /// two-tendon, two-lock board, the plant of [`PlantConfig::of`].
+    /// two-tendon, two-lock board, the plant of [`PlantConfig::of`], every
+    /// reel homed, parameters kept in memory.
     pub fn new(params: &RobotParams) -> Result<Self, SimError> {
         Self::with_plant(params, PlantConfig::of(params))
     }
 
     /// With a given plant.
     pub fn with_plant(params: &RobotParams, config: PlantConfig) -> Result<Self, SimError> {
+        Self::with_options(params, config, SimOptions::default())
+    }
+
+    /// With a given plant and options; the stored parameters (if any) are
+    /// loaded as a board loads its flash ([`SimDevice::loaded`] says how
+    /// that went).
+    pub fn with_options(params: &RobotParams, config: PlantConfig, options: SimOptions) -> Result<Self, SimError> {
         let mut board = BoardConfig::new(2, 2);
         for r in board.tendon_reels.iter_mut().chain(board.locking_reels.iter_mut()) {
             r.counts_per_m = config.counts_per_m as f32;
         }
         board.main_reel.counts_per_m = config.counts_per_m as f32;
+        board.homed_at_start = !options.unhomed;
         let firmware = Firmware::new(board, hard_limits(params)).map_err(SimError::Config)?;
-        Ok(SimDevice {
+        let mut d = SimDevice {
             firmware,
             plant: Plant::new(config),
             decoder: FrameDecoder::default(),
             time_us: 0,
             out: Vec::new(),
-            bad_frames: 0,
-        })
+            storage: options.storage,
+            memory: Vec::new(),
+            zero: [0; 5],
+            loaded: ParamsLoaded::Nothing,
+        };
+        d.load();
+        Ok(d)
+    }
+
+    fn hw(&mut self) -> SimHw<'_> {
+        SimHw { plant: &mut self.plant, zero: &self.zero, storage: &self.storage, memory: &mut self.memory }
+    }
+
+    fn load(&mut self) {
+        let mut fw = self.firmware.clone();
+        self.loaded = fw.load_params(&mut self.hw());
+        self.firmware = fw;
     }
 
     /// The plant.
@@ -159,17 +250,20 @@ impl SimDevice {
         self.time_us
     }
 
-    /// Bytes from the host.
+    /// Bytes from the host: each frame handled; a frame whose CRC is good
+    /// but which does not decode refused by its number; line noise counted.
     pub fn receive(&mut self, bytes: &[u8]) {
         let frames: Vec<_> = self.decoder.push::<HostMsg>(bytes).collect();
         for f in frames {
-            match f {
-                Ok(frame) => {
-                    let out = self.firmware.handle(frame, self.time_us);
-                    self.emit(out.iter());
+            let out = match f {
+                Ok(frame) => self.firmware.handle(frame, self.time_us),
+                Err(FrameError::Decode { seq }) => self.firmware.undecodable(seq),
+                Err(_) => {
+                    self.firmware.note_bad_frame();
+                    continue;
                 }
-                Err(_) => self.bad_frames += 1,
-            }
+            };
+            self.emit(out.iter());
         }
     }
 
@@ -189,8 +283,22 @@ impl SimDevice {
         while self.time_us + STEP_US <= end {
             self.plant.step(STEP_US as f64 * 1e-6);
             self.time_us += STEP_US;
-            let out = self.firmware.step(&mut self.plant, self.time_us);
+            let mut hw =
+                SimHw { plant: &mut self.plant, zero: &self.zero, storage: &self.storage, memory: &mut self.memory };
+            // The step timed on this computer, as a board times it.
+            let t0 = std::time::Instant::now();
+            let out = self.firmware.step(&mut hw, self.time_us);
+            let us = t0.elapsed().as_micros().min(u128::from(u32::MAX)) as u32;
+            self.firmware.note_step_time(us);
             self.emit(out.iter());
+        }
+    }
+
+    /// `frames` of its output could not be sent (a full link): counted in
+    /// its telemetry's `dropped_frames`.
+    pub fn note_dropped(&mut self, frames: u32) {
+        for _ in 0..frames {
+            self.firmware.note_dropped_frame();
         }
     }
 
@@ -199,13 +307,19 @@ impl SimDevice {
         std::mem::take(&mut self.out)
     }
 
-    /// Restart the device: the firmware starts over (its session, faults
-    /// and clock), the plant keeps its physical state.
+    /// Restart the device: the firmware starts over (its session, faults,
+    /// clock and references: a restarted board's reels are unhomed, unless
+    /// the plant is back at its zero, [`SimDevice::new`]), its stored
+    /// parameters are loaded again, the plant keeps its physical state.
     pub fn reset(&mut self, params: &RobotParams) -> Result<(), SimError> {
         let config = self.plant.config().clone();
         let plant = std::mem::replace(&mut self.plant, Plant::new(config.clone()));
-        *self = Self::with_plant(params, config)?;
-        self.plant = plant;
+        let zero: [i32; 5] = core::array::from_fn(|i| plant.encoder(i));
+        let options = SimOptions { storage: self.storage.clone(), unhomed: zero != [0; 5] };
+        let memory = std::mem::take(&mut self.memory);
+        *self = Self::with_options(params, config, options)?;
+        (self.plant, self.memory, self.zero) = (plant, memory, zero);
+        self.load();
         Ok(())
     }
 }

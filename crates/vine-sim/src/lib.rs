@@ -11,5 +11,6 @@ pub mod plant;
 #[cfg(unix)]
 pub mod pty;
 
-pub use device::{SimDevice, SimError, hard_limits};
+pub use device::{SimDevice, SimError, SimOptions, Storage, hard_limits};
 pub use plant::{Plant, PlantConfig, ReelKind};
+pub use vine_firmware::ParamsLoaded;

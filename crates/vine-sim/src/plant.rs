@@ -5,11 +5,22 @@
 //!
 //! - **Reels** (tendons, the main body, locking bodies): DC motors with
 //!   first-order dynamics, `dv/dt = (u v_max - v) / tau` for a duty `u` in
-//!   [-1, 1]; a disabled motor coasts to a stop with the same time
-//!   constant. An encoder counts `counts_per_m` per metre of reel
-//!   displacement (tendon shortening is negative) or payout.
+//!   [-1, 1] (a motor wired backwards, [`Reel::reversed`], turns the other
+//!   way). An encoder counts `counts_per_m` per metre of reel displacement
+//!   (tendon shortening is negative) or payout.
+//! - **Unpowered reels**: a reel whose driver is disabled coasts, and its
+//!   load back-drives it at `backdrive_m_s_per_n` per newton: the main
+//!   body's pressure pulls the main reel out with P A / 2 (A the body's
+//!   cross-section), a locking body's its reel with the locking pressure on
+//!   its own, a bent tendon is pulled out (toward 0) by the wrinkle tension
+//!   T_w = pi r^2 P / 2 - K (docs/MODEL.md section 5). A braked reel (the
+//!   driver enabled at duty 0) holds up to `brake_hold_n`; a load beyond it
+//!   back-drives it with the excess.
 //! - **Pressures**: each channel follows its regulator's set point with a
-//!   first-order lag `tau_pressure`; venting sets it to zero.
+//!   first-order lag `tau_pressure`; venting sets it to zero. A regulator
+//!   may leak ([`Plant::regulators`]: the fraction of its set point it
+//!   reaches) or stick ([`Pressure::stuck_at`]: it holds that pressure
+//!   whatever it is told, vent included).
 //! - **Growth**: the main body everts only while its pressure is above the
 //!   growth threshold P_g, at `G (P - P_g)`, and never beyond half the main
 //!   reel's payout (the reel pays out twice the everted length); winding the
@@ -70,13 +81,19 @@ pub struct PlantConfig {
     pub tau_slip: f64,
     /// Encoder counts per metre of reel.
     pub counts_per_m: f64,
+    /// How fast a coasting reel's load back-drives it (m/s per N).
+    pub backdrive_m_s_per_n: f64,
+    /// The largest load a braked reel holds (N).
+    pub brake_hold_n: f64,
 }
 
 impl PlantConfig {
     /// The plant of a robot: reel speeds twice the robot's planning speeds
     /// (so the firmware's rate limits, not the motors, set the pace), 20 ms
     /// motors, 100 ms pressures, 0.5 s slip, 100 000 counts per metre (10 um
-    /// per count).
+    /// per count); a coasting reel back-driven at 0.5 mm/s per newton of
+    /// load (the main reel at about 3 mm/s at 28 kPa), a brake that holds
+    /// 50 N (ASSUMPTIONS: a geared DC reel motor's).
     pub fn of(params: &RobotParams) -> Self {
         PlantConfig {
             params: params.clone(),
@@ -87,6 +104,8 @@ impl PlantConfig {
             tau_pressure: 0.100,
             tau_slip: 0.5,
             counts_per_m: 100_000.0,
+            backdrive_m_s_per_n: 0.5e-3,
+            brake_hold_n: 50.0,
         }
     }
 }
@@ -102,10 +121,13 @@ pub struct Reel {
     pub velocity: f64,
     /// Commanded duty in [-1, 1].
     pub duty: f64,
-    /// Motor driver enabled.
+    /// Motor driver enabled (at duty 0: braked).
     pub enabled: bool,
     /// Speed at full duty (m/s).
     pub speed: f64,
+    /// The motor is wired backwards: a positive duty turns it toward lower
+    /// positions.
+    pub reversed: bool,
 }
 
 /// One pressure channel.
@@ -115,6 +137,8 @@ pub struct Pressure {
     pub value: f64,
     /// Regulator set point (Pa).
     pub set_point: f64,
+    /// A stuck regulator: the pressure is this whatever it is told.
+    pub stuck_at: Option<f64>,
 }
 
 /// The simulated robot.
@@ -142,7 +166,15 @@ impl Plant {
     /// tendons and two locking bodies.
     pub fn new(config: PlantConfig) -> Self {
         let mut reels = Vec::new();
-        let reel = |kind, speed| Reel { kind, position: 0.0, velocity: 0.0, duty: 0.0, enabled: false, speed };
+        let reel = |kind, speed| Reel {
+            kind,
+            position: 0.0,
+            velocity: 0.0,
+            duty: 0.0,
+            enabled: false,
+            speed,
+            reversed: false,
+        };
         reels.push(reel(ReelKind::Tendon, config.tendon_speed));
         reels.push(reel(ReelKind::Tendon, config.tendon_speed));
         reels.push(reel(ReelKind::Main, config.main_speed));
@@ -239,18 +271,54 @@ impl Plant {
         Segment::new(length, TendonDisplacement { a: side(ra, la), b: side(rb, lb) })
     }
 
+    /// The load on reel `i` toward higher positions (N): the main body's
+    /// and a locking body's pressure pay their reels out, a bent tendon's
+    /// wrinkle tension pulls it toward 0.
+    pub fn load(&self, i: usize) -> f64 {
+        let p = &self.config.params;
+        let area = |d: f64| core::f64::consts::PI * d * d / 4.0;
+        match self.reels.get(i).map(|r| r.kind) {
+            Some(ReelKind::Main) => self.main.value.max(0.0) * area(p.body_diameter) / 2.0,
+            Some(ReelKind::Locking) => self.locking.value.max(0.0) * area(p.locking_body_diameter) / 2.0,
+            Some(ReelKind::Tendon) if self.reels[i].position < 0.0 => {
+                vine_model::statics::wrinkle_tension(p.tendon_offset, self.main.value, p.wrinkle_offset).max(0.0)
+            }
+            _ => 0.0,
+        }
+    }
+
     /// Advance by `dt` seconds (the caller steps at 1 kHz or finer).
     pub fn step(&mut self, dt: f64) {
+        let k = (dt / self.config.tau_motor).min(1.0);
+        let loads: Vec<f64> = (0..self.reels.len()).map(|i| self.load(i)).collect();
         let c = &self.config;
-        let k = (dt / c.tau_motor).min(1.0);
-        for r in &mut self.reels {
-            let goal = if r.enabled { r.duty.clamp(-1.0, 1.0) * r.speed } else { 0.0 };
+        for (r, load) in self.reels.iter_mut().zip(loads) {
+            let sign = if r.reversed { -1.0 } else { 1.0 };
+            let braked = r.enabled && r.duty == 0.0;
+            // What the load does to a reel the motor does not drive: all of
+            // it when coasting, what exceeds the brake when braked.
+            let free = if !r.enabled {
+                load
+            } else if braked {
+                (load - c.brake_hold_n).max(0.0)
+            } else {
+                0.0
+            };
+            let mut back = free * c.backdrive_m_s_per_n;
+            if r.kind == ReelKind::Tendon {
+                // A tendon is pulled out only as far as straight.
+                back = back.min(-r.position / dt).max(0.0);
+            }
+            let goal = if r.enabled { sign * r.duty.clamp(-1.0, 1.0) * r.speed } else { 0.0 };
             r.velocity += (goal - r.velocity) * k;
-            r.position += r.velocity * dt;
+            r.position += (r.velocity + back) * dt;
         }
         let kp = (dt / c.tau_pressure).min(1.0);
         for p in [&mut self.main, &mut self.locking] {
-            p.value += (p.set_point.max(0.0) - p.value) * kp;
+            match p.stuck_at {
+                Some(v) => p.value = v,
+                None => p.value += (p.set_point.max(0.0) - p.value) * kp,
+            }
         }
         // Growth and retraction of the main body.
         let p = &c.params;
@@ -311,8 +379,14 @@ fn libm_round(v: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// A plant whose reels are all braked (held by their drivers at duty
+    /// 0), as the firmware leaves them at rest.
     fn plant() -> Plant {
-        Plant::new(PlantConfig::of(&RobotParams::ucsb2021()))
+        let mut p = Plant::new(PlantConfig::of(&RobotParams::ucsb2021()));
+        for i in 0..5 {
+            p.reel_mut(i).unwrap().enabled = true;
+        }
+        p
     }
 
     fn run(p: &mut Plant, seconds: f64) {
@@ -426,6 +500,49 @@ mod tests {
         run(&mut q, 1.0);
         assert!(!q.slipping(), "{:?}", q.locked);
         assert_eq!(q.locked[0].bend(r), held);
+    }
+
+    #[test]
+    fn an_unpowered_reel_is_back_driven_and_a_braked_one_holds() {
+        let mut p = plant();
+        let params = p.config().params.clone();
+        (p.main.value, p.main.set_point) = (params.hold_pressure, params.hold_pressure);
+        p.reel_mut(2).unwrap().position = 0.2;
+        p.reel_mut(0).unwrap().position = -0.01;
+        for i in 0..5 {
+            p.reel_mut(i).unwrap().enabled = false;
+        }
+        let load = p.load(2);
+        let area = core::f64::consts::PI * params.body_diameter.powi(2) / 4.0;
+        assert!((load - params.hold_pressure * area / 2.0).abs() < 1e-9, "{load}");
+        // Coasting: the main reel pays out at the back-drive rate, the
+        // tendon is pulled toward straight and stops there.
+        run(&mut p, 1.0);
+        let rate = load * p.config().backdrive_m_s_per_n;
+        assert!((p.reels()[2].position - (0.2 + rate)).abs() < 1e-6, "{}", p.reels()[2].position);
+        run(&mut p, 100.0);
+        assert!(p.reels()[0].position.abs() < 1e-12 && p.reels()[0].position <= 0.0, "{}", p.reels()[0].position);
+        // Braked (driver on at duty 0) under the brake's hold: still.
+        let mut q = plant();
+        (q.main.value, q.main.set_point) = (params.hold_pressure, params.hold_pressure);
+        q.reel_mut(2).unwrap().position = 0.2;
+        let r = q.reel_mut(2).unwrap();
+        (r.enabled, r.duty) = (true, 0.0);
+        run(&mut q, 1.0);
+        assert_eq!(q.reels()[2].position, 0.2);
+    }
+
+    #[test]
+    fn a_reversed_motor_turns_the_other_way_and_a_stuck_regulator_holds() {
+        let mut p = plant();
+        let r = p.reel_mut(0).unwrap();
+        (r.duty, r.enabled, r.reversed) = (0.5, true, true);
+        run(&mut p, 1.0);
+        assert!(p.reels()[0].position < 0.0);
+        p.main.stuck_at = Some(45_000.0);
+        p.main.set_point = 0.0;
+        run(&mut p, 1.0);
+        assert_eq!(p.main.value, 45_000.0);
     }
 
     #[test]

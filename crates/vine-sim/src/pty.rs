@@ -77,6 +77,15 @@ impl Pty {
     pub fn path(&self) -> &str {
         &self.path
     }
+
+    /// What a host has written to the terminal so far (non-blocking: 0
+    /// when nothing waits), as a device would read it.
+    pub fn read_from_host(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        match self.master.read(buf) {
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.raw_os_error() == Some(libc::EIO) => Ok(0),
+            r => r,
+        }
+    }
 }
 
 /// Serve `device` on `pty` until `stop`: device time follows the wall clock
@@ -106,8 +115,13 @@ pub fn serve(pty: &mut Pty, device: &mut SimDevice, speed: f64, stop: &AtomicBoo
             match pty.master.write(&out[sent..]) {
                 Ok(n) => sent += n,
                 // A full terminal buffer (no host reading): the rest is
-                // dropped, as a serial line drops what nobody reads.
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.raw_os_error() == Some(libc::EIO) => break,
+                // dropped, as a serial line drops what nobody reads, and
+                // counted as the device's dropped frames.
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.raw_os_error() == Some(libc::EIO) => {
+                    let frames = out[sent..].iter().filter(|&&b| b == vine_protocol::frame::DELIMITER).count();
+                    device.note_dropped(frames as u32);
+                    break;
+                }
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(e),
             }

@@ -248,6 +248,7 @@ fn state_name(s: DeviceState) -> &'static str {
         DeviceState::Holding => "holding",
         DeviceState::Fault => "fault",
         DeviceState::EStopped => "estopped",
+        DeviceState::Homing => "homing",
     }
 }
 

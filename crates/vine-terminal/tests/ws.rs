@@ -837,7 +837,11 @@ async fn an_estop_keeps_the_locked_shape_and_draws_it_as_uncertain() {
     let stopped =
         until(&mut a, "e-stopped and vented", |t| t["state"] == "estopped" && t["locking_kpa"].as_f64().unwrap() < 2.0)
             .await;
-    assert!(shape_change(&body, &points(&stopped["body"])) < 0.5, "the drawn body kept its shape: {stopped}");
+    // The motors coast once e-stopped, so the pressure left while it vents
+    // back-drives the tendons a little (the simulated plant models it:
+    // 0.6 mm at the tip here); a body redrawn from the reels alone would
+    // differ by centimetres.
+    assert!(shape_change(&body, &points(&stopped["body"])) < 2.0, "the drawn body kept its shape: {stopped}");
     assert!(shape_change(&locked, &points(&stopped["locked"])) < 0.5, "the locked part too: {stopped}");
     assert_eq!(stopped["certain"], false, "{stopped}");
     assert_eq!(stopped["locked_held"], false, "{stopped}");
@@ -848,7 +852,7 @@ async fn an_estop_keeps_the_locked_shape_and_draws_it_as_uncertain() {
     let r = ask(&mut a, json!({"type": "clear_fault"}), 303.0).await;
     assert_eq!(r["type"], "ack", "{r}");
     let cleared = until(&mut a, "cleared", |t| t["state"] != "estopped" && t["state"] != "fault").await;
-    assert!(shape_change(&body, &points(&cleared["body"])) < 0.5, "{cleared}");
+    assert!(shape_change(&body, &points(&cleared["body"])) < 2.0, "{cleared}");
     assert_eq!(cleared["certain"], false, "{cleared}");
     assert!(cleared["uncertain"].to_string().contains("lost its hold"), "{cleared}");
     let r = ask(&mut a, json!({"type": "unlock"}), 304.0).await;

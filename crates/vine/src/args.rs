@@ -53,8 +53,15 @@ pub enum Command {
     /// or a pressure.
     Jog(JogArgs),
     /// Emergency stop (every motor off, both pressures vented); `--clear`
-    /// clears a latched stop or fault.
+    /// clears a latched stop or fault. Reaches a device a running `vine run`
+    /// or `vine terminal` holds through its control socket.
     Estop(EstopArgs),
+    /// Give reels their position reference: here (the reel's present
+    /// position is --at) or by seeking a hard stop or switch.
+    Home(HomeArgs),
+    /// The device's own settings: calibration, tuning, limit ceilings.
+    #[command(subcommand)]
+    Device(DeviceCommand),
     /// The control terminal: a touch web page, served to any tablet or
     /// laptop on the network, that drives the robot (real or simulated):
     /// live body, gauges, hold-to-jog, lock, e-stop, plan mode.
@@ -208,6 +215,11 @@ pub struct RunArgs {
     /// refused.
     #[arg(long)]
     pub other_robot: bool,
+    /// Run from wherever the robot is: without it every reel must be within
+    /// 2 mm of the plan's start (the base: every reel at 0) before the
+    /// first step.
+    #[arg(long)]
+    pub from_here: bool,
     /// Replace an existing --log file (it stays whole until the new log
     /// replaces it when the run ends).
     #[arg(long)]
@@ -232,6 +244,16 @@ pub struct SimDeviceArgs {
     /// comes 120 ms of device time late and the watchdog latches).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
+    /// Keep the device's parameters in this file (its flash), loaded at
+    /// start and written by `vine device config save`; without it they
+    /// last as long as the process.
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<std::path::PathBuf>,
+    /// Start as a board boots: no reel has a position reference until it is
+    /// homed (`vine home`). Without it the simulated robot starts homed (its
+    /// plant starts at every reel's zero).
+    #[arg(long)]
+    pub unhomed: bool,
 }
 
 /// `vine terminal`.
@@ -281,6 +303,67 @@ pub struct JogArgs {
     /// for a pressure.
     #[arg(allow_hyphen_values = true)]
     pub delta: String,
+}
+
+/// `vine home`.
+#[derive(Args, Debug)]
+pub struct HomeArgs {
+    #[command(flatten)]
+    pub device: DeviceArgs,
+    /// The reel: tendon-a, tendon-b, main, locking-a, locking-b, or all.
+    pub reel: String,
+    /// The reel's present position is --at: nothing moves (asks to confirm
+    /// on a terminal; --yes otherwise).
+    #[arg(long, conflicts_with = "seek")]
+    pub here: bool,
+    /// Drive the reel slowly toward one end (negative or positive) until it
+    /// stalls against its hard stop or its switch closes; that place is --at.
+    #[arg(long, value_name = "DIRECTION")]
+    pub seek: Option<String>,
+    /// The position of the reference (a length, e.g. 0mm).
+    #[arg(long, default_value = "0mm", allow_hyphen_values = true)]
+    pub at: String,
+    /// Confirm --here without being asked.
+    #[arg(long)]
+    pub yes: bool,
+}
+
+/// `vine device`.
+#[derive(Subcommand, Debug)]
+pub enum DeviceCommand {
+    /// Read, set and store the device's parameters.
+    #[command(subcommand)]
+    Config(ConfigCommand),
+}
+
+/// `vine device config`.
+#[derive(Subcommand, Debug)]
+pub enum ConfigCommand {
+    /// Every parameter: value, unit and range (--json for a file to keep).
+    Show {
+        #[command(flatten)]
+        device: DeviceArgs,
+        #[command(flatten)]
+        json: JsonArg,
+    },
+    /// Set one parameter in the device's memory (lost at its restart unless
+    /// saved).
+    Set {
+        #[command(flatten)]
+        device: DeviceArgs,
+        /// Its name, e.g. main.kp, pressure_tracking_error.
+        name: String,
+        /// Its value with its unit where it has one (5kPa, 2s, 5mm/s, 0.5mm;
+        /// a plain number for gains, counts, signs and choices).
+        #[arg(allow_hyphen_values = true)]
+        value: String,
+    },
+    /// Store every parameter in the device (its flash; a file for the
+    /// simulated device), written and read back.
+    Save {
+        #[command(flatten)]
+        device: DeviceArgs,
+    },
 }
 
 /// `vine estop`.

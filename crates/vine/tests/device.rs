@@ -176,14 +176,22 @@ fn ctrl_c_stops_the_robot_before_vine_run_exits() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "vine run ignored Ctrl-C");
     assert!(err.contains("stopped by the user"), "{err}");
-    // The log was closed properly, and its last command is the stop.
+    // The log was closed properly, and its last commands are the stop and
+    // then the session's end (a goodbye, so the device is not left to latch
+    // its watchdog).
     let info = run(&dir, &["log", "info", "stopped.mcap"]);
     assert!(String::from_utf8_lossy(&info.stdout).contains("complete"));
     let e = run(&dir, &["log", "export", "stopped.mcap", "--csv", "csv"]);
     assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
     let commands = std::fs::read_to_string(dir.join("csv/commands.csv")).unwrap();
-    let last = commands.lines().last().unwrap_or("");
-    assert!(last.contains("Stop"), "the last command sent was {last:?}");
+    let sent: Vec<&str> = commands.lines().filter(|l| !l.contains("Heartbeat")).collect();
+    let tail = &sent[sent.len().saturating_sub(2)..];
+    assert!(tail.len() == 2 && tail[0].contains("Stop") && tail[1].contains("Goodbye"), "the last commands: {tail:?}");
+    // The device holds, unlatched: a new host finds no fault.
+    std::thread::sleep(Duration::from_millis(300));
+    let s = run(&dir, &["status", "--device", &dev.device()]);
+    let status = String::from_utf8_lossy(&s.stdout);
+    assert!(status.contains("faults: none"), "{status}");
     drop(dev);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -32,7 +32,14 @@ pub fn hard_limits() -> Limits {
 }
 
 /// The board of the tests: [`BoardConfig::new`] for 2 + 2 reels.
+/// The test board, its reels homed at start (the motion tests start from a
+/// known zero; `unhomed_board` is the board as a real one boots).
 pub fn board() -> BoardConfig {
+    BoardConfig { homed_at_start: true, ..BoardConfig::new(NT, NL) }
+}
+
+/// The test board as a real board boots: no reel has a reference.
+pub fn unhomed_board() -> BoardConfig {
     BoardConfig::new(NT, NL)
 }
 
@@ -93,6 +100,18 @@ pub struct Plant {
     pub encoder_fail: [bool; MAX_REELS],
     /// Whether pressures follow their set points at once.
     pub pressure_follows: bool,
+    /// Per reel: a hard stop below which it cannot go (m).
+    pub stop_below: [Option<f32>; MAX_REELS],
+    /// Per reel: a home switch closed at or below this position (m).
+    pub switch_below: [Option<f32>; MAX_REELS],
+    /// Calls to `brake_motor` per reel.
+    pub brakes: [u32; MAX_REELS],
+    /// Per reel: how fast the load back-drives it when it coasts (m/s).
+    pub backdrive: [f32; MAX_REELS],
+    /// The parameter storage (`None`: the hardware has none).
+    pub storage: Option<std::vec::Vec<u8>>,
+    /// Whether storing fails.
+    pub storage_fails: bool,
 }
 
 impl Plant {
@@ -114,6 +133,12 @@ impl Plant {
             reading: [None, None],
             encoder_fail: [false; MAX_REELS],
             pressure_follows: true,
+            stop_below: [None; MAX_REELS],
+            switch_below: [None; MAX_REELS],
+            brakes: [0; MAX_REELS],
+            backdrive: [0.0; MAX_REELS],
+            storage: None,
+            storage_fails: false,
         }
     }
 
@@ -141,6 +166,12 @@ impl Plant {
         for i in 0..self.reels {
             if self.enabled[i] {
                 self.pos[i] += self.duty[i] * self.motor_sign[i] * self.vmax * dt;
+            } else {
+                // Coasting: the load moves it.
+                self.pos[i] += self.backdrive[i] * dt;
+            }
+            if let Some(stop) = self.stop_below[i] {
+                self.pos[i] = self.pos[i].max(stop);
             }
         }
         if self.pressure_follows {
@@ -175,6 +206,31 @@ impl Hardware for Plant {
         self.duty[i] = 0.0;
         self.enabled[i] = false;
         self.disables[i] += 1;
+        Ok(())
+    }
+    fn brake_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
+        let i = self.idx(reel)?;
+        self.duty[i] = 0.0;
+        // Braked: enabled, held (no back-driving).
+        self.enabled[i] = true;
+        self.brakes[i] += 1;
+        Ok(())
+    }
+    fn home_switch(&mut self, reel: ReelId) -> Option<bool> {
+        let i = self.idx(reel).ok()?;
+        self.switch_below[i].map(|at| self.pos[i] <= at)
+    }
+    fn load_params(&mut self, buf: &mut [u8]) -> Result<usize, HwError> {
+        let s = self.storage.as_ref().ok_or(HwError::NoSuchDevice)?;
+        let n = s.len().min(buf.len());
+        buf[..n].copy_from_slice(&s[..n]);
+        Ok(n)
+    }
+    fn store_params(&mut self, bytes: &[u8]) -> Result<(), HwError> {
+        if self.storage_fails {
+            return Err(HwError::Device);
+        }
+        self.storage = Some(bytes.to_vec());
         Ok(())
     }
     fn read_pressure(&mut self, channel: Channel) -> Result<f32, HwError> {
@@ -214,9 +270,13 @@ pub struct Rigged {
 impl Rigged {
     /// A core with the test board and limits, at t = 0, one step taken.
     pub fn new() -> Rigged {
-        let fw = Firmware::new(board(), hard_limits()).expect("valid test config");
-        let mut r =
-            Rigged { fw, hw: Plant::new(board().reels()), clock: MockClock::default(), seq: 1, seen: Vec::new() };
+        Rigged::with_board(board())
+    }
+
+    /// A core on `board` with the test limits, at t = 0, one step taken.
+    pub fn with_board(board: BoardConfig) -> Rigged {
+        let fw = Firmware::new(board, hard_limits()).expect("valid test config");
+        let mut r = Rigged { fw, hw: Plant::new(board.reels()), clock: MockClock::default(), seq: 1, seen: Vec::new() };
         r.step();
         r
     }

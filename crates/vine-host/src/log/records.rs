@@ -138,7 +138,20 @@ fn host_msg_is_finite(m: &HostMsg) -> bool {
             .chain(&t.locking_reels_m)
             .all(|v| v.is_finite()),
         HostMsg::Jog(j) => j.delta.is_finite(),
-        HostMsg::Hello { .. } | HostMsg::Stop | HostMsg::EStop | HostMsg::ClearFault | HostMsg::Heartbeat => true,
+        HostMsg::Home(h) => match h.mode {
+            vine_protocol::HomeMode::Here { position_m } | vine_protocol::HomeMode::Seek { position_m, .. } => {
+                position_m.is_finite()
+            }
+        },
+        HostMsg::SetParam { value, .. } => value.is_finite(),
+        HostMsg::Hello { .. }
+        | HostMsg::Stop
+        | HostMsg::EStop
+        | HostMsg::ClearFault
+        | HostMsg::Heartbeat
+        | HostMsg::Goodbye
+        | HostMsg::GetParam { .. }
+        | HostMsg::SaveParams => true,
     }
 }
 

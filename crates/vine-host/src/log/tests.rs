@@ -20,6 +20,8 @@ fn telemetry(seq: u32) -> Frame<DeviceMsg> {
             state: DeviceState::Holding,
             faults: 0,
             last_applied: 3,
+            homed: 0b1_1111,
+            stats: vine_protocol::Stats::default(),
         }),
     }
 }

@@ -29,7 +29,7 @@ pub fn vec<T: Copy, const N: usize>(items: &[T]) -> Vec<T, N> {
 }
 
 /// One canonical instance of every host message, in variant order.
-pub fn host_canonical() -> [Frame<HostMsg>; 8] {
+pub fn host_canonical() -> [Frame<HostMsg>; 13] {
     [
         Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } },
         Frame { seq: 2, msg: HostMsg::Configure(limits()) },
@@ -49,6 +49,14 @@ pub fn host_canonical() -> [Frame<HostMsg>; 8] {
         Frame { seq: 6, msg: HostMsg::EStop },
         Frame { seq: 7, msg: HostMsg::ClearFault },
         Frame { seq: 8, msg: HostMsg::Heartbeat },
+        Frame { seq: 9, msg: HostMsg::Goodbye },
+        Frame {
+            seq: 10,
+            msg: HostMsg::Home(Home { reel: 2, mode: HomeMode::Seek { toward: Toward::Negative, position_m: 0.0 } }),
+        },
+        Frame { seq: 11, msg: HostMsg::GetParam { id: 0x0123 } },
+        Frame { seq: 12, msg: HostMsg::SetParam { id: 0x0123, value: 150.0 } },
+        Frame { seq: 13, msg: HostMsg::SaveParams },
     ]
 }
 
@@ -72,11 +80,13 @@ pub fn telemetry(reels: usize) -> Telemetry {
         state: DeviceState::Running,
         faults: 0,
         last_applied: 3,
+        homed: 0b1_1111,
+        stats: Stats { step_max_us: 412, step_mean_us: 180, late_steps: 2, bad_frames: 1, dropped_frames: 0 },
     }
 }
 
 /// One canonical instance of every device message, in variant order.
-pub fn device_canonical() -> [Frame<DeviceMsg>; 5] {
+pub fn device_canonical() -> [Frame<DeviceMsg>; 6] {
     [
         Frame {
             seq: 1,
@@ -91,16 +101,23 @@ pub fn device_canonical() -> [Frame<DeviceMsg>; 5] {
         Frame { seq: 3, msg: DeviceMsg::Ack { seq: 3 } },
         Frame { seq: 4, msg: DeviceMsg::Nack { seq: 4, reason: NackReason::Unsafe } },
         Frame { seq: 5, msg: DeviceMsg::Fault { flags: faults::OVERPRESSURE | faults::TRACKING } },
+        Frame { seq: 6, msg: DeviceMsg::Param { id: 0x0123, value: 150.0 } },
     ]
 }
 
 pub const ACTUATORS: [Actuator; 5] =
     [Actuator::Tendon(0), Actuator::Main, Actuator::Locking(3), Actuator::MainPressure, Actuator::LockingPressure];
 
-pub const STATES: [DeviceState; 5] =
-    [DeviceState::Idle, DeviceState::Running, DeviceState::Holding, DeviceState::Fault, DeviceState::EStopped];
+pub const STATES: [DeviceState; 6] = [
+    DeviceState::Idle,
+    DeviceState::Running,
+    DeviceState::Holding,
+    DeviceState::Fault,
+    DeviceState::EStopped,
+    DeviceState::Homing,
+];
 
-pub const REASONS: [NackReason; 9] = [
+pub const REASONS: [NackReason; 13] = [
     NackReason::Duplicate,
     NackReason::NotConfigured,
     NackReason::BadVersion,
@@ -110,6 +127,10 @@ pub const REASONS: [NackReason; 9] = [
     NackReason::EStopped,
     NackReason::BadActuator,
     NackReason::Malformed,
+    NackReason::Unhomed,
+    NackReason::BadParam,
+    NackReason::Storage,
+    NackReason::Busy,
 ];
 
 /// The largest possible instance of every host message: every varint at
@@ -132,7 +153,16 @@ pub fn host_max() -> std::vec::Vec<Frame<HostMsg>> {
         Frame { seq, msg: HostMsg::EStop },
         Frame { seq, msg: HostMsg::ClearFault },
         Frame { seq, msg: HostMsg::Heartbeat },
+        Frame { seq, msg: HostMsg::Goodbye },
+        Frame { seq, msg: HostMsg::GetParam { id: u16::MAX } },
+        Frame { seq, msg: HostMsg::SetParam { id: u16::MAX, value: f32::MAX } },
+        Frame { seq, msg: HostMsg::SaveParams },
     ];
+    for toward in [Toward::Negative, Toward::Positive] {
+        let mode = HomeMode::Seek { toward, position_m: f32::MAX };
+        out.push(Frame { seq, msg: HostMsg::Home(Home { reel: u8::MAX, mode }) });
+    }
+    out.push(Frame { seq, msg: HostMsg::Home(Home { reel: u8::MAX, mode: HomeMode::Here { position_m: f32::MIN } }) });
     for actuator in [Actuator::Tendon(u8::MAX), Actuator::Locking(u8::MAX)].into_iter().chain(ACTUATORS) {
         out.push(Frame { seq, msg: HostMsg::Jog(Jog { actuator, delta: f32::MIN }) });
     }
@@ -146,7 +176,15 @@ pub fn device_max() -> std::vec::Vec<Frame<DeviceMsg>> {
     telemetry.time_us = u64::MAX;
     telemetry.faults = u16::MAX;
     telemetry.last_applied = u32::MAX;
-    telemetry.state = DeviceState::EStopped;
+    telemetry.state = DeviceState::Homing;
+    telemetry.homed = u16::MAX;
+    telemetry.stats = Stats {
+        step_max_us: u32::MAX,
+        step_mean_us: u32::MAX,
+        late_steps: u32::MAX,
+        bad_frames: u32::MAX,
+        dropped_frames: u32::MAX,
+    };
     let mut out = vec![
         Frame {
             seq,
@@ -160,6 +198,7 @@ pub fn device_max() -> std::vec::Vec<Frame<DeviceMsg>> {
         Frame { seq, msg: DeviceMsg::Telemetry(telemetry) },
         Frame { seq, msg: DeviceMsg::Ack { seq: u32::MAX } },
         Frame { seq, msg: DeviceMsg::Fault { flags: u16::MAX } },
+        Frame { seq, msg: DeviceMsg::Param { id: u16::MAX, value: f32::MIN } },
     ];
     for reason in REASONS {
         out.push(Frame { seq, msg: DeviceMsg::Nack { seq: u32::MAX, reason } });

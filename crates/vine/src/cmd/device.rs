@@ -9,12 +9,12 @@ use anyhow::{Context, Result, bail};
 use vine_host::link::{DeviceSpec, Link, SerialLink, SimLink};
 use vine_host::log::Recorder;
 use vine_host::plan_file::PlanFile;
-use vine_host::run::{Progress, Tolerance, run_plan};
+use vine_host::run::{Control, EstopSource, Progress, Tolerance, run_plan_with};
 use vine_host::session::Session;
 use vine_model::RobotParams;
 use vine_model::error::{Clean, Quoted};
 use vine_model::units::{Dimension, parse_quantity};
-use vine_protocol::{Actuator, HostMsg, Jog};
+use vine_protocol::{Actuator, HostMsg, Jog, Layout};
 use vine_sim::SimDevice;
 
 use crate::args::{DeviceArgs, EstopArgs, JogArgs, RunArgs, SimDeviceArgs};
@@ -108,6 +108,9 @@ pub fn run(a: RunArgs) -> Result<()> {
     crate::output::check_output(&log_path)?;
     let recorder = Recorder::create_with(&log_path, a.force)?;
     let link = open_link(&a.device.device, &robot)?;
+    // A serial port is held exclusively: `vine estop` reaches this run
+    // through its control socket instead.
+    let socket = control_socket(&a.device.device)?;
     let mut session = Session::new(link, Some(recorder));
     let quiet = a.quiet;
     let mut progress = |p: &Progress| {
@@ -124,7 +127,13 @@ pub fn run(a: RunArgs) -> Result<()> {
             Progress::Paused { .. } | Progress::Resumed { .. } => {}
         }
     };
-    let result = run_plan(&mut session, &plan, &robot, base, &Tolerance::default(), &STOP, &mut progress);
+    let tol = Tolerance { from_here: a.from_here, ..Tolerance::default() };
+    let ctl = Control { stop: &STOP, pause: None, estop: socket.as_ref().map(|s| s as &dyn EstopSource) };
+    let result = run_plan_with(&mut session, &plan, &robot, base, &tol, &ctl, &mut progress);
+    // However the run ended (Ctrl-C included), the session ends with a
+    // goodbye, so the device holds safely and the next host finds it
+    // unlatched; a device that stopped answering is said so.
+    let bye = session.goodbye();
     let at = session.log_time();
     if let Some(r) = session.recorder() {
         let verdict = match &result {
@@ -134,6 +143,9 @@ pub fn run(a: RunArgs) -> Result<()> {
         r.event(at, &verdict)?;
     }
     session.finish()?;
+    if let (Ok(_), Err(e)) = (&result, bye) {
+        bail!("the run finished, but the device did not take the session's end ({e}): its watchdog will latch");
+    }
     let report = result?;
     println!(
         "ran {} steps in {:.1} s ({} telemetry frames); final tip x = {:.1} mm, y = {:.1} mm, phi = {:.1} deg \
@@ -161,7 +173,18 @@ pub fn sim_device(a: SimDeviceArgs) -> Result<()> {
     }
     catch_interrupts();
     let (robot, _) = super::load_robot(&a.robot)?;
-    let mut device = SimDevice::new(&robot)?;
+    let storage = match &a.params {
+        Some(p) => {
+            crate::output::check_output(p)?;
+            vine_sim::Storage::File(p.clone())
+        }
+        None => vine_sim::Storage::Memory,
+    };
+    let options = vine_sim::SimOptions { storage, unhomed: a.unhomed };
+    let mut device = SimDevice::with_options(&robot, vine_sim::PlantConfig::of(&robot), options)?;
+    if device.loaded == vine_sim::ParamsLoaded::Refused {
+        super::warn("the parameters file is damaged or of another version: the device starts on its defaults");
+    }
     let mut pty = vine_sim::pty::Pty::open().context("opening a pseudo-terminal")?;
     // The path alone on stdout, so a script can read it.
     println!("{}", pty.path());
@@ -193,41 +216,104 @@ fn session_for(d: &DeviceArgs) -> Result<(Session<Box<dyn Link>>, RobotParams)> 
     Ok((Session::new(link, None), robot))
 }
 
-pub fn status(d: DeviceArgs) -> Result<()> {
-    let (mut s, _) = session_for(&d)?;
-    let hello = s.hello()?;
-    s.poll(Duration::from_millis(50))?;
-    let l = hello.limits;
-    println!("firmware: {}", String::from_utf8_lossy(&hello.firmware));
-    println!(
-        "limits in force: {} tendons, {} locking bodies; main pressure <= {:.1} kPa, locking <= {:.1} kPa, growth threshold {:.1} kPa; \
-         main reel 0..{:.0} mm at <= {:.1} mm/s, tendons >= {:.1} mm at <= {:.1} mm/s, side arcs >= {} x length",
-        l.tendons,
-        l.locking_bodies,
-        l.main_pressure_max_pa / 1e3,
-        l.locking_pressure_max_pa / 1e3,
-        l.growth_threshold_pa / 1e3,
-        l.main_reel_max_m * 1e3,
-        l.main_rate_max_m_s * 1e3,
-        l.tendon_min_m * 1e3,
-        l.tendon_rate_max_m_s * 1e3,
-        l.min_side_ratio
-    );
-    match s.telemetry() {
-        Some(t) => {
-            let reels: Vec<String> = t.reels.iter().map(|r| format!("{:.2}", r.position_m * 1e3)).collect();
-            println!(
-                "state: {:?}; faults: {}; reels (mm): {}; main pressure {:.1} kPa, locking {:.1} kPa",
-                t.state,
-                if t.faults == 0 { "none".into() } else { vine_host::session::fault_text(t.faults) },
-                reels.join(", "),
-                t.main_pressure_pa / 1e3,
-                t.locking_pressure_pa / 1e3
-            );
-        }
-        None => println!("state: no telemetry within 50 ms"),
+/// The control socket of a serial device (none for the in-process
+/// simulator, which no other process can reach).
+fn control_socket(device: &str) -> Result<Option<vine_host::control::ControlSocket>> {
+    match device.parse::<DeviceSpec>().map_err(anyhow::Error::msg)? {
+        DeviceSpec::Sim => Ok(None),
+        DeviceSpec::Serial { path, .. } => Ok(Some(vine_host::control::ControlSocket::bind(&path)?)),
     }
-    Ok(())
+}
+
+/// Open a session to `d`'s device, shake hands, run `f`, and end the
+/// session with a goodbye whatever `f` returned (so the device holds safely
+/// and is not left latched for the next host). A failed goodbye after a
+/// success is an error: the device's watchdog will latch.
+pub(crate) fn with_session<T>(
+    d: &DeviceArgs,
+    f: impl FnOnce(&mut Session<Box<dyn Link>>, &RobotParams, &vine_protocol::HelloAck) -> Result<T>,
+) -> Result<T> {
+    catch_interrupts();
+    let (mut s, robot) = session_for(d)?;
+    let hello = s.hello()?;
+    let result = f(&mut s, &robot, &hello);
+    let bye = s.goodbye();
+    match (result, bye) {
+        (Ok(v), Ok(())) => Ok(v),
+        (Ok(_), Err(e)) => {
+            Err(anyhow::anyhow!("the device did not take the session's end ({e}): its watchdog will latch"))
+        }
+        (Err(e), _) => Err(e),
+    }
+}
+
+/// The reels' names and positions (mm) of a telemetry frame, with the
+/// unhomed ones marked.
+pub(crate) fn reels_text(t: &vine_protocol::Telemetry, layout: Layout) -> String {
+    t.reels
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let name = layout.name(i).unwrap_or("reel");
+            let mark = if t.homed & (1 << i) == 0 { " (unhomed)" } else { "" };
+            format!("{name} {:.2}{mark}", r.position_m * 1e3)
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+pub fn status(d: DeviceArgs) -> Result<()> {
+    with_session(&d, |s, _, hello| {
+        s.poll(Duration::from_millis(50))?;
+        let l = hello.limits;
+        let layout = Layout { tendons: l.tendons, locking: l.locking_bodies };
+        println!("firmware: {}", String::from_utf8_lossy(&hello.firmware));
+        println!(
+            "limits in force: {} tendons, {} locking bodies; main pressure <= {:.1} kPa, locking <= {:.1} kPa, growth threshold {:.1} kPa; \
+             main reel 0..{:.0} mm at <= {:.1} mm/s, tendons >= {:.1} mm at <= {:.1} mm/s, side arcs >= {} x length",
+            l.tendons,
+            l.locking_bodies,
+            l.main_pressure_max_pa / 1e3,
+            l.locking_pressure_max_pa / 1e3,
+            l.growth_threshold_pa / 1e3,
+            l.main_reel_max_m * 1e3,
+            l.main_rate_max_m_s * 1e3,
+            l.tendon_min_m * 1e3,
+            l.tendon_rate_max_m_s * 1e3,
+            l.min_side_ratio
+        );
+        match s.telemetry() {
+            Some(t) => {
+                let all = (1u16 << t.reels.len()) - 1;
+                let homed = if t.homed & all == all {
+                    "every reel homed".to_string()
+                } else {
+                    "NOT HOMED: positions of the unhomed reels count from where they were at power-up; \
+                     home them with `vine home`"
+                        .to_string()
+                };
+                println!(
+                    "state: {:?}; faults: {}; {homed}",
+                    t.state,
+                    if t.faults == 0 { "none".into() } else { vine_host::session::fault_text(t.faults) },
+                );
+                println!(
+                    "reels (mm): {}; main pressure {:.1} kPa, locking {:.1} kPa",
+                    reels_text(t, layout),
+                    t.main_pressure_pa / 1e3,
+                    t.locking_pressure_pa / 1e3
+                );
+                let st = t.stats;
+                println!(
+                    "control step: {} us longest, {} us mean (last telemetry period); {} late steps; \
+                     {} bad and {} dropped frames since the device started",
+                    st.step_max_us, st.step_mean_us, st.late_steps, st.bad_frames, st.dropped_frames
+                );
+            }
+            None => println!("state: no telemetry within 50 ms"),
+        }
+        Ok(())
+    })
 }
 
 fn actuator(name: &str) -> Result<(Actuator, Dimension)> {
@@ -263,29 +349,79 @@ pub fn jog(a: JogArgs) -> Result<()> {
             vine_model::units::number_text(least * scale)
         );
     }
-    let (mut s, robot) = session_for(&a.device)?;
-    s.hello()?;
-    s.configure(vine_host::run::limits_of(&robot))?;
-    s.command(HostMsg::Jog(Jog { actuator: act, delta: delta as f32 }))?;
-    // Let it move, with heartbeats, then report where it is.
-    s.poll(Duration::from_millis(500))?;
-    s.check_healthy()?;
-    if let Some(t) = s.telemetry() {
-        let reels: Vec<String> = t.reels.iter().map(|r| format!("{:.2}", r.position_m * 1e3)).collect();
-        println!("jogged {} by {}; reels (mm): {}", a.actuator, a.delta, reels.join(", "));
-    }
-    Ok(())
+    with_session(&a.device, |s, robot, hello| {
+        s.configure(vine_host::run::limits_of(robot))?;
+        s.command(HostMsg::Jog(Jog { actuator: act, delta: delta as f32 }))?;
+        // Wait until the device holds the jogged target (at its rate limit,
+        // plus a second), with heartbeats, then report where it is: the
+        // goodbye that follows stops whatever still moves.
+        let l = hello.limits;
+        let rate = match act {
+            Actuator::Tendon(_) => l.tendon_rate_max_m_s,
+            Actuator::Main => l.main_rate_max_m_s,
+            Actuator::Locking(_) => l.locking_rate_max_m_s,
+            Actuator::MainPressure | Actuator::LockingPressure => f32::INFINITY,
+        };
+        let limit = Duration::from_secs_f64((delta.abs() / f64::from(rate)).min(600.0) + 1.0);
+        let start = s.now();
+        s.poll(Duration::from_millis(20))?;
+        while s.now() < start + limit {
+            s.poll(Duration::from_millis(20))?;
+            s.check_healthy()?;
+            if s.telemetry().is_some_and(|t| t.state == vine_protocol::DeviceState::Holding) {
+                break;
+            }
+        }
+        s.check_healthy()?;
+        let layout = Layout { tendons: l.tendons, locking: l.locking_bodies };
+        let held = s.telemetry().is_some_and(|t| t.state == vine_protocol::DeviceState::Holding);
+        if let Some(t) = s.telemetry() {
+            println!(
+                "jogged {} by {}{}; reels (mm): {}",
+                Clean(&a.actuator),
+                Clean(&a.delta),
+                if held { "" } else { " (not all the way within the wait: stopped there)" },
+                reels_text(t, layout)
+            );
+        }
+        Ok(())
+    })
 }
 
 pub fn estop(a: EstopArgs) -> Result<()> {
-    let (mut s, _) = session_for(&a.device)?;
-    s.hello()?;
-    if a.clear {
-        s.command(HostMsg::ClearFault)?;
-        println!("cleared: the device is idle");
-    } else {
-        s.command(HostMsg::EStop)?;
-        println!("emergency stop: every motor off, both pressures vented (clear with `vine estop --clear`)");
+    // A device that a running host holds is reached through its control
+    // socket: that host sends the emergency stop.
+    #[cfg(unix)]
+    if !a.clear
+        && let Ok(DeviceSpec::Serial { path, .. }) = a.device.device.parse::<DeviceSpec>()
+        && vine_host::control::request_estop(&path)?
+    {
+        println!(
+            "emergency stop sent by the run holding serial:{}: every motor off, both pressures vented \
+             (clear with `vine estop --clear` once that run has ended)",
+            Clean(&path)
+        );
+        return Ok(());
     }
-    Ok(())
+    let clear = a.clear;
+    let opened = with_session(&a.device, |s, _, _| {
+        if clear {
+            s.command(HostMsg::ClearFault)?;
+            println!("cleared: the device is idle");
+        } else {
+            s.command(HostMsg::EStop)?;
+            println!("emergency stop: every motor off, both pressures vented (clear with `vine estop --clear`)");
+        }
+        Ok(())
+    });
+    opened.map_err(|e| {
+        if e.to_string().contains("serial port") && !clear {
+            e.context(
+                "the port is held by another process that is not a vine run or terminal (no control socket answered): \
+                 stop that process, or cut the rig's power",
+            )
+        } else {
+            e
+        }
+    })
 }

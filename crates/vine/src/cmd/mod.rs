@@ -9,7 +9,9 @@ mod fit;
 pub use export::Export;
 mod fk;
 mod hold;
+mod home;
 mod log;
+mod params;
 mod plan;
 mod robot;
 mod scene;
@@ -38,6 +40,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Status(a) => device::status(a),
         Command::Jog(a) => device::jog(a),
         Command::Estop(a) => device::estop(a),
+        Command::Home(a) => home::run(a),
+        Command::Device(crate::args::DeviceCommand::Config(c)) => params::run(c),
         Command::Terminal(a) => terminal::run(a),
         Command::Log(c) => log::run(c),
         Command::Fit(c) => fit::run(c),
