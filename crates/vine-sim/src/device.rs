@@ -66,6 +66,10 @@ impl Hardware for SimHw<'_> {
         self.drive_motor(reel, 0.0)
     }
 
+    fn home_switch(&mut self, reel: ReelId) -> Option<bool> {
+        self.plant.home_switch(reel_index(reel)?)
+    }
+
     fn read_pressure(&mut self, channel: Channel) -> Result<f32, HwError> {
         Ok(match channel {
             Channel::Main => self.plant.main.value,

@@ -16,6 +16,9 @@
 //!   T_w = pi r^2 P / 2 - K (docs/MODEL.md section 5). A braked reel (the
 //!   driver enabled at duty 0) holds up to `brake_hold_n`; a load beyond it
 //!   back-drives it with the excess.
+//! - **Ends**: the main and the locking reels cannot wind in past their
+//!   zero (the body fully retracted: a hard stop a seek stalls against); a
+//!   tendon reel's home switch closes at its zero (the tendon slack).
 //! - **Pressures**: each channel follows its regulator's set point with a
 //!   first-order lag `tau_pressure`; venting sets it to zero. A regulator
 //!   may leak ([`Plant::regulators`]: the fraction of its set point it
@@ -203,6 +206,14 @@ impl Plant {
         }
     }
 
+    /// Whether reel `i`'s home switch is closed: a tendon's at its zero
+    /// and beyond (slack); the others have none (`None`: they home against
+    /// their hard stop).
+    pub fn home_switch(&self, i: usize) -> Option<bool> {
+        let r = self.reels.get(i)?;
+        (r.kind == ReelKind::Tendon).then_some(r.position >= 0.0)
+    }
+
     /// The constants.
     pub fn config(&self) -> &PlantConfig {
         &self.config
@@ -312,6 +323,10 @@ impl Plant {
             let goal = if r.enabled { sign * r.duty.clamp(-1.0, 1.0) * r.speed } else { 0.0 };
             r.velocity += (goal - r.velocity) * k;
             r.position += (r.velocity + back) * dt;
+            if r.kind != ReelKind::Tendon && r.position < 0.0 {
+                // The hard stop: fully wound in.
+                (r.position, r.velocity) = (0.0, r.velocity.max(0.0));
+            }
         }
         let kp = (dt / c.tau_pressure).min(1.0);
         for p in [&mut self.main, &mut self.locking] {

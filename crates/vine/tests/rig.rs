@@ -171,8 +171,18 @@ fn an_unhomed_device_refuses_a_plan_until_it_is_homed() {
     ok(&dir, &["jog", "main", "-5mm", "--device", &d]);
     let e = fails(&dir, &["home", "all", "--here", "--device", &d]);
     assert!(e.contains("--yes"), "{e}");
-    let h = ok(&dir, &["home", "all", "--here", "--yes", "--device", &d]);
-    assert!(h.contains("homed tendon-a, tendon-b, main, locking-a, locking-b here as 0 mm"), "{h}");
+    // The tendons seek their home switches (slack), the main and locking
+    // reels their hard stops (wound in; the main reel's jog above pushed it
+    // against its stop already, so its seek stalls there at once).
+    for (reel, toward) in [("tendon-a", "positive"), ("tendon-b", "positive"), ("main", "negative")] {
+        let h = ok(&dir, &["home", reel, "--seek", toward, "--device", &d]);
+        assert!(h.contains(&format!("homed {reel} at its stop as 0 mm")), "{h}");
+    }
+    let s = ok(&dir, &["status", "--device", &d]);
+    assert!(s.contains("NOT HOMED") && s.contains("locking-a 0.00 (unhomed)") && s.contains("main 0.00,"), "{s}");
+    let h = ok(&dir, &["home", "locking-a", "--here", "--yes", "--device", &d]);
+    assert!(h.contains("homed locking-a here as 0 mm"), "{h}");
+    ok(&dir, &["home", "locking-b", "--seek", "negative", "--device", &d]);
     let s = ok(&dir, &["status", "--device", &d]);
     assert!(s.contains("every reel homed"), "{s}");
     ok(&dir, &["run", "plan.json", "--device", &d, "--log", "b.mcap", "-q"]);
