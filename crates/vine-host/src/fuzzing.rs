@@ -48,15 +48,21 @@ fn check_csv(telemetry: &[u8], commands: &[u8], events: &[u8]) {
     let text = |name: &str, b: &[u8]| -> String {
         String::from_utf8(b.to_vec()).unwrap_or_else(|_| panic!("mcap_log: CSV not UTF-8: {name}"))
     };
-    let states = ["Idle", "Running", "Holding", "Fault", "EStopped"];
+    let states = ["Idle", "Running", "Holding", "Fault", "EStopped", "Homing"];
+    let reels = ["tendon-a", "tendon-b", "main", "locking-a", "locking-b", "reel"];
     for line in text("telemetry.csv", telemetry).lines().skip(1) {
         let cells: Vec<&str> = line.split(',').collect();
-        assert_eq!(cells.len(), 9, "mcap_log: telemetry row of {} cells: {line}", cells.len());
+        assert_eq!(cells.len(), 10, "mcap_log: telemetry row of {} cells: {line}", cells.len());
         assert!(states.contains(&cells[3]), "mcap_log: unknown state in telemetry.csv: {line}");
         for (i, cell) in cells.iter().enumerate() {
             match i {
                 3 => {}
                 6 => cell.split(';').filter(|c| !c.is_empty()).for_each(|c| check_number("telemetry.csv", c)),
+                9 => {
+                    for name in cell.split(';').filter(|c| !c.is_empty()) {
+                        assert!(reels.contains(&name), "mcap_log: unknown reel in telemetry.csv: {line}");
+                    }
+                }
                 _ => check_number("telemetry.csv", cell),
             }
         }

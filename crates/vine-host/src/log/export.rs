@@ -87,8 +87,7 @@ pub struct CsvExport<W: Write> {
 
 impl<W: Write> CsvExport<W> {
     /// The telemetry file's header.
-    pub const TELEMETRY_HEADER: &'static str =
-        "time_s,seq,device_time_s,state,faults,last_applied,reel_positions_mm,main_pressure_kpa,locking_pressure_kpa\n";
+    pub const TELEMETRY_HEADER: &'static str = "time_s,seq,device_time_s,state,faults,last_applied,reel_positions_mm,main_pressure_kpa,locking_pressure_kpa,unhomed\n";
     /// The commands file's header.
     pub const COMMANDS_HEADER: &'static str = "time_s,seq,message\n";
     /// The events file's header.
@@ -115,7 +114,7 @@ impl<W: Write> CsvExport<W> {
                 let reels: Vec<String> = r.reel_position_mm.iter().map(|v| number_text(*v)).collect();
                 writeln!(
                     self.telemetry,
-                    "{t},{},{},{},{},{},{},{},{}",
+                    "{t},{},{},{},{},{},{},{},{},{}",
                     r.seq,
                     number_text(r.device_time_s),
                     r.state,
@@ -123,7 +122,8 @@ impl<W: Write> CsvExport<W> {
                     r.last_applied,
                     reels.join(";"),
                     number_text(r.main_pressure_kpa),
-                    number_text(r.locking_pressure_kpa)
+                    number_text(r.locking_pressure_kpa),
+                    r.unhomed()
                 )?;
                 self.rows[0] += 1;
             }

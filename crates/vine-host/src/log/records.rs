@@ -36,6 +36,26 @@ pub struct TelemetryRecord {
     pub main_pressure_kpa: f64,
     /// Locking pressure (kPa).
     pub locking_pressure_kpa: f64,
+    /// Bit i: reel i has a position reference (an unhomed reel's position
+    /// counts from wherever it was at power-up).
+    pub homed: u16,
+    /// The control step's timing and the link's counts.
+    pub stats: StatsRecord,
+}
+
+/// [`vine_protocol::Stats`] as the log writes it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StatsRecord {
+    /// Longest control step in the last telemetry period (us).
+    pub step_max_us: u32,
+    /// Mean control step in the last telemetry period (us).
+    pub step_mean_us: u32,
+    /// Late steps since the device started.
+    pub late_steps: u32,
+    /// Bad frames from the host since the device started.
+    pub bad_frames: u32,
+    /// Frames the device could not send since it started.
+    pub dropped_frames: u32,
 }
 
 impl TelemetryRecord {
@@ -51,7 +71,26 @@ impl TelemetryRecord {
             reel_rate_mm_s: t.reels.iter().map(|r| r.rate_m_s as f64 * 1e3).collect(),
             main_pressure_kpa: t.main_pressure_pa as f64 * 1e-3,
             locking_pressure_kpa: t.locking_pressure_pa as f64 * 1e-3,
+            homed: t.homed,
+            stats: StatsRecord {
+                step_max_us: t.stats.step_max_us,
+                step_mean_us: t.stats.step_mean_us,
+                late_steps: t.stats.late_steps,
+                bad_frames: t.stats.bad_frames,
+                dropped_frames: t.stats.dropped_frames,
+            },
         }
+    }
+
+    /// The names of the reels without a position reference, `;`-separated
+    /// (empty when every reel is homed).
+    pub fn unhomed(&self) -> String {
+        let layout = vine_protocol::Layout::PLANAR;
+        (0..self.reel_position_mm.len())
+            .filter(|&i| self.homed & (1 << i) == 0)
+            .map(|i| layout.name(i).unwrap_or("reel"))
+            .collect::<Vec<_>>()
+            .join(";")
     }
 
     /// Every number finite and at most [`MAX_REELS`] reels.
@@ -78,6 +117,16 @@ struct TelemetryIn {
     reel_rate_mm_s: Vec<f64>,
     main_pressure_kpa: f64,
     locking_pressure_kpa: f64,
+    /// Logs written before protocol 2 have none: every reel was taken as
+    /// homed then.
+    #[serde(default = "all_homed")]
+    homed: u16,
+    #[serde(default)]
+    stats: StatsRecord,
+}
+
+fn all_homed() -> u16 {
+    u16::MAX
 }
 
 #[derive(Deserialize)]
@@ -183,10 +232,46 @@ pub fn decode(topic: &str, data: &[u8]) -> VineRecord {
                 reel_rate_mm_s: t.reel_rate_mm_s,
                 main_pressure_kpa: t.main_pressure_kpa,
                 locking_pressure_kpa: t.locking_pressure_kpa,
+                homed: t.homed,
+                stats: t.stats,
             })
             .filter(TelemetryRecord::is_sound)
             .map(VineRecord::Telemetry),
         _ => serde_json::from_slice::<EventIn>(data).ok().map(|e| VineRecord::Event(e.text)),
     };
     decoded.unwrap_or(VineRecord::Bad(topic))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The log says which reels had no position reference; a log of the
+    /// first protocol (no `homed`) reads as every reel homed.
+    #[test]
+    fn telemetry_records_carry_the_reels_references() {
+        let mut reels = heapless::Vec::new();
+        for _ in 0..5 {
+            reels.push(vine_protocol::Reel { position_m: 0.0, rate_m_s: 0.0 }).unwrap();
+        }
+        let t = Telemetry {
+            time_us: 10_000,
+            reels,
+            main_pressure_pa: 0.0,
+            locking_pressure_pa: 0.0,
+            state: DeviceState::Homing,
+            faults: 0,
+            last_applied: 1,
+            homed: 0b1_1011,
+            stats: vine_protocol::Stats { step_max_us: 7, ..Default::default() },
+        };
+        let r = TelemetryRecord::of(3, &t);
+        assert_eq!(r.unhomed(), "main");
+        let json = serde_json::to_vec(&r).unwrap();
+        let VineRecord::Telemetry(back) = decode(TELEMETRY_TOPIC, &json) else { panic!("not read back") };
+        assert_eq!((back.homed, back.stats, back.unhomed()), (r.homed, r.stats, r.unhomed()));
+        let old = br#"{"seq":1,"device_time_s":0.01,"state":"Idle","faults":0,"last_applied":1,"reel_position_mm":[0,0,0,0,0],"reel_rate_mm_s":[0,0,0,0,0],"main_pressure_kpa":0,"locking_pressure_kpa":0}"#;
+        let VineRecord::Telemetry(old) = decode(TELEMETRY_TOPIC, old) else { panic!("an old record") };
+        assert_eq!(old.unhomed(), "");
+    }
 }
