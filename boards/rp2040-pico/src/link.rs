@@ -41,6 +41,29 @@ pub static FROM_HOST: Pipe<CriticalSectionRawMutex, 1024> = Pipe::new();
 /// frames (300 ms at 100 Hz) of slack for a host that reads late.
 pub static TO_HOST: Pipe<CriticalSectionRawMutex, 2048> = Pipe::new();
 
+/// Queue `bytes` (one encoded frame) on [`TO_HOST`] whole, or not at all:
+/// false when there is no room for all of it. The pipe's `try_write`
+/// takes only what fits before the end of its ring, so a frame that
+/// straddles the end goes in two writes (one write alone dropped the
+/// frame's tail, its delimiter included, about every 2 KiB of output). The
+/// control loop is the pipe's only writer and the USB task only takes
+/// bytes out, so the room checked first is there for every write.
+pub fn queue_whole(bytes: &[u8]) -> bool {
+    if TO_HOST.free_capacity() < bytes.len() {
+        return false;
+    }
+    let mut rest = bytes;
+    while let Some(n) = (!rest.is_empty()).then(|| TO_HOST.try_write(rest)) {
+        match n {
+            Ok(n) => rest = &rest[n..],
+            // Not reached (the room was checked); the host's decoder would
+            // drop the torn frame at the next delimiter.
+            Err(_) => return false,
+        }
+    }
+    true
+}
+
 /// Runs the USB device (enumeration, control requests) forever.
 #[embassy_executor::task]
 pub async fn usb_device(mut usb: UsbDevice<'static, UsbDriver>) -> ! {

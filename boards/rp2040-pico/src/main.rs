@@ -123,15 +123,14 @@ where
 fn send(out: &Outbox, stats: &mut Stats) {
     let mut buf = [0u8; MAX_DEVICE_FRAME];
     for frame in out {
-        match encode(frame, &mut buf) {
-            Ok(bytes) if link::TO_HOST.free_capacity() >= bytes.len() => {
-                // This loop is the pipe's only writer, so the space checked
-                // is still there: the frame goes in whole.
-                let _ = link::TO_HOST.try_write(bytes);
-            }
-            // No room (no host reading), or a frame that cannot be encoded
-            // (never for the protocol's messages in a MAX_DEVICE_FRAME).
-            _ => stats.dropped_frames = stats.dropped_frames.saturating_add(1),
+        let queued = match encode(frame, &mut buf) {
+            Ok(bytes) => link::queue_whole(bytes),
+            // Never for the protocol's messages in a MAX_DEVICE_FRAME.
+            Err(_) => false,
+        };
+        if !queued {
+            // No room (no host reading), or a frame that cannot be encoded.
+            stats.dropped_frames = stats.dropped_frames.saturating_add(1);
         }
     }
 }

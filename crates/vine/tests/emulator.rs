@@ -15,9 +15,9 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use vine_host::link::SerialLink;
+use vine_host::link::{Link, SerialLink};
 use vine_host::session::Session;
-use vine_protocol::{Actuator, DeviceState, HostMsg, Jog};
+use vine_protocol::{Actuator, DeviceMsg, DeviceState, FrameDecoder, HostMsg, Jog, MAX_DEVICE_FRAME};
 
 fn board_dir() -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).ancestors().nth(2).expect("crates/vine is two below the root");
@@ -180,11 +180,47 @@ fn text(o: &Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-/// The reel positions (mm) after `reels (mm): ` in a line of `out`.
+/// The reels as the telemetry names them (vine_protocol::Layout).
+const REEL_NAMES: [&str; 5] = ["tendon-a", "tendon-b", "main", "locking-a", "locking-b"];
+
+/// The reel positions (mm) after `reels (mm): ` in a line of `out`
+/// (`name value`, `(unhomed)` after an unhomed one), checking the names.
 fn reels(out: &str) -> Vec<f64> {
     let line = out.lines().find(|l| l.contains("reels (mm): ")).unwrap_or_else(|| panic!("no reels in {out:?}"));
     let list = line.split("reels (mm): ").nth(1).unwrap().split(';').next().unwrap();
-    list.split(", ").map(|v| v.trim().parse().unwrap_or_else(|_| panic!("reel {v:?} in {line:?}"))).collect()
+    let items: Vec<&str> = list.split(", ").collect();
+    assert_eq!(items.len(), REEL_NAMES.len(), "{line}");
+    items
+        .iter()
+        .zip(REEL_NAMES)
+        .map(|(item, name)| {
+            let mut words = item.split(' ');
+            assert_eq!(words.next(), Some(name), "{line}");
+            words.next().and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("reel {item:?} in {line:?}"))
+        })
+        .collect()
+}
+
+/// The numbers of `vine status`'s control step line: longest and mean step
+/// (us), late steps, bad and dropped frames.
+fn control_step(out: &str) -> [u64; 5] {
+    let line = out.lines().find(|l| l.starts_with("control step: ")).unwrap_or_else(|| panic!("{out}"));
+    let shape = "control step: N us longest, N us mean (last telemetry period); N late steps; N bad and N dropped \
+                 frames since the device started";
+    let mut numbers = Vec::new();
+    let words: Vec<String> = line
+        .split(' ')
+        .map(|w| {
+            if let Ok(n) = w.parse::<u64>() {
+                numbers.push(n);
+                "N".to_string()
+            } else {
+                w.to_string()
+            }
+        })
+        .collect();
+    assert_eq!(words.join(" "), shape, "{line}");
+    numbers.try_into().unwrap()
 }
 
 /// The bridge's JSON summary, from its stderr.
@@ -215,41 +251,44 @@ fn vine_status_and_jog_drive_the_board_firmware_on_an_emulated_rp2040() {
     let (out, err) = text(&o);
     assert!(o.status.success(), "vine status failed: {err}");
     let lines: Vec<&str> = out.lines().collect();
-    assert_eq!(lines.len(), 3, "{out}");
+    assert_eq!(lines.len(), 5, "{out}");
     assert_eq!(lines[0], concat!("firmware: vine-pico ", "0.1.0"), "{out}");
     assert_eq!(lines[1], BOARD_LIMITS, "{out}");
-    assert!(lines[2].starts_with("state: Idle; faults: none; "), "{out}");
+    // A board starts unhomed: its encoders count from power-up.
+    assert!(lines[2].starts_with("state: Idle; faults: none; NOT HOMED: "), "{out}");
     assert_eq!(reels(&out), [0.0; 5], "{out}");
-    assert!(lines[2].ends_with("main pressure 0.0 kPa, locking 0.0 kPa"), "{out}");
+    assert_eq!(lines[3].matches(" (unhomed)").count(), 5, "{out}");
+    assert!(lines[3].ends_with("; main pressure 0.0 kPa, locking 0.0 kPa"), "{out}");
+    control_step(&out);
 
     let o = vine(&["jog", "main", "5mm", "--device", &dev]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "vine jog failed: {err}");
-    assert!(out.starts_with("jogged main by 5mm; reels (mm): "), "{out}");
-    // The main reel moved, the others did not; 500 ms of the host's time
-    // after the jog it is on its way to 5 mm or there (the emulated chip
-    // runs at a fraction of real time; see boards/rp2040-pico/emulator).
+    // The main reel moved, the others did not. The host waits until the
+    // device holds the target (up to the jog at its rate and a second of
+    // its own time; the emulated chip runs at a fraction of real time, see
+    // boards/rp2040-pico/emulator), then ends the session, which stops
+    // the reel where it is. (The core calls a reel held when its set point
+    // is within 1 mm of the target and the reel within 1 mm of the set
+    // point, so a reel that lags its set point is "held" up to 2 mm short:
+    // here the main reel was reported held at 3.7 mm of 5 mm.)
+    assert!(out.starts_with("jogged main by 5mm"), "{out}");
     let r = reels(&out);
     assert_eq!((r[0], r[1], r[3], r[4]), (0.0, 0.0, 0.0, 0.0), "{out}");
     assert!(r[2] > 0.5 && r[2] <= 5.5, "main reel at {} mm after the jog: {out}", r[2]);
+    let jogged = r[2];
 
-    // The reel goes on to 5 mm after the host has gone; the next command
-    // sees it there. (Until the session end of issue 26 item 2, a host
-    // that exits leaves the core's 100 ms watchdog armed, so the device
-    // has latched WATCHDOG by now: that, and only that, is allowed.)
+    // Past the device's 100 ms watchdog: the goodbye left it idle, no
+    // fault latched, the reel where the jog left it.
     std::thread::sleep(Duration::from_millis(500));
     let o = vine(&["status", "--device", &dev]);
     let (out, err) = text(&o);
     assert!(o.status.success(), "vine status failed: {err}");
+    assert!(out.contains("\nstate: Idle; faults: none; "), "{out}");
     let r = reels(&out);
-    assert!((r[2] - 5.0).abs() <= 1.0, "main reel at {} mm, not within the core's 1 mm of 5 mm: {out}", r[2]);
+    assert!((r[2] - jogged).abs() <= 1.0, "main reel at {} mm, the jog left it at {jogged} mm: {out}", r[2]);
     assert_eq!((r[0], r[1], r[3], r[4]), (0.0, 0.0, 0.0, 0.0), "{out}");
-    let state = out.lines().find(|l| l.starts_with("state: ")).unwrap_or("");
-    assert!(
-        state.starts_with("state: Idle; faults: none; ")
-            || state.starts_with("state: Fault; faults: watchdog (no frame from the host for 100 ms); "),
-        "{out}"
-    );
+    control_step(&out);
 
     let log = board.stop();
     let s = summary(&log);
@@ -282,11 +321,12 @@ fn a_host_session_moves_a_reel_both_ways_and_sets_a_pressure_on_the_emulated_boa
     let hello = s.hello().unwrap();
     assert_eq!(String::from_utf8_lossy(&hello.firmware), "vine-pico 0.1.0");
     s.configure(hello.limits).unwrap();
-    // The main reel pays out 20 mm, tendon A 3 mm the other way (its count
-    // falls: the PIO decodes the edges the other way; the side-arc limit
-    // allows -5 mm at 20 mm of payout), the main pressure rises to 10 kPa
-    // (the regulator's PWM, the rig's regulator and transducer, the ADC).
-    s.command(HostMsg::Jog(Jog { actuator: Actuator::Main, delta: 0.020 })).unwrap();
+    // The main reel pays out 15 mm (an unhomed reel jogs at most 20 mm),
+    // tendon A 3 mm the other way (its count falls: the PIO decodes the
+    // edges the other way; the side-arc limit allows -3.75 mm at 15 mm of
+    // payout), the main pressure rises to 10 kPa (the regulator's PWM, the
+    // rig's regulator and transducer, the ADC).
+    s.command(HostMsg::Jog(Jog { actuator: Actuator::Main, delta: 0.015 })).unwrap();
     s.command(HostMsg::Jog(Jog { actuator: Actuator::Tendon(0), delta: -0.003 })).unwrap();
     s.command(HostMsg::Jog(Jog { actuator: Actuator::MainPressure, delta: 10_000.0 })).unwrap();
     // Until the device holds (both set points reached), for at most 10 s of
@@ -301,12 +341,47 @@ fn a_host_session_moves_a_reel_both_ways_and_sets_a_pressure_on_the_emulated_boa
     assert_eq!(t.state, DeviceState::Holding, "{t:?}");
     // Within the core's tolerances (1 mm, 500 Pa).
     assert!((t.reels[0].position_m + 0.003).abs() <= 1e-3, "{t:?}");
-    assert!((t.reels[2].position_m - 0.020).abs() <= 1e-3, "{t:?}");
+    assert!((t.reels[2].position_m - 0.015).abs() <= 1e-3, "{t:?}");
     assert!([1, 3, 4].iter().all(|&i| t.reels[i].position_m == 0.0), "{t:?}");
     assert!((t.main_pressure_pa - 10_000.0).abs() <= 500.0, "{t:?}");
     assert!(t.locking_pressure_pa.abs() <= 500.0, "{t:?}");
+    s.goodbye().unwrap();
     drop(s);
     let log = board.stop();
     let _ =
         writeln!(std::io::stderr(), "emulator: {}", log.lines().find(|l| l.contains(" of wall time")).unwrap_or(""));
+}
+
+#[test]
+fn every_frame_the_board_sends_arrives_whole() {
+    // The board queues each encoded frame on its 2 KiB transmit pipe; a
+    // frame that straddled the pipe's end lost its tail (the pipe takes
+    // only the bytes up to its end in one write), so about every 2 KiB of
+    // output a frame and the one after it failed their CRC at the host.
+    let elf = match firmware() {
+        Ok(elf) => elf,
+        Err(why) => return skip(&why),
+    };
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let mut board = Board::start(&elf);
+    let mut link = SerialLink::open(&board.path, 115_200).unwrap();
+    let mut decoder = FrameDecoder::<MAX_DEVICE_FRAME>::new();
+    let (mut telemetry, mut bytes, mut errors) = (0u32, 0usize, Vec::new());
+    let mut buf = [0u8; 4096];
+    // 200 telemetry frames (2 s of device time, about 13 KiB: six times
+    // round the pipe); the bound guards against a hang.
+    while telemetry < 200 && link.now() < Duration::from_secs(60) {
+        let n = link.recv(&mut buf, Duration::from_millis(50)).unwrap();
+        bytes += n;
+        for f in decoder.push::<DeviceMsg>(&buf[..n]) {
+            match f {
+                Ok(f) => telemetry += u32::from(matches!(f.msg, DeviceMsg::Telemetry(_))),
+                Err(e) => errors.push(e),
+            }
+        }
+    }
+    drop(link);
+    let log = board.stop();
+    assert_eq!(telemetry, 200, "{log}");
+    assert!(errors.is_empty(), "{} frames did not decode in {bytes} bytes: {errors:?}", errors.len());
 }
