@@ -14,12 +14,16 @@ use tokio::sync::{broadcast, oneshot, watch};
 use vine_host::link::{Link, PacedSimLink, SerialLink};
 use vine_host::log::{Recorder, ShapeKind, body_points};
 use vine_host::plan_file::{PlanFile, arcs, implied_segments};
-use vine_host::run::{Progress, Tolerance, limits_of, reel_positions, run_plan_paused};
+use vine_host::run::{Control, EstopSource, Progress, Tolerance, limits_of, reel_positions, run_plan_with};
 use vine_host::session::{HostError, Session, fault_text};
 use vine_model::statics::hold_check;
 use vine_model::{Pose, RobotParams, RobotState, Segment, tip_pose};
-use vine_protocol::{Actuator, DeviceState, HostMsg, Jog, Limits, Targets, Telemetry};
+use vine_protocol::params::{DeviceParam, ParamKey};
+use vine_protocol::{
+    Actuator, DeviceState, Home, HomeMode, HostMsg, Jog, Layout, Limits, NackReason, Stats, Targets, Telemetry,
+};
 
+use crate::TermError;
 use crate::protocol::{JogWhat, PointMm, PoseMm, Which};
 
 /// How long one jog message moves (s): the page repeats it this often.
@@ -35,31 +39,64 @@ const JOG_RATE: f64 = 0.5;
 /// The link the terminal drives: the simulated robot in real time (or
 /// faster), or a serial port.
 pub enum TermLink {
-    /// In this process (boxed: the simulated robot is large), and how long
-    /// it ran before its last reset: the session's clock goes on across a
-    /// reset (the device's own starts again at 0), so the log's time never
-    /// steps back.
-    Sim(Box<PacedSimLink>, Duration),
+    /// In this process (boxed: the simulated robot is large).
+    Sim(Box<SimRobot>),
     /// A board or `vine sim-device --pty`.
     Serial(SerialLink),
+}
+
+/// The simulated robot the terminal runs in this process.
+pub struct SimRobot {
+    /// Its link, paced to the wall clock.
+    pub link: PacedSimLink,
+    /// How long it ran before its last reset: the session's clock goes on
+    /// across a reset (the device's own starts again at 0), so the log's
+    /// time never steps back.
+    pub before: Duration,
+    /// Its speed (times real time), kept across a reset.
+    pub speed: f64,
+    /// It starts (and restarts on a reset) as a board boots: no reel homed.
+    pub unhomed: bool,
+}
+
+impl SimRobot {
+    /// The simulated robot for `params` at `speed`, homed or not.
+    pub fn new(params: &RobotParams, speed: f64, unhomed: bool) -> Result<Self, String> {
+        let link = PacedSimLink::new(sim_device(params, unhomed)?, speed)?;
+        Ok(SimRobot { link, before: Duration::ZERO, speed, unhomed })
+    }
+
+    /// Back at the base: a new robot (the plant too), homed as it started,
+    /// its clock from zero; the session's clock runs on.
+    fn reset(&mut self, params: &RobotParams) -> Result<Duration, String> {
+        let ran = self.link.now();
+        self.link = PacedSimLink::new(sim_device(params, self.unhomed)?, self.speed)?;
+        self.before += ran;
+        Ok(ran)
+    }
+}
+
+fn sim_device(params: &RobotParams, unhomed: bool) -> Result<vine_sim::SimDevice, String> {
+    let options = vine_sim::SimOptions { unhomed, ..Default::default() };
+    vine_sim::SimDevice::with_options(params, vine_sim::PlantConfig::of(params), options).map_err(|e| e.to_string())
 }
 
 impl Link for TermLink {
     fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
         match self {
-            TermLink::Sim(l, _) => l.send(bytes),
+            TermLink::Sim(s) => s.link.send(bytes),
             TermLink::Serial(l) => l.send(bytes),
         }
     }
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         match self {
-            TermLink::Sim(l, _) => l.recv(buf, timeout),
+            TermLink::Sim(s) => s.link.recv(buf, timeout),
             TermLink::Serial(l) => l.recv(buf, timeout),
         }
     }
     fn now(&self) -> Duration {
         match self {
-            TermLink::Sim(l, before) => *before + l.now(),
+            TermLink::Sim(s) => s.before + s.link.now(),
             TermLink::Serial(l) => l.now(),
         }
     }
@@ -86,6 +123,9 @@ pub enum DevCmd {
     Execute(Box<PlanFile>),
     /// The simulated robot back at the base.
     ResetSim,
+    /// The reel (by its index in the layout) is at its zero: its position
+    /// reference from here (a person confirmed it; nothing moves).
+    Home(usize),
     /// The controller went away: stop (no reply wanted).
     ControllerLost,
     /// The terminal is closing: stop the robot, finish the log, end the
@@ -95,12 +135,30 @@ pub enum DevCmd {
 
 impl DevCmd {
     /// What the log's event says (a plan run is named, not dumped).
-    fn label(&self) -> String {
+    fn label(&self, layout: Layout) -> String {
         match self {
             DevCmd::Jog(w) => format!("Jog({})", jog_name(*w)),
             DevCmd::SetPressure(w, pa) => format!("SetPressure({w:?}, {:.1} kPa)", pa / 1e3),
             DevCmd::Execute(p) => format!("Execute({} steps)", p.steps.len()),
+            DevCmd::Home(i) => format!("Home({}, here as 0 mm)", layout.name(*i).unwrap_or("a reel")),
             other => format!("{other:?}"),
+        }
+    }
+
+    /// How a reply's error starts (the message the page sent, in words).
+    fn prefix(&self, layout: Layout) -> String {
+        match self {
+            DevCmd::Jog(w) => format!("jog {}", jog_name(*w)),
+            DevCmd::Stop | DevCmd::ControllerLost | DevCmd::Shutdown => "stop".into(),
+            DevCmd::EStop => "estop".into(),
+            DevCmd::ClearFault => "clear_fault".into(),
+            DevCmd::Lock => "lock".into(),
+            DevCmd::Unlock => "unlock".into(),
+            DevCmd::SetPressure(Which::Main, _) => "set_pressure main".into(),
+            DevCmd::SetPressure(Which::Locking, _) => "set_pressure locking".into(),
+            DevCmd::Execute(_) => "execute".into(),
+            DevCmd::ResetSim => "reset_sim".into(),
+            DevCmd::Home(i) => format!("home {}", layout.name(*i).unwrap_or("reel")),
         }
     }
 }
@@ -196,6 +254,12 @@ pub struct View {
     /// and the locking pressure is at least a fifth of the robot's locking
     /// pressure. False when nothing is locked.
     pub locked_held: bool,
+    /// The reels without a position reference, by name (empty: every reel
+    /// is homed). Their positions count from where they were at power-up.
+    pub unhomed: Vec<&'static str>,
+    /// The device's control loop timing and link counts (none before any
+    /// telemetry).
+    pub stats: Option<Stats>,
 }
 
 impl View {
@@ -220,13 +284,14 @@ impl View {
             certain: false,
             uncertain: vec!["offline: no telemetry from the device yet".into()],
             locked_held: false,
+            unhomed: Vec::new(),
+            stats: None,
         }
     }
 }
 
 /// What the observer needs beside a telemetry frame: shared by the device
 /// loop (which changes it) and the session's observer (which reads it).
-#[derive(Default)]
 struct Shared {
     locked: Vec<Segment>,
     run: Option<RunView>,
@@ -239,6 +304,23 @@ struct Shared {
     /// its hold; the device restarted and its reels count from 0 again.
     lock_doubt: Option<String>,
     body_doubt: Option<String>,
+    /// The device's reels (from its handshake).
+    layout: Layout,
+}
+
+impl Default for Shared {
+    fn default() -> Self {
+        Shared {
+            locked: Vec::new(),
+            run: None,
+            pending: VecDeque::new(),
+            applied: None,
+            held_once: false,
+            lock_doubt: None,
+            body_doubt: None,
+            layout: Layout::PLANAR,
+        }
+    }
 }
 
 fn state_name(s: DeviceState) -> &'static str {
@@ -249,6 +331,20 @@ fn state_name(s: DeviceState) -> &'static str {
         DeviceState::Fault => "fault",
         DeviceState::EStopped => "estopped",
         DeviceState::Homing => "homing",
+    }
+}
+
+/// The reels of `t` without a position reference, by name.
+fn unhomed(layout: Layout, t: &Telemetry) -> Vec<&'static str> {
+    (0..t.reels.len()).filter(|&i| t.homed & (1 << i) == 0).filter_map(|i| layout.name(i)).collect()
+}
+
+/// `names` as a person reads a list: "a", "a and b", "a, b and c".
+fn listed(names: &[&str]) -> String {
+    match names {
+        [] => String::new(),
+        [one] => (*one).to_string(),
+        [rest @ .., last] => format!("{} and {last}", rest.join(", ")),
     }
 }
 
@@ -291,6 +387,7 @@ fn view_of(params: &RobotParams, base: Pose, t: &Telemetry, shared: &mut Shared)
         ));
     }
     let mut uncertain = Vec::new();
+    let unhomed = unhomed(shared.layout, t);
     match t.state {
         DeviceState::EStopped => uncertain
             .push("e-stopped: every motor off and both pressures vented; the body may sag or spring back".to_string()),
@@ -298,7 +395,18 @@ fn view_of(params: &RobotParams, base: Pose, t: &Telemetry, shared: &mut Shared)
             "fault ({}): the device stopped; the body may not be where its reels say",
             fault_text(t.faults)
         )),
+        DeviceState::Homing => uncertain.push(
+            "homing: the device is seeking a reel's stop; that reel's position means nothing until the stop is found"
+                .to_string(),
+        ),
         _ => {}
+    }
+    if !unhomed.is_empty() {
+        uncertain.push(format!(
+            "not homed: {}: their positions count from where they were at power-up, so the body is drawn from \
+             positions that may not be the robot's and their travel limits are not checked; home each at its zero",
+            unhomed.join(", ")
+        ));
     }
     if !shared.locked.is_empty() && !locked_held && !shared.held_once {
         uncertain.push(format!(
@@ -332,6 +440,8 @@ fn view_of(params: &RobotParams, base: Pose, t: &Telemetry, shared: &mut Shared)
         certain: uncertain.is_empty(),
         uncertain,
         locked_held,
+        unhomed,
+        stats: Some(t.stats),
     }
 }
 
@@ -381,7 +491,22 @@ pub struct Device {
     /// time, whatever the simulated robot's speed).
     last_jog: Option<Instant>,
     last_shape: Duration,
+    /// The device's reels (from its handshake).
+    layout: Layout,
+    /// The largest jog of a reel without a position reference (m, the
+    /// device's parameter): also the most one press moves such a reel.
+    unhomed_jog_max: f64,
+    /// How far the present press (jogs until a stop) moved each reel (m).
+    press: [f64; 5],
+    /// `vine estop` from this computer (the control socket of a serial
+    /// port the terminal holds).
+    estop_source: Option<Box<dyn EstopSource + Send>>,
 }
+
+/// What an emergency stop from outside the terminal says (the page shows
+/// it as a message; a run it ends, as its reason).
+const OUTSIDE_ESTOP: &str = "emergency stop from `vine estop` on this computer: every motor off, both pressures \
+                             vented; press Clear fault once it is safe";
 
 /// The JSON of a run event.
 fn event(fields: serde_json::Value) -> String {
@@ -429,24 +554,82 @@ impl Device {
             locking_goal: None,
             last_jog: None,
             last_shape: Duration::ZERO,
+            layout: Layout::PLANAR,
+            unhomed_jog_max: 0.0,
+            press: [0.0; 5],
+            estop_source: None,
         };
-        d.start()?;
+        if let Err(e) = d.start() {
+            // Shaken hands and then refused: the session still ends
+            // cleanly, so the next host finds the device unlatched.
+            let _ = d.session.goodbye();
+            let Device { session, .. } = d;
+            let _ = session.finish();
+            return Err(e);
+        }
         Ok(d)
     }
 
-    /// Handshake, limits, hold pressure.
+    /// Take emergency stops from `source` too (`vine estop` through the
+    /// control socket of the port this terminal holds).
+    pub fn with_estop(mut self, source: Box<dyn EstopSource + Send>) -> Self {
+        self.estop_source = Some(source);
+        self
+    }
+
+    /// The device's reels.
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// The largest jog of an unhomed reel (m): the most one press moves it.
+    pub fn unhomed_jog_max(&self) -> f64 {
+        self.unhomed_jog_max
+    }
+
+    /// Handshake, limits, hold pressure (once every reel is homed: until
+    /// then the device takes no targets, and holds as it is).
     fn start(&mut self) -> Result<(), HostError> {
-        self.session.hello()?;
+        let hello = self.session.hello()?;
+        self.layout = Layout { tendons: hello.limits.tendons, locking: hello.limits.locking_bodies };
+        self.lock_shared().layout = self.layout;
         self.session.configure(self.limits)?;
+        // An f32 in metres: to the micrometre, as it was set.
+        let max = self.session.get_param(ParamKey::Device(DeviceParam::UnhomedJogMax).id())?;
+        self.unhomed_jog_max = (f64::from(max) * 1e6).round() / 1e6;
         self.session.poll(Duration::from_millis(30))?;
         self.main_pa = self.params.hold_pressure;
         self.locking_pa = 0.0;
         self.growing = false;
         self.locking_goal = None;
+        self.press = [0.0; 5];
+        let unhomed = self.unhomed_now();
+        if !unhomed.is_empty() {
+            self.log_event(&format!(
+                "terminal: not homed: {}; the device holds as it is until every reel is homed",
+                unhomed.join(", ")
+            ));
+            return Ok(());
+        }
         // What is locked stays as it was (nothing moved it); whether it is
         // held is the telemetry's to say.
         let t = self.targets(None);
-        self.session.command(HostMsg::SetTargets(t))
+        match self.session.command(HostMsg::SetTargets(t)) {
+            // Telemetry older than a reset of the reels' references.
+            Err(HostError::Refused { reason: NackReason::Unhomed, .. }) => Ok(()),
+            r => r,
+        }
+    }
+
+    /// The reels without a position reference now, by name.
+    fn unhomed_now(&self) -> Vec<&'static str> {
+        self.session.telemetry().map(|t| unhomed(self.layout, t)).unwrap_or_default()
+    }
+
+    /// Whether reel `i` has a position reference (as far as the last
+    /// telemetry tells; before any, it is taken as not).
+    fn homed(&self, i: usize) -> bool {
+        self.session.telemetry().is_some_and(|t| t.homed & (1 << i) != 0)
     }
 
     /// Nothing is locked, and no doubt about a lock remains.
@@ -499,8 +682,10 @@ impl Device {
         }
     }
 
-    fn command(&mut self, msg: HostMsg, id: Option<f64>) -> Result<(), String> {
-        let r = self.session.command(msg).map_err(|e| e.to_string());
+    /// Send `msg` and wait for the device's answer; an applied command's
+    /// id is reported back in telemetry once the device has applied it.
+    fn send(&mut self, msg: HostMsg, id: Option<f64>) -> Result<(), HostError> {
+        let r = self.session.command(msg);
         if r.is_ok()
             && let Some(id) = id
         {
@@ -512,6 +697,47 @@ impl Device {
             }
         }
         r
+    }
+
+    /// [`Device::send`], a refusal in the terminal's words.
+    fn command(&mut self, msg: HostMsg, id: Option<f64>) -> Result<(), String> {
+        self.send(msg, id).map_err(|e| self.said(&e))
+    }
+
+    /// What a refusal means here, and what to press about it (the
+    /// session's own words name the command line's tools, which cannot
+    /// reach a device this terminal holds).
+    fn said(&self, e: &HostError) -> String {
+        match e {
+            HostError::Refused { reason: NackReason::Unhomed, .. } => {
+                let names = self.unhomed_now();
+                let (who, them) = match names.as_slice() {
+                    [] => ("a reel is".to_string(), "it"),
+                    [one] => (format!("{one} is"), "it"),
+                    many => (format!("{} are", listed(many)), "each"),
+                };
+                format!(
+                    "the device refused it: {who} not homed (until every reel is, it takes no targets, and moves \
+                     an unhomed reel by jogs of at most {} mm); home {them} first (Home here, once at its zero)",
+                    vine_model::units::number_text(self.unhomed_jog_max * 1e3)
+                )
+            }
+            HostError::Refused { reason: NackReason::Busy, .. } => "the device refused it: it is busy (homing a \
+                 reel, or moving where that is not allowed); press Stop, wait until it holds, and try again"
+                .to_string(),
+            HostError::Refused { reason: NackReason::Faulted, .. } => format!(
+                "the device refused it: a fault is latched ({}); press Clear fault once it is safe",
+                fault_text(self.session.faults())
+            ),
+            HostError::Refused { reason: NackReason::Unsafe, .. } => "the device refused it as unsafe: outside the \
+                 limits in force (a reel's travel, the side-arc limit or a pressure cap); nothing moved"
+                .to_string(),
+            HostError::EStopped => {
+                "the device is emergency-stopped: nothing moves until Clear fault (press it once it is safe)".into()
+            }
+            HostError::EStopRequested => OUTSIDE_ESTOP.to_string(),
+            other => other.to_string(),
+        }
     }
 
     fn log_event(&mut self, text: &str) {
@@ -535,6 +761,8 @@ impl Device {
 
     fn stop(&mut self, id: Option<f64>) -> Result<String, String> {
         self.last_jog = None;
+        // A new press starts from here.
+        self.press = [0.0; 5];
         self.command(HostMsg::Stop, id)?;
         self.end_growth()?;
         Ok("stopped".into())
@@ -563,9 +791,7 @@ impl Device {
                 self.end_growth()?;
                 let room = p[2] - p[3].max(p[4]).max(0.0);
                 if room <= 1e-4 {
-                    return Err(
-                        "retract: the main reel is at its locking bodies (or at 0 mm): nothing to take in".into()
-                    );
+                    return Err("the main reel is at its locking bodies (or at 0 mm): nothing to take in".into());
                 }
                 (Actuator::Main, -(JOG_RATE * l.main_rate_max_m_s as f64 * JOG_S).min(room))
             }
@@ -581,14 +807,33 @@ impl Device {
                 }
             }
         };
-        self.last_jog = Some(Instant::now());
-        self.command(HostMsg::Jog(Jog { actuator, delta: delta as f32 }), id).map_err(|e| {
-            if e.contains("Unsafe") {
-                format!("jog {}: the device refused it as unsafe (a reel travel, the side-arc limit or a pressure cap); nothing moved", jog_name(what))
-            } else {
-                e
+        // A reel without a position reference moves at most the device's
+        // unhomed jog in one press (the device bounds each jog; a held
+        // button would add them up without end).
+        let reel = match actuator {
+            Actuator::Tendon(i) => Some(usize::from(i)),
+            Actuator::Main => Some(self.layout.main()),
+            Actuator::Locking(i) => Some(self.layout.main() + 1 + usize::from(i)),
+            Actuator::MainPressure | Actuator::LockingPressure => None,
+        };
+        let mut delta = delta;
+        if let Some(i) = reel.filter(|&i| i < self.press.len() && !self.homed(i)) {
+            let left = self.unhomed_jog_max - self.press[i];
+            if left < 1e-4 {
+                return Err(format!(
+                    "{} is not homed, so one press moves it at most {} mm (its travel limits are unknown until it \
+                     is homed); let go and press again to go on, or home it",
+                    self.layout.name(i).unwrap_or("the reel"),
+                    vine_model::units::number_text(self.unhomed_jog_max * 1e3)
+                ));
             }
-        })?;
+            delta = delta.signum() * delta.abs().min(left);
+        }
+        self.last_jog = Some(Instant::now());
+        self.command(HostMsg::Jog(Jog { actuator, delta: delta as f32 }), id)?;
+        if let Some(i) = reel.filter(|&i| i < self.press.len()) {
+            self.press[i] += delta.abs();
+        }
         Ok(format!("jog {}", jog_name(what)))
     }
 
@@ -661,7 +906,11 @@ impl Device {
     fn estop(&mut self, id: Option<f64>) -> Result<String, String> {
         self.last_jog = None;
         self.growing = false;
-        self.command(HostMsg::EStop, id)?;
+        match self.send(HostMsg::EStop, id) {
+            // Already e-stopped: it stays so.
+            Ok(()) | Err(HostError::EStopped) => {}
+            Err(e) => return Err(self.said(&e)),
+        }
         // Both pressures are vented. What was locked is still drawn where
         // it was (nothing moved it); the telemetry tells that it is no
         // longer held, and the body is drawn as uncertain.
@@ -672,19 +921,19 @@ impl Device {
 
     fn clear_fault(&mut self, id: Option<f64>) -> Result<String, String> {
         self.command(HostMsg::ClearFault, id)?;
-        self.start().map_err(|e| e.to_string())?;
-        Ok("cleared: the device holds the body at the hold pressure".into())
+        self.start().map_err(|e| self.said(&e))?;
+        let unhomed = self.unhomed_now();
+        if unhomed.is_empty() {
+            Ok("cleared: the device holds the body at the hold pressure".into())
+        } else {
+            Ok(format!("cleared: the device holds as it is; not homed: {}", unhomed.join(", ")))
+        }
     }
 
     fn reset_sim(&mut self) -> Result<String, String> {
         let ran = match self.session.link_mut() {
-            TermLink::Sim(l, before) => {
-                let ran = l.now();
-                l.reset(&self.params).map_err(|e| e.to_string())?;
-                *before += ran;
-                ran
-            }
-            TermLink::Serial(_) => return Err("reset_sim: the device is a serial port, not the simulated robot".into()),
+            TermLink::Sim(sim) => sim.reset(&self.params)?,
+            TermLink::Serial(_) => return Err("the device is a serial port, not the simulated robot".into()),
         };
         self.session.device_restarted();
         self.forget_lock();
@@ -694,16 +943,76 @@ impl Device {
              the log's runs on",
             ran.as_secs_f64()
         ));
-        self.start().map_err(|e| e.to_string())?;
-        Ok("the simulated robot is back at the base".into())
+        self.start().map_err(|e| self.said(&e))?;
+        let unhomed = self.unhomed_now();
+        if unhomed.is_empty() {
+            Ok("the simulated robot is back at the base".into())
+        } else {
+            Ok(format!("the simulated robot is back at the base, not homed ({}), as it started", unhomed.join(", ")))
+        }
+    }
+
+    /// Reel `i` is at its zero (a person said so): its reference from here.
+    /// Nothing moves; the device takes it only at rest (idle or holding).
+    fn home(&mut self, i: usize, id: Option<f64>) -> Result<String, String> {
+        let name = self.layout.name(i).ok_or_else(|| format!("the device has no reel {i}"))?;
+        let reel = u8::try_from(i).map_err(|_| format!("the device has no reel {i}"))?;
+        match self.session.telemetry().map(|t| t.state) {
+            Some(DeviceState::EStopped) => {
+                return Err("the device is emergency-stopped: press Clear fault first".into());
+            }
+            Some(DeviceState::Fault) => {
+                return Err(format!(
+                    "a fault is latched ({}): press Clear fault first",
+                    fault_text(self.session.faults())
+                ));
+            }
+            _ => {}
+        }
+        // "Here" is where the reels stand still: a press that just ended
+        // is let settle first (the device takes a reference only at rest).
+        let running = |d: &Self| d.session.telemetry().is_some_and(|t| t.state == DeviceState::Running);
+        if running(self) {
+            self.stop(None)?;
+            let until = self.session.now() + Duration::from_secs(1);
+            while running(self) && self.session.now() < until {
+                self.session.poll(Duration::from_millis(10)).map_err(|e| self.said(&e))?;
+            }
+        }
+        self.command(HostMsg::Home(Home { reel, mode: HomeMode::Here { position_m: 0.0 } }), id)?;
+        self.press[i] = 0.0;
+        self.log_event(&format!("terminal: {name} homed here as 0 mm (its zero, confirmed on the page)"));
+        Ok(format!("{name} homed here: its position is now 0 mm and its travel limits count from there"))
     }
 
     fn execute(&mut self, plan: &PlanFile) -> Result<String, String> {
         let p = self.positions();
-        if p[2] > 1e-3 {
+        let unhomed = self.unhomed_now();
+        if !unhomed.is_empty() {
             return Err(format!(
-                "execute: a plan starts at the base and the main reel is at {:.1} mm; retract to 0 mm first{}",
-                p[2] * 1e3,
+                "{} {} not homed: a plan needs every reel's position reference; home {} first (Home here, once at \
+                 its zero)",
+                listed(&unhomed),
+                if unhomed.len() == 1 { "is" } else { "are" },
+                if unhomed.len() == 1 { "it" } else { "each" }
+            ));
+        }
+        // Every plan starts at the base: nothing everted, nothing locked,
+        // the tendons slack (as `vine run` checks, within its tolerance).
+        let tol = Tolerance::default().start_m;
+        if let Some((i, x)) = p.iter().copied().enumerate().find(|(_, x)| x.abs() > tol) {
+            let name = self.layout.name(i).unwrap_or("a");
+            let how = if i == self.layout.main() {
+                "retract to 0 mm first"
+            } else if i < self.layout.main() {
+                "steer back to 0 mm first"
+            } else {
+                "unlock first"
+            };
+            return Err(format!(
+                "a plan starts at the base and the {name} reel is at {:.1} mm (within {} mm of 0 needed); {how}{}",
+                x * 1e3,
+                vine_model::units::number_text(tol * 1e3),
                 if matches!(self.session.link(), TermLink::Sim(..)) { " (or reset the simulated robot)" } else { "" }
             ));
         }
@@ -759,16 +1068,13 @@ impl Device {
                 let _ = events.send(event(serde_json::json!({"event": "resumed"})));
             }
         };
-        let r = run_plan_paused(
-            &mut self.session,
-            plan,
-            &self.params,
-            self.base,
-            &Tolerance::default(),
-            &f.abort,
-            Some(&f.pause),
-            &mut progress,
-        );
+        let ctl = Control {
+            stop: &f.abort,
+            pause: Some(&f.pause),
+            estop: self.estop_source.as_deref().map(|s| s as &dyn EstopSource),
+        };
+        let r =
+            run_plan_with(&mut self.session, plan, &self.params, self.base, &Tolerance::default(), &ctl, &mut progress);
         f.running.store(false, Ordering::Relaxed);
         set_run(&|s| s.run = None);
         // What the device holds now: the last step's targets.
@@ -803,7 +1109,12 @@ impl Device {
                 Err(msg)
             }
             Err(e) => {
-                let msg = e.to_string();
+                if matches!(e, HostError::EStopRequested | HostError::EStopped) {
+                    // Both pressures vented.
+                    self.main_pa = 0.0;
+                    self.locking_pa = 0.0;
+                }
+                let msg = self.said(&e);
                 self.log_event(&format!("terminal: run failed: {msg}"));
                 let _ = self.events.send(event(serde_json::json!({"event": "failed", "message": msg})));
                 Err(msg)
@@ -813,7 +1124,8 @@ impl Device {
 
     fn handle(&mut self, req: Request) {
         let Request { cmd, client, id, reply } = req;
-        self.log_event(&format!("client {client}: {}", cmd.label()));
+        self.log_event(&format!("client {client}: {}", cmd.label(self.layout)));
+        let prefix = cmd.prefix(self.layout);
         let r = match cmd {
             DevCmd::Jog(w) => self.jog(w, id),
             DevCmd::Stop => self.stop(id),
@@ -824,37 +1136,71 @@ impl Device {
             DevCmd::SetPressure(w, pa) => self.set_pressure(w, pa, id),
             DevCmd::Execute(plan) => self.execute(&plan),
             DevCmd::ResetSim => self.reset_sim(),
+            DevCmd::Home(i) => self.home(i, id),
             DevCmd::ControllerLost | DevCmd::Shutdown => self.stop(None),
         };
+        // Every refusal says what it refuses.
+        let r = r.map_err(|e| if e.starts_with(&prefix) { e } else { format!("{prefix}: {e}") });
         if let Some(tx) = reply {
             let _ = tx.send(r);
         }
     }
 
+    /// An emergency stop asked from outside (`vine estop`): sent, answered,
+    /// logged, and told to every page.
+    fn outside_estop(&mut self) {
+        let r = self.estop(None);
+        if let Some(s) = &self.estop_source {
+            s.answered(r.is_ok());
+        }
+        let text = match &r {
+            Ok(_) => OUTSIDE_ESTOP.to_string(),
+            Err(e) => format!("`vine estop` on this computer asked for an emergency stop, and it failed: {e}"),
+        };
+        self.log_event(&format!("terminal: {text}"));
+        let _ = self.events.send(serde_json::json!({"type": "error", "id": null, "message": text}).to_string());
+    }
+
+    /// The end of the thread: the robot told to stop, the session ended
+    /// with a goodbye (the device disarms its watchdog and holds safely, so
+    /// the next host finds it unlatched), the log finished.
+    fn close(mut self) -> Result<(), TermError> {
+        // `vine estop` goes to the port itself from now on.
+        self.estop_source = None;
+        let _ = self.stop(None);
+        let bye = self.session.goodbye();
+        let _ = self.session.poll(Duration::from_millis(20));
+        match &bye {
+            Ok(()) => self.log_event("terminal: closed; the session ended with a goodbye (the device holds safely)"),
+            Err(e) => self.log_event(&format!(
+                "terminal: closed; the device did not take the session's end ({e}): its watchdog will latch"
+            )),
+        }
+        let Device { session, .. } = self;
+        session.finish()?;
+        bye.map_err(TermError::Goodbye)
+    }
+
     /// Serve requests until every sender is gone: poll the device (its
     /// telemetry feeds the views), end a quiet jog stream, draw the
     /// measured body into the log ten times a second.
-    /// When every sender is gone (the server stopped), the robot is told to
-    /// stop and the log is finished.
-    pub fn serve(mut self, rx: mpsc::Receiver<Request>) -> Result<(), HostError> {
+    /// On `Shutdown`, or when every sender is gone (the server stopped),
+    /// the robot is told to stop, the session ends with a goodbye and the
+    /// log is finished; `vine estop` through the control socket is sent at
+    /// once, in a plan run too.
+    pub fn serve(mut self, rx: mpsc::Receiver<Request>) -> Result<(), TermError> {
         loop {
             loop {
                 match rx.try_recv() {
-                    Ok(Request { cmd: DevCmd::Shutdown, .. }) => {
-                        let _ = self.stop(None);
-                        let _ = self.session.poll(Duration::from_millis(20));
-                        self.log_event("terminal: closed");
-                        return self.session.finish();
+                    Ok(Request { cmd: DevCmd::Shutdown, .. }) | Err(mpsc::TryRecvError::Disconnected) => {
+                        return self.close();
                     }
                     Ok(req) => self.handle(req),
                     Err(mpsc::TryRecvError::Empty) => break,
-                    Err(mpsc::TryRecvError::Disconnected) => {
-                        let _ = self.stop(None);
-                        let _ = self.session.poll(Duration::from_millis(20));
-                        self.log_event("terminal: closed");
-                        return self.session.finish();
-                    }
                 }
+            }
+            if self.estop_source.as_ref().is_some_and(|s| s.requested()) {
+                self.outside_estop();
             }
             if let Err(e) = self.session.poll(Duration::from_millis(2)) {
                 if let HostError::Reset { .. } = e {
@@ -892,5 +1238,57 @@ fn jog_name(w: JogWhat) -> &'static str {
         JogWhat::Retract => "retract",
         JogWhat::Left => "left",
         JogWhat::Right => "right",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vine_protocol::Reel;
+
+    fn telemetry(state: DeviceState, homed: u16) -> Telemetry {
+        let mut reels = heapless::Vec::new();
+        for _ in 0..5 {
+            let _ = reels.push(Reel { position_m: 0.0, rate_m_s: 0.0 });
+        }
+        Telemetry {
+            time_us: 1_000_000,
+            reels,
+            main_pressure_pa: 0.0,
+            locking_pressure_pa: 0.0,
+            state,
+            faults: 0,
+            last_applied: 0,
+            homed,
+            stats: Stats { step_max_us: 850, step_mean_us: 120, late_steps: 3, bad_frames: 2, dropped_frames: 1 },
+        }
+    }
+
+    #[test]
+    fn a_homing_device_and_its_unhomed_reels_are_drawn_as_uncertain() {
+        let p = RobotParams::ucsb2021();
+        let mut shared = Shared::default();
+        // The main reel seeks its stop: its reference is gone meanwhile.
+        let v = view_of(&p, Pose::BASE, &telemetry(DeviceState::Homing, 0b11011), &mut shared);
+        assert_eq!(v.state, "homing");
+        assert_eq!(v.unhomed, ["main"]);
+        assert!(!v.certain);
+        assert!(v.uncertain.iter().any(|r| r.starts_with("homing: the device is seeking a reel's stop")), "{:?}", v);
+        assert!(v.uncertain.iter().any(|r| r.starts_with("not homed: main: their positions count")), "{:?}", v);
+        assert_eq!(
+            v.stats.map(|s| (s.step_max_us, s.late_steps, s.bad_frames, s.dropped_frames)),
+            Some((850, 3, 2, 1))
+        );
+        // Every reel homed and at rest: certain.
+        let v = view_of(&p, Pose::BASE, &telemetry(DeviceState::Holding, 0b11111), &mut shared);
+        assert!(v.unhomed.is_empty() && v.certain, "{v:?}");
+    }
+
+    #[test]
+    fn a_list_reads_as_a_person_writes_it() {
+        assert_eq!(listed(&[]), "");
+        assert_eq!(listed(&["main"]), "main");
+        assert_eq!(listed(&["tendon-a", "main"]), "tendon-a and main");
+        assert_eq!(listed(&["tendon-a", "tendon-b", "main"]), "tendon-a, tendon-b and main");
     }
 }

@@ -20,6 +20,7 @@
 //! | `execute` | | controller | run the asker's last plan |
 //! | `pause` / `resume` / `abort` | | controller | pause holds after the current step; abort stops now |
 //! | `reset_sim` | | controller, `--device sim` | the simulated robot back at the base |
+//! | `home` | `reel` (a name: `tendon-a`, `main`, ...), `at_zero`: true | controller | a person confirms the reel is at its zero: its position becomes 0 mm (nothing moves) |
 //!
 //! Any message may carry `id` (a number); replies to it carry the same.
 //!
@@ -173,6 +174,17 @@ pub enum ClientMsg {
         #[serde(default)]
         id: Option<f64>,
     },
+    /// Reel `reel` is at its zero (a person says so): its position
+    /// reference from here. Nothing moves.
+    Home {
+        /// The reel's name (`tendon-a`, `main`, `locking-b`, ...).
+        reel: String,
+        /// The person's confirmation: must be true.
+        at_zero: bool,
+        /// Reply id.
+        #[serde(default)]
+        id: Option<f64>,
+    },
 }
 
 fn default_locks() -> u32 {
@@ -224,7 +236,8 @@ impl ClientMsg {
             | Pause { id }
             | Resume { id }
             | Abort { id }
-            | ResetSim { id } => *id,
+            | ResetSim { id }
+            | Home { id, .. } => *id,
         }
     }
 
@@ -249,6 +262,7 @@ impl ClientMsg {
             Resume { .. } => "resume",
             Abort { .. } => "abort",
             ResetSim { .. } => "reset_sim",
+            Home { .. } => "home",
         }
     }
 
@@ -268,6 +282,7 @@ impl ClientMsg {
                 | Resume { .. }
                 | Abort { .. }
                 | ResetSim { .. }
+                | Home { .. }
                 | ReleaseControl { .. }
                 | AnswerRequest { .. }
         )
@@ -366,6 +381,9 @@ fn check(msg: &ClientMsg) -> Result<(), String> {
             Ok(())
         }
         ClientMsg::Heartbeat { t, .. } => finite("t", t, "a finite number (ms)", true),
+        ClientMsg::Home { at_zero: false, .. } => Err("at_zero = false: expected true (a person confirms the reel is \
+             at its zero: its position becomes 0 mm; nothing moves); nothing was done"
+            .into()),
         _ => Ok(()),
     }
 }
@@ -406,6 +424,9 @@ pub fn fuzz_check(text: &str) {
             if let ClientMsg::Plan { x_mm, y_mm, phi_deg, max_locks, .. } = m {
                 assert!(x_mm.is_finite() && y_mm.is_finite() && phi_deg.is_finite() && max_locks <= 2);
             }
+            if let ClientMsg::Home { at_zero, .. } = &m {
+                assert!(*at_zero, "homing only as confirmed");
+            }
             assert!(!m.name().is_empty());
         }
         Err(e) => {
@@ -431,7 +452,7 @@ mod tests {
             assert!(line.contains(&format!("\"{}\"", m.name())), "{line}");
             n += 1;
         }
-        assert_eq!(n, 17, "every client message type is shown once");
+        assert_eq!(n, 18, "every client message type is shown once");
     }
 
     #[test]
@@ -445,6 +466,10 @@ mod tests {
         assert!(parse(&" ".repeat(MAX_MESSAGE + 1)).unwrap_err().contains("over the 16384-byte limit"));
         let e = parse(r#"{"type":"set_pressure","which":"main","kpa":-1e300}"#).unwrap_err();
         assert_eq!(e, "kpa = -1e300: expected a pressure from 0 kPa to the cap; nothing was done");
+        let e = parse(r#"{"type":"home","reel":"main","at_zero":false}"#).unwrap_err();
+        assert!(e.starts_with("at_zero = false: expected true (a person confirms"), "{e}");
+        let e = parse(r#"{"type":"home","reel":"main"}"#).unwrap_err();
+        assert!(e.starts_with("malformed message: missing field `at_zero`"), "{e}");
     }
 
     #[test]
@@ -464,7 +489,7 @@ mod tests {
             e.starts_with("malformed message: unknown variant `a\\nb\\u{1b}[31m`, expected one of `heartbeat`"),
             "{e}"
         );
-        assert!(e.ends_with("`reset_sim`; nothing was done"), "{e}");
+        assert!(e.ends_with("`reset_sim`, `home`; nothing was done"), "{e}");
         let e = parse(r#"{"type":"jog","what":"grow","\u0007x":1}"#).unwrap_err();
         assert_eq!(e, "malformed message: unknown field `\\u{7}x`, expected `what` or `id`; nothing was done");
         // A long one: 60 characters of it, then "...".

@@ -82,6 +82,10 @@ pub struct Config {
     /// The address listened on: a loopback one serves the page without
     /// the token, to clients that name it by a loopback host.
     pub listen: SocketAddr,
+    /// The device's reels by name, in the order of `reels_mm`.
+    pub reels: Vec<&'static str>,
+    /// The largest jog of an unhomed reel (m): the most one press moves it.
+    pub unhomed_jog_max: f64,
 }
 
 struct Client {
@@ -468,6 +472,7 @@ fn welcome(app: &App, id: u64, authed: bool) -> String {
         "role": if r.controller == Some(id) { "controller" } else { "watcher" },
         "can_control": authed, "controller": r.controller, "device": c.device,
         "robot": {"name": p.name, "max_length_mm": p.max_length * 1e3, "diameter_mm": p.body_diameter * 1e3},
+        "reels": c.reels,
         "scene": {"name": c.scene_name, "base": PoseMm::of(c.scene.base), "obstacles": obstacles},
         "limits": {
             "main_max_kpa": l.main_pressure_max_pa as f64 / 1e3,
@@ -475,6 +480,7 @@ fn welcome(app: &App, id: u64, authed: bool) -> String {
             "growth_threshold_kpa": l.growth_threshold_pa as f64 / 1e3,
             "grow_kpa": p.grow_pressure / 1e3, "hold_kpa": p.hold_pressure / 1e3,
             "locking_kpa": p.max_locking_pressure / 1e3,
+            "unhomed_jog_mm": c.unhomed_jog_max * 1e3,
         },
         "heartbeat_ms": HEARTBEAT_MS, "control_timeout_ms": CONTROL_TIMEOUT.as_millis() as u64,
         "jog_ms": (crate::device::JOG_S * 1e3) as u64,
@@ -670,6 +676,7 @@ async fn on_text(app: &Arc<App>, id: u64, authed: bool, text: &str) {
         | ClientMsg::Unlock { .. }
         | ClientMsg::SetPressure { .. }
         | ClientMsg::ResetSim { .. }
+        | ClientMsg::Home { .. }
         | ClientMsg::Execute { .. }
             if running =>
         {
@@ -681,6 +688,14 @@ async fn on_text(app: &Arc<App>, id: u64, authed: bool, text: &str) {
         ClientMsg::Lock { .. } => app.ask(id, DevCmd::Lock, mid).await,
         ClientMsg::Unlock { .. } => app.ask(id, DevCmd::Unlock, mid).await,
         ClientMsg::SetPressure { which, kpa, .. } => app.ask(id, DevCmd::SetPressure(which, kpa * 1e3), mid).await,
+        ClientMsg::Home { reel, .. } => match app.cfg.reels.iter().position(|n| *n == reel) {
+            Some(i) => app.ask(id, DevCmd::Home(i), mid).await,
+            None => Err(format!(
+                "home: reel {}: expected one of {}; nothing was done",
+                vine_model::error::Quoted(&reel),
+                app.cfg.reels.join(", ")
+            )),
+        },
         ClientMsg::ResetSim { .. } => {
             if app.cfg.device != "sim" {
                 Err("reset_sim: the device is not the simulated robot".into())

@@ -7,11 +7,11 @@ use std::sync::{Arc, mpsc};
 use std::time::Duration;
 
 use tokio::sync::{broadcast, watch};
-use vine_host::link::{DeviceSpec, PacedSimLink, SerialLink};
+use vine_host::link::{DeviceSpec, SerialLink};
 use vine_host::log::Recorder;
 use vine_model::{RobotParams, Scene};
 
-use crate::device::{self, Device, Flags, TermLink, View};
+use crate::device::{self, Device, Flags, SimRobot, TermLink, View};
 use crate::server::{self, App, Config};
 
 /// How to run a terminal.
@@ -38,6 +38,9 @@ pub struct Options {
     pub force: bool,
     /// The simulated robot's speed (times real time).
     pub sim_speed: f64,
+    /// The simulated robot starts (and restarts on `reset_sim`) as a board
+    /// boots: no reel has a position reference until it is homed.
+    pub unhomed: bool,
 }
 
 /// Why a terminal did not start or stop cleanly (one line each).
@@ -49,6 +52,9 @@ pub enum TermError {
     /// The log.
     #[error(transparent)]
     Log(#[from] vine_host::log::LogError),
+    /// The session did not end cleanly.
+    #[error("the device did not take the session's end ({0}): its watchdog will latch")]
+    Goodbye(vine_host::session::HostError),
     /// The listener.
     #[error("listen {addr}: {source}")]
     Listen {
@@ -73,7 +79,7 @@ pub struct Terminal {
     server: tokio::task::JoinHandle<()>,
     app: Arc<App>,
     dev: mpsc::Sender<device::Request>,
-    device: Option<std::thread::JoinHandle<Result<(), vine_host::session::HostError>>>,
+    device: Option<std::thread::JoinHandle<Result<(), TermError>>>,
 }
 
 impl Terminal {
@@ -82,12 +88,20 @@ impl Terminal {
     pub async fn start(o: Options) -> Result<Self, TermError> {
         let link = match &o.device {
             DeviceSpec::Sim => {
-                let dev = vine_sim::SimDevice::new(&o.robot).map_err(|e| TermError::Other(e.to_string()))?;
-                TermLink::Sim(Box::new(PacedSimLink::new(dev, o.sim_speed).map_err(TermError::Other)?), Duration::ZERO)
+                TermLink::Sim(Box::new(SimRobot::new(&o.robot, o.sim_speed, o.unhomed).map_err(TermError::Other)?))
             }
             DeviceSpec::Serial { path, baud } => TermLink::Serial(
                 SerialLink::open(path, *baud).map_err(|e| TermError::Other(format!("device serial:{path}: {e}")))?,
             ),
+        };
+        // A serial port is held exclusively: `vine estop` reaches the device
+        // through this terminal, on the port's control socket.
+        let estop = match &o.device {
+            #[cfg(unix)]
+            DeviceSpec::Serial { path, .. } => {
+                Some(vine_host::control::ControlSocket::bind(path).map_err(|e| TermError::Other(e.to_string()))?)
+            }
+            _ => None,
         };
         let device_name = match &o.device {
             DeviceSpec::Sim => "sim".to_string(),
@@ -108,6 +122,14 @@ impl Terminal {
         let device = tokio::task::spawn_blocking(move || Device::open(link, robot, base, log, f2, e2, view_tx))
             .await
             .map_err(|e| TermError::Other(format!("the device thread failed: {e}")))??;
+        let device = match estop {
+            Some(s) => device.with_estop(Box::new(s)),
+            None => device,
+        };
+        let (reels, unhomed_jog_max) = {
+            let l = device.layout();
+            ((0..l.reels()).filter_map(|i| l.name(i)).collect(), device.unhomed_jog_max())
+        };
         let device = std::thread::Builder::new()
             .name("vine-device".into())
             .spawn(move || device.serve(dev_rx))
@@ -128,6 +150,8 @@ impl Terminal {
             token: token.clone(),
             allow_watch: o.allow_watch,
             listen: addr,
+            reels,
+            unhomed_jog_max,
         };
         let app = App::new(cfg, dev_tx.clone(), flags, view_rx, events).map_err(TermError::Other)?;
         server::spawn_duties(app.clone());
@@ -163,14 +187,16 @@ impl Terminal {
     }
 
     /// Stop serving (every socket gets a close frame, 1001 "the terminal
-    /// is stopping"), stop the robot, finish the log.
+    /// is stopping"), stop the robot, end the session with a goodbye (the
+    /// device disarms its watchdog and holds safely, so the next host finds
+    /// it unlatched), finish the log.
     pub async fn stop(mut self) -> Result<(), TermError> {
         self.app.close();
         // A socket's close takes at most about 2 s (its frame out, the
         // answer in, each bounded); after 3 s the HTTP connections left are
         // dropped and the sockets left end on those bounds.
-        let _ = self.app.all_closed(std::time::Duration::from_secs(3)).await;
-        if tokio::time::timeout(std::time::Duration::from_millis(100), &mut self.server).await.is_err() {
+        let _ = self.app.all_closed(Duration::from_secs(3)).await;
+        if tokio::time::timeout(Duration::from_millis(100), &mut self.server).await.is_err() {
             self.server.abort();
         }
         let _ = self.dev.send(device::Request { cmd: device::DevCmd::Shutdown, client: 0, id: None, reply: None });
@@ -179,9 +205,21 @@ impl Terminal {
             .await
             .map_err(|e| TermError::Other(format!("the device thread failed: {e}")))?;
         match r {
-            Some(Ok(r)) => r.map_err(TermError::from),
+            Some(Ok(r)) => r,
             Some(Err(_)) => Err(TermError::Other("the device thread panicked".into())),
             None => Ok(()),
+        }
+    }
+}
+
+/// A terminal dropped without [`Terminal::stop`] (its front failed) still
+/// ends: the sockets are closed and the device thread stops the robot,
+/// says goodbye, finishes the log and lets the port go, on its own.
+impl Drop for Terminal {
+    fn drop(&mut self) {
+        if self.device.is_some() {
+            self.app.close();
+            let _ = self.dev.send(device::Request { cmd: device::DevCmd::Shutdown, client: 0, id: None, reply: None });
         }
     }
 }

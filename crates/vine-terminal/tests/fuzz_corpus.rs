@@ -15,6 +15,7 @@ const SEEDS: &[&str] = &[
     r#"{"type":"plan","x_mm":151,"y_mm":272,"phi_deg":45,"max_locks":1}"#,
     r#"{"type":"execute"}"#,
     r#"{"type":"reset_sim"}"#,
+    r#"{"type":"home","reel":"main","at_zero":true,"id":9}"#,
 ];
 
 #[test]
@@ -53,6 +54,7 @@ fn the_message_reader_never_panics_and_answers_in_one_line() {
             format!(r#"{{"type":"plan","x_mm":0,"y_mm":0,"phi_deg":0,"max_locks":{extreme}}}"#),
             format!(r#"{{"type":"heartbeat","t":{extreme}}}"#),
             format!(r#"{{"type":"jog","what":"grow","id":{extreme}}}"#),
+            format!(r#"{{"type":"home","reel":"main","at_zero":{extreme}}}"#),
         ] {
             fuzz_check(&t);
             n += 1;
@@ -68,6 +70,7 @@ fn the_message_reader_never_panics_and_answers_in_one_line() {
             format!(r#"{{"type":"jog","what":"grow","{text}":1}}"#),
             format!(r#"{{"type":"heartbeat","t":"{text}"}}"#),
             format!(r#"{{"type":"set_pressure","which":"main","kpa":"{text}"}}"#),
+            format!(r#"{{"type":"home","reel":"{text}","at_zero":true}}"#),
         ] {
             fuzz_check(&t);
             n += 1;

@@ -44,6 +44,7 @@ fn options() -> Options {
         log: None,
         sim_speed: 1.0,
         force: false,
+        unhomed: false,
     }
 }
 

@@ -10,100 +10,12 @@ use std::time::{Duration, Instant};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use tokio::net::TcpStream;
+use tokio_tungstenite::connect_async;
 use tokio_tungstenite::tungstenite::Message;
-use tokio_tungstenite::{MaybeTlsStream, WebSocketStream, connect_async};
-use vine_host::link::DeviceSpec;
-use vine_model::{RobotParams, Scene};
 use vine_terminal::{Options, Terminal};
 
-type Ws = WebSocketStream<MaybeTlsStream<TcpStream>>;
-
-fn options(listen: &str) -> Options {
-    Options {
-        robot: RobotParams::ucsb2021(),
-        scene: Scene::built_in("free").unwrap(),
-        scene_name: "free".into(),
-        device: DeviceSpec::Sim,
-        listen: listen.parse().unwrap(),
-        token: None,
-        allow_watch: false,
-        log: None,
-        sim_speed: 1.0,
-        force: false,
-    }
-}
-
-fn ws_url(addr: SocketAddr, token: Option<&str>) -> String {
-    let q = token.map(|t| format!("?token={t}")).unwrap_or_default();
-    format!("ws://127.0.0.1:{}/ws{q}", addr.port())
-}
-
-async fn connect(addr: SocketAddr, token: Option<&str>) -> Ws {
-    let (ws, _) = connect_async(ws_url(addr, token)).await.expect("connects");
-    ws
-}
-
-async fn send(ws: &mut Ws, v: Value) {
-    ws.send(Message::Text(v.to_string().into())).await.expect("sends");
-}
-
-/// The next message of `kind` (others skipped), within 5 s.
-async fn next(ws: &mut Ws, kind: &str) -> Value {
-    let end = Instant::now() + Duration::from_secs(5);
-    loop {
-        let left = end.saturating_duration_since(Instant::now());
-        let m = tokio::time::timeout(left, ws.next())
-            .await
-            .unwrap_or_else(|_| panic!("no {kind} message within 5 s"))
-            .expect("open")
-            .expect("a message");
-        if let Message::Text(t) = m {
-            let v: Value = serde_json::from_str(t.as_str()).expect("JSON");
-            if v["type"] == kind {
-                return v;
-            }
-        }
-    }
-}
-
-/// The reply (ack or error) to the message with `id`.
-async fn reply(ws: &mut Ws, id: f64) -> Value {
-    let end = Instant::now() + Duration::from_secs(5);
-    loop {
-        let left = end.saturating_duration_since(Instant::now());
-        let m = tokio::time::timeout(left, ws.next()).await.expect("a reply within 5 s").expect("open").expect("msg");
-        if let Message::Text(t) = m {
-            let v: Value = serde_json::from_str(t.as_str()).unwrap();
-            if (v["type"] == "ack" || v["type"] == "error") && v["id"] == json!(id) {
-                return v;
-            }
-        }
-    }
-}
-
-/// Telemetry until the device reports `state`, within 2 s.
-async fn until_state(ws: &mut Ws, state: &str) {
-    let end = Instant::now() + Duration::from_secs(2);
-    while next(ws, "telemetry").await["state"] != state {
-        assert!(Instant::now() < end, "the device did not report {state} within 2 s");
-    }
-}
-
-async fn ask(ws: &mut Ws, mut v: Value, id: f64) -> Value {
-    v["id"] = json!(id);
-    send(ws, v).await;
-    reply(ws, id).await
-}
-
-async fn take(ws: &mut Ws) {
-    let r = ask(ws, json!({"type": "take_control"}), 1.0).await;
-    assert_eq!(r["type"], "ack", "{r}");
-}
-
-/// The main reel (mm) in the next telemetry.
-async fn main_reel(ws: &mut Ws) -> f64 {
-    next(ws, "telemetry").await["reels_mm"][2].as_f64().expect("telemetry with reels")
-}
+mod common;
+use common::*;
 
 /// An HTTP GET of `path`: the status code.
 async fn http_status(addr: SocketAddr, path: &str) -> u16 {
@@ -474,17 +386,8 @@ async fn reset_sim_puts_the_simulated_robot_back_at_the_base() {
 async fn a_serial_device_is_driven_the_same_way() {
     // The simulated robot served on a pseudo-terminal, as `vine sim-device
     // --pty` does: the terminal opens its path as a board's USB port.
-    use std::sync::Arc;
-    use std::sync::atomic::{AtomicBool, Ordering};
-    let mut pty = vine_sim::pty::Pty::open().unwrap();
-    let path = pty.path().to_string();
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    let server = std::thread::spawn(move || {
-        let mut dev = vine_sim::SimDevice::new(&RobotParams::ucsb2021()).unwrap();
-        vine_sim::pty::serve(&mut pty, &mut dev, 1.0, &flag)
-    });
-    let device = DeviceSpec::Serial { path, baud: vine_host::link::DEFAULT_BAUD };
+    let dev = PtyDevice::start(vine_sim::SimOptions::default());
+    let device = dev.spec();
     let t = Terminal::start(Options { device, ..options("127.0.0.1:0") }).await.unwrap();
     let mut a = connect(t.addr, Some(&t.token)).await;
     assert_eq!(next(&mut a, "welcome").await["device"].as_str().unwrap().split(':').next(), Some("serial"));
@@ -505,8 +408,7 @@ async fn a_serial_device_is_driven_the_same_way() {
     until_state(&mut a, "estopped").await;
     drop(a);
     t.stop().await.unwrap();
-    stop.store(true, Ordering::Relaxed);
-    server.join().unwrap().unwrap();
+    drop(dev);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -768,33 +670,6 @@ async fn an_unreachable_plan_comes_with_the_nearest_pose_and_its_shape() {
     let length: f64 = body.windows(2).map(|w| (pt(&w[1]).0 - pt(&w[0]).0).hypot(pt(&w[1]).1 - pt(&w[0]).1)).sum();
     assert!(length > 500.0 && length <= 600.5, "as long as the robot reaches: {length} mm");
     t.stop().await.unwrap();
-}
-
-/// Jog `what` `n` times, 100 ms apart, each acked.
-async fn jogs(ws: &mut Ws, what: &str, n: usize, first_id: f64) {
-    for i in 0..n {
-        let r = ask(ws, json!({"type": "jog", "what": what}), first_id + i as f64).await;
-        assert_eq!(r["type"], "ack", "{r}");
-        tokio::time::sleep(Duration::from_millis(90)).await;
-    }
-}
-
-/// Telemetry until `pred` holds, within 5 s (with heartbeats, as a page
-/// sends them, so control stays).
-async fn until(ws: &mut Ws, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
-    let end = Instant::now() + Duration::from_secs(5);
-    loop {
-        send(ws, json!({"type": "heartbeat", "t": 0})).await;
-        let t = next(ws, "telemetry").await;
-        if pred(&t) {
-            return t;
-        }
-        assert!(Instant::now() < end, "{what}: not within 5 s ({t})");
-    }
-}
-
-fn points(v: &Value) -> Vec<(f64, f64)> {
-    v.as_array().unwrap().iter().map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())).collect()
 }
 
 /// The largest distance between corresponding points of two bodies (mm);

@@ -289,6 +289,11 @@ pub struct TerminalArgs {
     /// 4; `--device sim` only).
     #[arg(long, default_value_t = 1.0)]
     pub sim_speed: f64,
+    /// Start the simulated robot as a board boots, no reel homed (again on
+    /// Reset sim), to try homing on the page; `--device sim` only (a board
+    /// starts unhomed by itself).
+    #[arg(long)]
+    pub unhomed: bool,
 }
 
 /// `vine jog`.

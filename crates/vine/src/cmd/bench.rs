@@ -531,6 +531,7 @@ fn terminal(a: BenchArgs) -> Result<()> {
             log: None,
             sim_speed: 1.0,
             force: false,
+            unhomed: false,
         })
         .await?;
         let (mut ws, _) = tokio_tungstenite::connect_async(t.ws_url()).await?;

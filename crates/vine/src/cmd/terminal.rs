@@ -37,19 +37,25 @@ pub fn run(a: TerminalArgs) -> Result<()> {
     if a.sim_speed != 1.0 && device != DeviceSpec::Sim {
         bail!("sim-speed {}: only the simulated robot (--device sim) runs at another speed", a.sim_speed);
     }
+    if a.unhomed && device != DeviceSpec::Sim {
+        bail!(
+            "unhomed: only the simulated robot (--device sim) starts unhomed on request; a board starts so by itself"
+        );
+    }
     let log = a.log.clone().unwrap_or_else(default_log_path);
     crate::output::check_output(&log)?;
     let opts = Options {
         robot,
         scene,
         scene_name: a.scene.clone(),
-        device,
+        device: device.clone(),
         listen,
         token: a.token.clone(),
         allow_watch: a.allow_watch,
         log: Some(log.clone()),
         force: a.force,
         sim_speed: a.sim_speed,
+        unhomed: a.unhomed,
     };
     catch_interrupts();
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
@@ -63,12 +69,19 @@ pub fn run(a: TerminalArgs) -> Result<()> {
         say(format_args!("vine terminal: open {open}"));
         say(format_args!("  scripts: {} (the WebSocket API, docs/terminal.md)", t.ws_url()));
         say(format_args!(
-            "  device {}, robot {}, scene {}; every frame logged to {}; Ctrl-C stops the robot and exits",
+            "  device {}, robot {}, scene {}; every frame logged to {}",
             a.device.device,
             a.device.robot,
             a.scene,
             log.display()
         ));
+        if let DeviceSpec::Serial { path, .. } = &device {
+            say(format_args!(
+                "  `vine estop --device serial:{}` e-stops the robot through this terminal",
+                vine_model::error::Clean(path)
+            ));
+        }
+        say(format_args!("  Ctrl-C stops the robot, ends the session (the device holds safely, unlatched) and exits"));
         while !STOP.load(Ordering::Relaxed) {
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
