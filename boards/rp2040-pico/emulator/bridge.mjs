@@ -371,8 +371,13 @@ export class Emulator {
     this.mcu.onBreak = (code) => {
       this.stopped = `the firmware stopped at a breakpoint (code ${code}, PC 0x${this.mcu.core.PC.toString(16)}): a panic`;
     };
-    this.mcu.peripherals[0x40058].onWatchdogTrigger = () => {
+    const watchdog = this.mcu.peripherals[0x40058];
+    watchdog.onWatchdogTrigger = () => {
       this.stopped = `the hardware watchdog reset the chip at ${(this.clock.nanos / 1e6).toFixed(1)} ms: the control loop stalled`;
+      // rp2040js leaves the expired watchdog's alarm due at once, again and
+      // again, for a handler that resets the chip; this one stops it.
+      watchdog.alarm.enable = false;
+      watchdog.timer.enable = false;
     };
     this.rig = new Rig(this.mcu, () => this.catchUpPio(), () => this.stepPio());
     const rigAlarm = this.clock.createAlarm(() => {

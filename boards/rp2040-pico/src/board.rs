@@ -12,13 +12,17 @@
 use core::convert::Infallible;
 
 use embassy_rp::adc::{self, Adc, Blocking};
+use embassy_rp::flash::{self, Flash};
 use embassy_rp::gpio::Output;
-use embassy_rp::peripherals::{PIO0, PIO1};
+use embassy_rp::peripherals::{FLASH, PIO0, PIO1};
 use embassy_rp::pwm::PwmOutput;
+use embassy_rp::watchdog::Watchdog;
+use embassy_time::Duration;
 use embedded_hal::digital::{ErrorType, OutputPin};
 use embedded_hal::pwm::SetDutyCycle;
 use vine_board_rp2040_pico::calib;
 use vine_board_rp2040_pico::map::{REELS, channel_index, reel_index};
+use vine_board_rp2040_pico::params::{self, Header};
 use vine_firmware::{Channel, Encoder, HBridge, Hardware, HwError, Motor, PressureRegulator, ReelId};
 
 use crate::quadrature::Quadrature;
@@ -27,8 +31,10 @@ use crate::quadrature::Quadrature;
 /// taken (see [`crate::pins`]), so each bridge's enable (or nSLEEP) is
 /// strapped on, or better, wired through the rig's hardware e-stop chain.
 /// Driving it does nothing and cannot fail. With it, "disabled" on this
-/// board means PWM duty 0 (the core's [`HBridge::disable`] sets that
-/// first); what duty 0 does (brake or coast) is the bridge's choice.
+/// board means PWM duty 0 into an enabled bridge, which a PWM/direction
+/// bridge (DRV887x in PH/EN mode, MD10C, VNH5019) answers with both
+/// low-side switches on: the motor brakes. This board cannot coast; its
+/// reels' stop mode is brake ([`calib::board_config`]).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct StrappedEnable;
 
@@ -115,7 +121,18 @@ pub struct PicoBoard {
     pub sensors: [adc::Channel<'static>; 2],
     /// The regulators: main, locking.
     pub regulators: [Regulator; 2],
+    /// The flash, for the parameters' sector ([`params`]).
+    pub flash: Flash<'static, FLASH, flash::Blocking, { params::FLASH_SIZE }>,
+    /// The hardware watchdog, fed by the control loop and given longer
+    /// while the flash is written (the core stalls meanwhile).
+    pub watchdog: Watchdog,
 }
+
+/// The hardware watchdog's time while the parameters' sector is erased and
+/// written: the W25Q16JV erases a sector in 45 ms typically, 400 ms at
+/// most, and programs a page in 0.4 ms (3 ms at most), with the core
+/// stalled (it runs from that flash).
+pub const FLASH_WRITE_WATCHDOG: Duration = Duration::from_millis(1_000);
 
 impl PicoBoard {
     /// Every motor off and both channels vented: the state to start in,
@@ -141,9 +158,54 @@ impl Hardware for PicoBoard {
         self.motors.get_mut(i).ok_or(HwError::NoSuchDevice)?.drive(duty)
     }
 
+    /// Duty 0: on this board's strapped-on bridges that brakes (see
+    /// [`StrappedEnable`]); there is no coasting.
     fn disable_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
         let i = reel_index(reel)?;
         self.motors.get_mut(i).ok_or(HwError::NoSuchDevice)?.disable()
+    }
+
+    /// Duty 0 with the bridge enabled (it is always): both low sides on.
+    fn brake_motor(&mut self, reel: ReelId) -> Result<(), HwError> {
+        let i = reel_index(reel)?;
+        self.motors.get_mut(i).ok_or(HwError::NoSuchDevice)?.brake()
+    }
+
+    // No home switches: every GPIO is taken (see [`crate::pins`]), so
+    // `home_switch` is the trait's `None` and homing finds a hard stop.
+
+    /// The bytes the parameters' sector holds: none when it is erased, a
+    /// device error when its header is damaged or holds more than `buf`.
+    fn load_params(&mut self, buf: &mut [u8]) -> Result<usize, HwError> {
+        let mut h = [0u8; params::HEADER_SIZE];
+        self.flash.blocking_read(params::OFFSET, &mut h).map_err(|_| HwError::Device)?;
+        match params::header(h) {
+            Header::Empty => Ok(0),
+            Header::Damaged => Err(HwError::Device),
+            Header::Holds(n) => {
+                let dst = buf.get_mut(..n).ok_or(HwError::Device)?;
+                let at = params::OFFSET + params::HEADER_SIZE as u32;
+                self.flash.blocking_read(at, dst).map_err(|_| HwError::Device)?;
+                Ok(n)
+            }
+        }
+    }
+
+    /// Erase the parameters' sector and write `bytes` behind their header.
+    /// The core stalls meanwhile (up to 400 ms; the core saves only at
+    /// rest), so the hardware watchdog is given [`FLASH_WRITE_WATCHDOG`];
+    /// the control loop feeds it its own time again at the next step. The
+    /// core reads the bytes back to check them.
+    fn store_params(&mut self, bytes: &[u8]) -> Result<(), HwError> {
+        let header = params::header_for(bytes.len()).ok_or(HwError::Device)?;
+        let mut image = [0xffu8; params::SECTOR_SIZE];
+        image[..params::HEADER_SIZE].copy_from_slice(&header);
+        image[params::HEADER_SIZE..params::HEADER_SIZE + bytes.len()].copy_from_slice(bytes);
+        let end = params::OFFSET + params::SECTOR_SIZE as u32;
+        self.watchdog.feed(FLASH_WRITE_WATCHDOG);
+        self.flash.blocking_erase(params::OFFSET, end).map_err(|_| HwError::Device)?;
+        let written = params::HEADER_SIZE + bytes.len();
+        self.flash.blocking_write(params::OFFSET, &image[..written]).map_err(|_| HwError::Device)
     }
 
     /// The mean of [`calib::ADC_SAMPLES`] conversions, in Pa. A conversion

@@ -40,7 +40,7 @@
 //! 10 / 3.3. Duty = p / 100 kPa, 4096 steps (24 Pa each).
 
 use core::f32::consts::PI;
-use vine_firmware::{BoardConfig, ReelConfig, SensorRange, Sign};
+use vine_firmware::{BoardConfig, ReelConfig, SensorRange, Sign, StopMode};
 use vine_protocol::Limits;
 
 /// System clock (Hz): embassy-rp's default, from the 12 MHz crystal.
@@ -142,13 +142,16 @@ pub const LOCKING_BODIES: u8 = 2;
 
 /// The board as the core sees it: [`BoardConfig::new`]'s timing and
 /// tolerances, the reel calibration above (every sign as wired, default
-/// gains: neither is tuned on a real rig) and the transducers' range.
+/// gains: neither is tuned on a real rig), every reel braking when not
+/// driven (the bridges' enables are strapped on, so duty 0 brakes and
+/// there is no coasting: see `src/board.rs`) and the transducers' range.
 pub fn board_config() -> BoardConfig {
     let mut board = BoardConfig::new(TENDONS, LOCKING_BODIES);
     let reel = |counts_per_m| ReelConfig {
         counts_per_m,
         encoder_sign: Sign::Positive,
         motor_sign: Sign::Positive,
+        stop: StopMode::Brake,
         ..ReelConfig::default()
     };
     for r in board.tendon_reels.iter_mut() {
@@ -207,6 +210,10 @@ mod tests {
         assert_eq!(fw.board().reels(), crate::map::REELS);
         assert!(board_config().firmware.len() <= 24, "the handshake carries 24 bytes of name");
         assert!(board_config().firmware.starts_with("vine-pico "));
+        // The bridges' enables are strapped on: duty 0 brakes, and every
+        // reel says so.
+        let board = board_config();
+        assert!((0..board.reels()).all(|i| board.reel(i).stop == vine_firmware::StopMode::Brake));
     }
 
     #[test]

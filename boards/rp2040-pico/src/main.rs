@@ -35,6 +35,7 @@ mod quadrature;
 use defmt::{info, warn};
 use embassy_executor::Spawner;
 use embassy_rp::adc::{self, Adc};
+use embassy_rp::flash::Flash;
 use embassy_rp::gpio::{Level, Output, Pull};
 use embassy_rp::peripherals::{PIO0, PIO1, USB};
 use embassy_rp::pio::{self, Pio};
@@ -46,8 +47,8 @@ use embassy_usb::class::cdc_acm::{CdcAcmClass, State};
 use embassy_usb::{Builder, Config as UsbConfig};
 use static_cell::StaticCell;
 use vine_board_rp2040_pico::{calib, map};
-use vine_firmware::{Clock, Firmware, HBridge, Outbox};
-use vine_protocol::{FrameDecoder, HostMsg, MAX_DEVICE_FRAME, MAX_HOST_FRAME, encode};
+use vine_firmware::{Clock, Firmware, HBridge, Outbox, ParamsLoaded};
+use vine_protocol::{FrameDecoder, FrameError, HostMsg, MAX_DEVICE_FRAME, MAX_HOST_FRAME, encode};
 use {defmt_rtt as _, panic_probe as _};
 
 use board::{Bridge, Encoders, PicoBoard, Regulator, StrappedEnable};
@@ -87,19 +88,6 @@ impl Clock for BoardClock {
     }
 }
 
-/// What the loop counts, logged once a second.
-#[derive(Default)]
-struct Stats {
-    /// Host frames that did not decode (corrupt, cut short, wrong type).
-    bad_frames: u32,
-    /// Device frames dropped because the host was not reading.
-    dropped_frames: u32,
-    /// Steps that started more than one period late.
-    late_steps: u32,
-    /// Longest step (handle + step + encode), us.
-    max_step_us: u64,
-}
-
 /// A reel's H-bridge on its PWM slice (20 kHz, duty 0) and direction pin
 /// (low).
 fn bridge<S, P, D, A, B>(pins: ReelPins<S, P, D, A, B>) -> (Bridge, Peri<'static, A>, Peri<'static, B>)
@@ -119,8 +107,10 @@ where
     (HBridge::new(pwm, dir, StrappedEnable), pins.enc_a, pins.enc_b)
 }
 
-/// Encode `out` onto the host pipe, a frame at a time, whole or not at all.
-fn send(out: &Outbox, stats: &mut Stats) {
+/// Encode `out` onto the host pipe, a frame at a time, whole or not at all;
+/// a frame that does not fit is counted by the core (telemetry's
+/// `dropped_frames`).
+fn send(out: &Outbox, fw: &mut Firmware) {
     let mut buf = [0u8; MAX_DEVICE_FRAME];
     for frame in out {
         let queued = match encode(frame, &mut buf) {
@@ -130,7 +120,7 @@ fn send(out: &Outbox, stats: &mut Stats) {
         };
         if !queued {
             // No room (no host reading), or a frame that cannot be encoded.
-            stats.dropped_frames = stats.dropped_frames.saturating_add(1);
+            fw.note_dropped_frame();
         }
     }
 }
@@ -183,12 +173,27 @@ async fn main(spawner: Spawner) {
         },
     ];
 
-    let mut board = PicoBoard { motors: [m_ta, m_tb, m_main, m_la, m_lb], encoders, adc, sensors, regulators };
+    let mut board = PicoBoard {
+        motors: [m_ta, m_tb, m_main, m_la, m_lb],
+        encoders,
+        adc,
+        sensors,
+        regulators,
+        flash: Flash::new_blocking(b.flash),
+        watchdog: Watchdog::new(b.watchdog),
+    };
     board.safe_state();
 
     // ----- the core -------------------------------------------------------
     let mut fw = Firmware::new(calib::board_config(), calib::HARD_LIMITS)
         .expect("the compiled-in board configuration and hard limits are consistent");
+    // The parameters saved in flash, all or nothing (src/board.rs reads
+    // them; the core checks them).
+    match fw.load_params(&mut board) {
+        ParamsLoaded::Loaded(n) => info!("vine-pico: {} stored parameters applied", n),
+        ParamsLoaded::Nothing => info!("vine-pico: no stored parameters: the compiled-in ones"),
+        ParamsLoaded::Refused => warn!("vine-pico: the stored parameters are damaged or refused: the compiled-in ones"),
+    }
 
     // ----- USB CDC-ACM ----------------------------------------------------
     let mut usb_config = UsbConfig::new(USB_VID, USB_PID);
@@ -218,27 +223,21 @@ async fn main(spawner: Spawner) {
     spawner.spawn(link::usb_tx(tx, control).expect("the USB transmit task is spawned once"));
 
     // ----- the watchdog, then the loop ----------------------------------------
-    let mut watchdog = Watchdog::new(b.watchdog);
-    watchdog.pause_on_debug(true);
-    watchdog.start(WATCHDOG_TIMEOUT);
+    board.watchdog.pause_on_debug(true);
+    board.watchdog.start(WATCHDOG_TIMEOUT);
 
     info!("vine-pico: {} reels, control loop at 1 kHz", map::REELS);
     let clock = BoardClock;
     let mut decoder = FrameDecoder::<MAX_HOST_FRAME>::new();
     let mut rx_buf = [0u8; link::PACKET];
-    let mut stats = Stats::default();
     let mut ticker = Ticker::every(STEP);
-    let mut expected_us = clock.now_us();
-    let mut next_report_us = expected_us + 1_000_000;
+    let mut next_report_us = clock.now_us() + 1_000_000;
     loop {
         ticker.next().await;
-        watchdog.feed(WATCHDOG_TIMEOUT);
+        board.watchdog.feed(WATCHDOG_TIMEOUT);
+        // The core counts a step that starts late (from the times it is
+        // given) and reports it, with the times noted below, in telemetry.
         let start_us = clock.now_us();
-        expected_us += STEP.as_micros();
-        if start_us > expected_us + STEP.as_micros() {
-            stats.late_steps = stats.late_steps.saturating_add(1);
-            expected_us = start_us;
-        }
 
         // Host frames first, so a command acts at this step.
         let mut taken = 0;
@@ -246,40 +245,38 @@ async fn main(spawner: Spawner) {
             let Ok(n) = link::FROM_HOST.try_read(&mut rx_buf) else { break };
             taken += n;
             for frame in decoder.push::<HostMsg>(&rx_buf[..n]) {
-                match frame {
-                    Ok(frame) => send(&fw.handle(frame, start_us), &mut stats),
-                    Err(_) => stats.bad_frames = stats.bad_frames.saturating_add(1),
-                }
+                let out = match frame {
+                    Ok(frame) => fw.handle(frame, start_us),
+                    // A good CRC over bytes that are no host message: refused
+                    // by its number, so the host need not wait.
+                    Err(FrameError::Decode { seq }) => fw.undecodable(seq),
+                    Err(_) => {
+                        fw.note_bad_frame();
+                        continue;
+                    }
+                };
+                send(&out, &mut fw);
             }
         }
 
         let out = fw.step(&mut board, start_us);
-        send(&out, &mut stats);
+        send(&out, &mut fw);
 
         let took = clock.now_us().saturating_sub(start_us);
-        stats.max_step_us = stats.max_step_us.max(took);
+        fw.note_step_time(u32::try_from(took).unwrap_or(u32::MAX));
         if start_us >= next_report_us {
             next_report_us = start_us + 1_000_000;
-            let s = &stats;
-            if s.bad_frames > 0 || s.dropped_frames > 0 || s.late_steps > 0 {
-                warn!(
-                    "state {} faults {=u16:#x}: bad frames {}, dropped {}, late steps {}, longest step {} us",
-                    defmt::Debug2Format(&fw.state()),
-                    fw.faults(),
-                    s.bad_frames,
-                    s.dropped_frames,
-                    s.late_steps,
-                    s.max_step_us
-                );
-            } else {
-                info!(
-                    "state {} faults {=u16:#x}: longest step {} us",
-                    defmt::Debug2Format(&fw.state()),
-                    fw.faults(),
-                    s.max_step_us
-                );
-            }
-            stats = Stats::default();
+            let s = fw.stats();
+            info!(
+                "state {} faults {=u16:#x}: last period's step {} us longest, {} us mean; late steps {}, bad frames {}, dropped {}",
+                defmt::Debug2Format(&fw.state()),
+                fw.faults(),
+                s.step_max_us,
+                s.step_mean_us,
+                s.late_steps,
+                s.bad_frames,
+                s.dropped_frames
+            );
         }
     }
 }

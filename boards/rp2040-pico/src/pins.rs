@@ -32,6 +32,7 @@
 //! An encoder's A and B must be consecutive GPIOs, A first: the PIO
 //! program samples both with one `in pins, 2`.
 
+use embassy_rp::peripherals::FLASH;
 use embassy_rp::peripherals::{
     ADC, PIN_0, PIN_1, PIN_2, PIN_3, PIN_4, PIN_5, PIN_6, PIN_7, PIN_8, PIN_9, PIN_10, PIN_11, PIN_12, PIN_13, PIN_14,
     PIN_15, PIN_16, PIN_17, PIN_18, PIN_19, PIN_20, PIN_21, PIN_22, PIN_26, PIN_27, PIN_28, PIO0, PIO1, PWM_SLICE0,
@@ -108,6 +109,8 @@ pub struct Board {
     pub usb: Peri<'static, USB>,
     /// The hardware watchdog (resets the chip if the control loop stops).
     pub watchdog: Peri<'static, WATCHDOG>,
+    /// The flash (the persistent parameters' sector).
+    pub flash: Peri<'static, FLASH>,
 }
 
 /// Take the board's pins and blocks out of the chip's peripherals.
@@ -130,5 +133,6 @@ pub fn assign(p: Peripherals) -> Board {
         adc: p.ADC,
         usb: p.USB,
         watchdog: p.WATCHDOG,
+        flash: p.FLASH,
     }
 }

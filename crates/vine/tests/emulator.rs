@@ -259,7 +259,10 @@ fn vine_status_and_jog_drive_the_board_firmware_on_an_emulated_rp2040() {
     assert_eq!(reels(&out), [0.0; 5], "{out}");
     assert_eq!(lines[3].matches(" (unhomed)").count(), 5, "{out}");
     assert!(lines[3].ends_with("; main pressure 0.0 kPa, locking 0.0 kPa"), "{out}");
-    control_step(&out);
+    // The board times its steps and counts its link's troubles (none here).
+    let [longest, mean, _late, bad, dropped] = control_step(&out);
+    assert!(longest >= mean && mean > 0, "{out}");
+    assert_eq!((bad, dropped), (0, 0), "{out}");
 
     let o = vine(&["jog", "main", "5mm", "--device", &dev]);
     let (out, err) = text(&o);
@@ -288,7 +291,9 @@ fn vine_status_and_jog_drive_the_board_firmware_on_an_emulated_rp2040() {
     let r = reels(&out);
     assert!((r[2] - jogged).abs() <= 1.0, "main reel at {} mm, the jog left it at {jogged} mm: {out}", r[2]);
     assert_eq!((r[0], r[1], r[3], r[4]), (0.0, 0.0, 0.0, 0.0), "{out}");
-    control_step(&out);
+    let [longest, mean, _late, bad, dropped] = control_step(&out);
+    assert!(longest >= mean && mean > 0, "{out}");
+    assert_eq!((bad, dropped), (0, 0), "{out}");
 
     let log = board.stop();
     let s = summary(&log);
@@ -345,6 +350,9 @@ fn a_host_session_moves_a_reel_both_ways_and_sets_a_pressure_on_the_emulated_boa
     assert!([1, 3, 4].iter().all(|&i| t.reels[i].position_m == 0.0), "{t:?}");
     assert!((t.main_pressure_pa - 10_000.0).abs() <= 500.0, "{t:?}");
     assert!(t.locking_pressure_pa.abs() <= 500.0, "{t:?}");
+    // The step times the board noted, and no frame lost either way.
+    assert!(t.stats.step_max_us >= t.stats.step_mean_us && t.stats.step_mean_us > 0, "{:?}", t.stats);
+    assert_eq!((t.stats.bad_frames, t.stats.dropped_frames), (0, 0), "{:?}", t.stats);
     s.goodbye().unwrap();
     drop(s);
     let log = board.stop();
