@@ -26,6 +26,12 @@
     main_max_kpa: 49.2, locking_max_kpa: 60, growth_threshold_kpa: 34.5,
     grow_kpa: 41, hold_kpa: 28, locking_kpa: 40,
   };
+  const DEFAULT_REELS = ['tendon-a', 'tendon-b', 'main', 'locking-a', 'locking-b'];
+  // The Drive card's commands: a refusal of one is said on the card.
+  const DRIVE_TYPES = new Set(['jog', 'stop', 'lock', 'unlock', 'clear_fault', 'reset_sim']);
+  // How long a refusal stays on its card (a success of the same card
+  // clears it sooner).
+  const WHY_MS = 20000;
 
   const S = {
     ws: null,
@@ -59,6 +65,12 @@
     run: null,               // see freshRun()
     runPlan: null,           // the plan we asked to execute (S.plan may be newer)
     executeId: null,
+    reels: [...DEFAULT_REELS], // the device's reels by name, in the order of reels_mm
+    unhomedJogMm: 20,        // the most one press moves an unhomed reel
+    driveWhy: null,          // {text, at}: why the device refused the last drive command
+    homeWhy: null,           // {text, at}: why a Home here was refused
+    homeAsk: null,           // the reel the Home here dialog asks about
+    homeKey: '',             // the unhomed reels the Homing card lists now
   };
 
   function freshRun() {
@@ -211,6 +223,7 @@
     S.role = 'watcher';
     S.takePending = false;
     hideRequest();
+    hideHome();
     if (was) toast('disconnected from the server; reconnecting every 2 s', 'error');
     scheduleReconnect();
     render();
@@ -267,6 +280,14 @@
     S.limits = { ...DEFAULT_LIMITS };
     const lim = m.limits || {};
     for (const k of Object.keys(DEFAULT_LIMITS)) if (num(lim[k]) !== null) S.limits[k] = lim[k];
+    S.reels = Array.isArray(m.reels) && m.reels.length && m.reels.every((n) => typeof n === 'string')
+      ? m.reels.slice(0, 16) : [...DEFAULT_REELS];
+    S.unhomedJogMm = num(lim.unhomed_jog_mm) > 0 ? lim.unhomed_jog_mm : 20;
+    S.driveWhy = null;
+    S.homeWhy = null;
+    S.homeKey = '';
+    hideHome();
+    buildReels();
     S.heartbeatMs = num(m.heartbeat_ms) > 0 ? m.heartbeat_ms : 250;
     S.jogMs = num(m.jog_ms) > 0 ? m.jog_ms : 100;
     // A new connection starts over: no plan (the server keeps the asker's
@@ -363,7 +384,7 @@
     S.takePending = false;
     // Control lost: a held jog must stop repeating (the server already
     // refuses a watcher's jog and stops the robot on a change of control).
-    if (role !== 'controller') { cancelJog(); hideRequest(); }
+    if (role !== 'controller') { cancelJog(); hideRequest(); hideHome(); }
     if (!quiet) toast(role === 'controller' ? 'you have control' : 'you are watching', role === 'controller' ? 'ok' : 'info');
     render();
   }
@@ -414,6 +435,15 @@
     // `error` ends it.
     if (what === 'take_control') S.takePending = m.pending === true;
     if (what === 'release_control') S.takePending = false;
+    // A drive command done: an older refusal no longer says why (a stop
+    // goes out on every release, so it clears nothing).
+    if (DRIVE_TYPES.has(what) && what !== 'stop') S.driveWhy = null;
+    if (what === 'home') {
+      // Homed: what the device refused for want of it may go now.
+      S.homeWhy = null;
+      S.driveWhy = null;
+      if (typeof m.what === 'string') toast(m.what, 'ok');
+    }
     render();
   }
 
@@ -432,6 +462,8 @@
       scheduleDraw();
     }
     if (what === 'execute') S.executeId = null;
+    if (DRIVE_TYPES.has(what)) S.driveWhy = { text, at: performance.now() };
+    if (what === 'home') S.homeWhy = { text, at: performance.now() };
     render();
   }
 
@@ -653,6 +685,102 @@
     est.dataset.hint = S.connected ? 'press or Space' : 'not connected';
     renderState();
     renderLink();
+    renderDrive();
+    renderHome();
+  }
+
+  // The reels the last telemetry names as not homed (none without it).
+  function unhomedNow() {
+    const t = S.telemetry;
+    if (!t || !Array.isArray(t.unhomed)) return [];
+    return t.unhomed.filter((n) => typeof n === 'string');
+  }
+
+  // A refusal or hint line: shown with `text`, hidden without.
+  function setWhy(el, text, refused) {
+    setText(el, text || '');
+    el.hidden = !text;
+    el.classList.toggle('refused', !!refused);
+  }
+
+  // The Drive card's foot: why the device refused the last drive command
+  // (for a while), else what waits for homing.
+  function renderDrive() {
+    const w = S.driveWhy;
+    const el = $('drive-why');
+    if (w && performance.now() - w.at < WHY_MS) return setWhy(el, w.text, true);
+    const unhomed = S.connected ? unhomedNow() : [];
+    if (unhomed.length) {
+      return setWhy(el, 'Not homed: Grow, Lock, Unlock and the set points wait until every reel is homed; ' +
+        'steering and retracting move an unhomed reel at most ' + fmt(S.unhomedJogMm, 0) + ' mm a press.', false);
+    }
+    setWhy(el, '', false);
+  }
+
+  // What a reel's zero is, for the person who confirms it.
+  function zeroText(name) {
+    if (name.startsWith('tendon')) return 'A tendon\'s zero: slack, not pulled at all.';
+    if (name === 'main') return 'The main reel\'s zero: wound in, the body fully retracted.';
+    if (name.startsWith('locking')) return 'A locking reel\'s zero: wound in, its locking body fully retracted.';
+    return 'Its zero.';
+  }
+
+  // The Homing card: one row per unhomed reel, each with Home here. The
+  // rows are made again only when the list changes (a button made anew
+  // under a finger would lose its tap).
+  function renderHome() {
+    const card = $('card-home');
+    const unhomed = S.connected ? unhomedNow() : [];
+    card.hidden = unhomed.length === 0;
+    const key = unhomed.join(',');
+    const list = $('home-list');
+    if (key !== S.homeKey) {
+      S.homeKey = key;
+      list.textContent = '';
+      for (const name of unhomed) {
+        const li = document.createElement('li');
+        li.dataset.reel = name;
+        const n = document.createElement('span');
+        n.className = 'name';
+        n.textContent = name;
+        const pos = document.createElement('span');
+        pos.className = 'pos';
+        const b = document.createElement('button');
+        b.type = 'button';
+        b.className = 'btn btn-home';
+        b.dataset.reel = name;
+        b.textContent = 'Home here';
+        b.addEventListener('click', (ev) => { ev.preventDefault(); openHome(name); });
+        li.append(n, pos, b);
+        list.append(li);
+      }
+      if (S.homeAsk !== null && !unhomed.includes(S.homeAsk)) hideHome();
+    }
+    const reels = S.telemetry && Array.isArray(S.telemetry.reels_mm) ? S.telemetry.reels_mm : [];
+    const can = isController() && !S.run.active;
+    for (const li of list.children) {
+      const i = S.reels.indexOf(li.dataset.reel);
+      setText(li.querySelector('.pos'), fmt(num(reels[i])) + ' mm');
+      li.querySelector('button').disabled = !can;
+    }
+    setText($('home-count'), unhomed.length + ' not homed');
+    const w = S.homeWhy;
+    setWhy($('home-why'), w && performance.now() - w.at < WHY_MS ? w.text : '', true);
+  }
+
+  function openHome(name) {
+    if (!isController()) return;
+    S.homeAsk = name;
+    setText($('home-text'), 'Is ' + name + ' at its zero?');
+    setText($('home-detail'), zeroText(name) + ' Its position now becomes 0 mm and its travel limits count from ' +
+      'there. Nothing moves.');
+    setText($('btn-home-yes'), 'Yes, ' + name + ' is at its zero');
+    $('home-dialog').hidden = false;
+  }
+
+  function hideHome() {
+    S.homeAsk = null;
+    $('home-dialog').hidden = true;
   }
 
   function renderState() {
@@ -663,7 +791,7 @@
     // keep showing a state that may no longer hold.
     let state = (!S.connected || stale) ? 'offline' : (typeof t.state === 'string' ? t.state : 'offline');
     setText(badge, state);
-    const known = ['idle', 'running', 'holding', 'fault', 'estopped', 'offline'];
+    const known = ['idle', 'running', 'holding', 'fault', 'estopped', 'homing', 'offline'];
     badge.className = 'badge state-' + (known.includes(state) ? state : 'offline');
     badge.title = 'device state' + (t && typeof t.faults === 'string' && t.faults !== 'none' ? '; faults: ' + t.faults : '');
     renderBand();
@@ -693,6 +821,13 @@
     } else if (t.state === 'fault') {
       kind = 'danger';
       state = 'FAULT: ' + (typeof t.faults === 'string' ? t.faults : 'latched') + '; motion stopped. ' + clear;
+    } else if (t.state === 'homing') {
+      kind = 'warn';
+      state = 'HOMING: the device is seeking a reel\'s stop; Stop ends it (that reel stays not homed)';
+    } else if (unhomedNow().length) {
+      kind = 'warn';
+      state = 'NOT HOMED: ' + unhomedNow().join(', ') + ': their positions count from power-up, so the drawn body ' +
+        'may be wrong. ' + (ctl ? 'Home each on the Homing card once it is at its zero.' : 'The controller homes them.');
     } else if (S.run.active) {
       kind = 'info';
       const r = S.run;
@@ -795,8 +930,15 @@
     setGauge('main-gauge', t && t.main_kpa, L.main_max_kpa, L.growth_threshold_kpa, 'growth');
     setGauge('locking-gauge', t && t.locking_kpa, L.locking_max_kpa, L.locking_kpa, 'locks at');
     const reels = t && Array.isArray(t.reels_mm) ? t.reels_mm : [];
-    const dds = $('reels').querySelectorAll('dd');
-    dds.forEach((dd, i) => setText(dd, fmt(num(reels[i])) + ' mm'));
+    const unhomed = unhomedNow();
+    $('reels').querySelectorAll('div').forEach((div, i) => {
+      setText(div.querySelector('dd'), fmt(num(reels[i])) + ' mm');
+      const not = unhomed.includes(S.reels[i]);
+      div.classList.toggle('unhomed', not);
+      setText(div.querySelector('.mark'), not ? 'not homed' : '');
+      div.title = not ? S.reels[i] + ': not homed; its position counts from power-up' : S.reels[i];
+    });
+    renderLinkStats();
     setText($('length'), t && num(t.length_mm) !== null ? t.length_mm.toFixed(1) + ' mm' : '— mm');
     const tip = t ? pose(t.tip) : null;
     const unsure = !t || t.certain === false || performance.now() - S.telemetryAt > 1000;
@@ -806,6 +948,43 @@
       const dd = $(id);
       setText(dd, text || '—');
       dd.classList.toggle('uncertain', !!tip && unsure);
+    }
+  }
+
+  // The reels' boxes, named as the device names them.
+  function buildReels() {
+    const dl = $('reels');
+    dl.textContent = '';
+    for (const name of S.reels) {
+      const div = document.createElement('div');
+      const dt = document.createElement('dt');
+      dt.textContent = name;
+      const dd = document.createElement('dd');
+      dd.textContent = '— mm';
+      const mark = document.createElement('span');
+      mark.className = 'mark';
+      div.append(dt, dd, mark);
+      dl.append(div);
+    }
+  }
+
+  // The Link card: the link's age and round trip, the device's control
+  // step (longest and mean over the last telemetry period) and its counts
+  // since it started.
+  function renderLinkStats() {
+    const t = S.telemetry;
+    const age = t && S.connected ? Math.round(performance.now() - S.telemetryAt) : null;
+    setText($('ls-age'), age === null ? '—' : age + ' ms ago');
+    $('ls-age').classList.toggle('warn', age === null || age > 500 || t.link !== 'ok');
+    setText($('ls-rtt'), S.rttMs === null ? '—' : Math.round(S.rttMs) + ' ms');
+    const st = t && t.stats && typeof t.stats === 'object' ? t.stats : {};
+    const cells = [['ls-step-max', 'step_max_us', ' µs', false], ['ls-step-mean', 'step_mean_us', ' µs', false],
+      ['ls-late', 'late_steps', '', true], ['ls-bad', 'bad_frames', '', true], ['ls-dropped', 'dropped_frames', '', true]];
+    for (const [id, key, unit, count] of cells) {
+      const v = num(st[key]);
+      const dd = $(id);
+      setText(dd, v === null ? '—' : String(v) + unit);
+      dd.classList.toggle('warn', count && v !== null && v > 0);
     }
   }
 
@@ -1007,6 +1186,12 @@
     }
     render();
   });
+  onTap('btn-home-yes', () => {
+    const reel = S.homeAsk;
+    hideHome();
+    if (reel !== null && isController()) send({ type: 'home', reel, at_zero: true });
+  });
+  onTap('btn-home-no', hideHome);
   onTap('btn-allow', () => { send({ type: 'answer_request', allow: true }); hideRequest(); });
   onTap('btn-refuse', () => { send({ type: 'answer_request', allow: false }); hideRequest(); });
   onTap('btn-execute', () => {
@@ -1521,8 +1706,9 @@
   };
 
   // Link and staleness text age with time, not only with messages.
-  setInterval(() => { renderState(); renderLink(); renderTelemetry(); }, 200);
+  setInterval(() => { renderState(); renderLink(); renderTelemetry(); renderDrive(); renderHome(); }, 200);
 
+  buildReels();
   computeView();
   render();
   renderTelemetry();

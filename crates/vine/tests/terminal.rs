@@ -23,6 +23,14 @@
 //! canvas mirrored, the stop message dropped on its way out); the page
 //! itself has no such switch. Screenshots are saved in
 //! `target/terminal-screenshots/`.
+//!
+//! Then as a board boots (`vine terminal --device sim --unhomed`): the
+//! unhomed reels named on the band, the readings and the Homing card, Grow
+//! refused with the reason on the Drive card, Home here asked first and
+//! cancelled, then confirmed reel by reel, and the Link card showing the
+//! telemetry's loop timing and counts. Without a browser: `vine estop`
+//! reaching a `vine sim-device --pty` board through the terminal that holds
+//! it, and Ctrl-C ending the terminal's session with a goodbye.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -71,8 +79,17 @@ fn artifacts() -> PathBuf {
 
 /// Start `vine terminal` and read the address it prints.
 fn terminal(log: &Path) -> (Kill, String) {
+    let (t, url, _) = terminal_with(log, &["--device", "sim", "--scene", "overhead", "--sim-speed", "1"]);
+    (t, url)
+}
+
+/// Start `vine terminal ARGS` on a free port and read the page's and the
+/// scripts' addresses it prints.
+fn terminal_with(log: &Path, args: &[&str]) -> (Kill, String, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_vine"))
-        .args(["terminal", "--device", "sim", "--scene", "overhead", "--listen", "127.0.0.1:0", "--sim-speed", "1"])
+        .arg("terminal")
+        .args(args)
+        .args(["--listen", "127.0.0.1:0"])
         .arg("--log")
         .arg(log)
         .stdout(Stdio::piped())
@@ -80,12 +97,17 @@ fn terminal(log: &Path) -> (Kill, String) {
         .spawn()
         .unwrap();
     let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let url = line.split_whitespace().find(|w| w.starts_with("http://")).expect("the terminal prints its address");
+    let mut word = |prefix: &str| {
+        let mut line = String::new();
+        out.read_line(&mut line).unwrap();
+        line.split_whitespace().find(|w| w.starts_with(prefix)).map(str::to_string).unwrap_or_else(|| {
+            panic!("the terminal prints an address starting {prefix}: {line:?}");
+        })
+    };
+    let (url, ws) = (word("http://"), word("ws://"));
     // Keep reading what it prints after, as a terminal window would.
     std::thread::spawn(move || std::io::copy(&mut out, &mut std::io::sink()));
-    (Kill(child), url.to_string())
+    (Kill(child), url, ws)
 }
 
 /// A browser session: its own fresh profile, the machine's headless flags;
@@ -493,21 +515,11 @@ async fn phone_layout(c: &Client) -> Result<(), String> {
     Ok(())
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_terminal_drives_the_simulated_robot_in_a_browser() {
-    if !browser_present() {
-        return;
-    }
-    let tmp = std::env::temp_dir().join(format!("vine-terminal-browser-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).unwrap();
-    let (_term, url) = terminal(&tmp.join("log.mcap"));
-    let port = free_port();
-    let _driver = Kill(
-        Command::new(DRIVER).arg(format!("--port={port}")).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap(),
-    );
-    let a = browser(port, &tmp.join("laptop"), false).await;
-    a.goto(&url).await.unwrap();
+/// A laptop's browser (1280x800 CSS px) on the page at `url`, once the
+/// page shows telemetry.
+async fn laptop(driver_port: u16, profile: &Path, url: &str) -> Client {
+    let a = browser(driver_port, profile, false).await;
+    a.goto(url).await.unwrap();
     // The window's size is the viewport's plus whatever the browser adds.
     let inner = js(&a, "return [window.innerWidth, window.innerHeight]").await;
     let (iw, ih) = (inner[0].as_f64().unwrap() as u32, inner[1].as_f64().unwrap() as u32);
@@ -521,6 +533,23 @@ async fn the_terminal_drives_the_simulated_robot_in_a_browser() {
         "return !!(window.vine && window.vine.lastTelemetry && window.vine.state !== 'offline')",
     )
     .await;
+    a
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_terminal_drives_the_simulated_robot_in_a_browser() {
+    if !browser_present() {
+        return;
+    }
+    let tmp = std::env::temp_dir().join(format!("vine-terminal-browser-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).unwrap();
+    let (_term, url) = terminal(&tmp.join("log.mcap"));
+    let port = free_port();
+    let _driver = Kill(
+        Command::new(DRIVER).arg(format!("--port={port}")).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap(),
+    );
+    let a = laptop(port, &tmp.join("laptop"), &url).await;
     tap(&a, "#btn-take", false).await;
     until(&a, "control", 5, "return window.vine.role === 'controller'").await;
 
@@ -813,4 +842,223 @@ async fn the_terminal_drives_the_simulated_robot_in_a_browser() {
     b.close().await.unwrap();
     a.close().await.unwrap();
     let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// Whether the element `css` is shown, inside `within` and wholly on the
+/// screen (scrolled to where a person would scroll).
+async fn shown_in(c: &Client, css: &str, within: &str) -> bool {
+    js(
+        c,
+        &format!(
+            "const e = document.querySelector('{css}'); if (!e || e.hidden || !e.closest('{within}')) return false;
+             e.scrollIntoView({{block: 'nearest'}}); const r = e.getBoundingClientRect();
+             return r.width > 0 && r.height > 0 && r.top >= 0 && r.bottom <= window.innerHeight && r.left >= 0 &&
+               r.right <= window.innerWidth;"
+        ),
+    )
+    .await
+        == json!(true)
+}
+
+/// `vine terminal --device sim --unhomed`, as a board boots: the page says
+/// which reels are not homed (by the device's names) on the band, the
+/// readings and the Homing card; Grow is refused and the Drive card says
+/// why; Home here asks first (Cancel homes nothing); homed one by one, the
+/// marks go and the robot grows. The Link card shows the device's loop
+/// timing and counts as the telemetry has them.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unhomed_robot_is_homed_on_the_page() {
+    if !browser_present() {
+        return;
+    }
+    let tmp = std::env::temp_dir().join(format!("vine-terminal-home-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).unwrap();
+    let (_term, url, _) = terminal_with(&tmp.join("log.mcap"), &["--device", "sim", "--unhomed"]);
+    let port = free_port();
+    let _driver = Kill(
+        Command::new(DRIVER).arg(format!("--port={port}")).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap(),
+    );
+    let a = laptop(port, &tmp.join("laptop"), &url).await;
+    let all = ["tendon-a", "tendon-b", "main", "locking-a", "locking-b"];
+    let reels = "return [...document.querySelectorAll('#reels > div')].map((d) => [d.querySelector('dt').textContent, d.classList.contains('unhomed')])";
+    until(&a, "the reels marked", 5, "return document.querySelectorAll('#reels > div.unhomed').length === 5").await;
+    assert_eq!(js(&a, reels).await, json!(all.map(|n| json!([n, true]))));
+    let band = text(&a, "#band-state").await;
+    assert!(band.starts_with("NOT HOMED: tendon-a, tendon-b, main, locking-a, locking-b: "), "{band}");
+    assert!(shown_in(&a, "#card-home h2", "#card-home").await, "the Homing card");
+    let rows = js(&a, "return [...document.querySelectorAll('#home-list li')].map((l) => l.dataset.reel)").await;
+    assert_eq!(rows, json!(all));
+    assert_eq!(telemetry(&a).await["certain"], false);
+    shot(&a, "unhomed-1280x800.png").await;
+    tap(&a, "#btn-take", false).await;
+    until(&a, "control", 5, "return window.vine.role === 'controller'").await;
+
+    // Grow: refused, and the Drive card says why (in the terminal's words).
+    touch_hold(&a, "#btn-grow", 600).await;
+    until(
+        &a,
+        "the Drive card's reason",
+        5,
+        "return document.querySelector('#drive-why').classList.contains('refused')",
+    )
+    .await;
+    let why = text(&a, "#drive-why").await;
+    assert!(why.starts_with("jog grow: the device refused it: ") && why.contains("not homed"), "{why}");
+    assert!(why.contains("Home here") && !why.contains("vine home"), "{why}");
+    assert!(shown_in(&a, "#drive-why", "#card-drive").await, "the reason on the Drive card, in view");
+    assert!(telemetry(&a).await["length_mm"].as_f64().unwrap() < 0.5, "nothing grew");
+    shot(&a, "unhomed-grow-refused.png").await;
+
+    // Home here asks first; Cancel homes nothing.
+    tap(&a, "#home-list button[data-reel=\"main\"]", false).await;
+    until(&a, "the question", 3, "return !document.querySelector('#home-dialog').hidden").await;
+    assert_eq!(text(&a, "#home-text").await, "Is main at its zero?");
+    assert!(text(&a, "#home-detail").await.contains("wound in, the body fully retracted"));
+    shot(&a, "home-confirm.png").await;
+    tap(&a, "#btn-home-no", false).await;
+    until(&a, "no question", 3, "return document.querySelector('#home-dialog').hidden").await;
+    tokio::time::sleep(Duration::from_millis(400)).await;
+    assert!(telemetry(&a).await["unhomed"].to_string().contains("\"main\""), "cancelled, main is still not homed");
+    // Confirmed, one by one.
+    for reel in all {
+        tap(&a, &format!("#home-list button[data-reel=\"{reel}\"]"), false).await;
+        until(&a, "the question", 3, "return !document.querySelector('#home-dialog').hidden").await;
+        tap(&a, "#btn-home-yes", false).await;
+        until(
+            &a,
+            &format!("{reel} homed"),
+            5,
+            &format!(
+                "return !window.vine.lastTelemetry.unhomed.includes('{reel}') && !document.querySelector(\"#home-list li[data-reel='{reel}']\")"
+            ),
+        )
+        .await;
+    }
+    until(&a, "the Homing card gone", 3, "return document.querySelector('#card-home').hidden").await;
+    assert_eq!(js(&a, reels).await, json!(all.map(|n| json!([n, false]))));
+    until(&a, "the band", 3, "return !document.querySelector('#band-state').textContent.startsWith('NOT HOMED')").await;
+    assert!(js(&a, "return document.querySelector('#drive-why').hidden").await == json!(true), "no reason left");
+    assert_eq!(telemetry(&a).await["certain"], true);
+
+    // Homed, it grows.
+    touch_hold(&a, "#btn-grow", 2500).await;
+    until(&a, "grown", 5, "return window.vine.lastTelemetry.length_mm > 10").await;
+
+    // The Link card: the device's step timing and counts, as telemetry has
+    // them at that moment.
+    let v = js(
+        &a,
+        "const s = window.vine.lastTelemetry.stats, t = (id) => document.querySelector(id).textContent;
+         return [[s.step_max_us + ' µs', s.step_mean_us + ' µs', String(s.late_steps), String(s.bad_frames), String(s.dropped_frames)],
+                 [t('#ls-step-max'), t('#ls-step-mean'), t('#ls-late'), t('#ls-bad'), t('#ls-dropped')]];",
+    )
+    .await;
+    assert_eq!(v[0], v[1], "the Link card shows the telemetry's stats");
+    assert_eq!(v[1][3], "0", "no bad frames in the simulated link: {v}");
+    assert!(shown_in(&a, "#ls-dropped", "#card-link").await, "the Link card in view");
+    shot(&a, "homed-link-1280x800.png").await;
+    a.close().await.unwrap();
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+type Socket = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// The next message on `sock` for which `pred` holds, within 5 s.
+async fn seen(sock: &mut Socket, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
+    use futures_util::StreamExt;
+    let end = Instant::now() + Duration::from_secs(5);
+    loop {
+        let left = end.saturating_duration_since(Instant::now());
+        let m = tokio::time::timeout(left, sock.next()).await.unwrap_or_else(|_| panic!("{what}: not within 5 s"));
+        match m {
+            Some(Ok(tokio_tungstenite::tungstenite::Message::Text(t))) => {
+                let v: Value = serde_json::from_str(t.as_str()).unwrap();
+                if pred(&v) {
+                    return v;
+                }
+            }
+            Some(Ok(_)) => {}
+            other => panic!("{what}: the socket ended ({other:?})"),
+        }
+    }
+}
+
+/// A line from `child`'s stdout.
+fn first_line(child: &mut Child) -> String {
+    let mut line = String::new();
+    BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut line).unwrap();
+    line.trim().to_string()
+}
+
+fn vine(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_vine")).args(args).output().unwrap()
+}
+
+/// As on a rig: the board (`vine sim-device --pty`) held by `vine terminal`,
+/// `vine estop --device serial:PATH` e-stops it through the terminal and
+/// every page sees it; Ctrl-C ends the terminal's session with a goodbye,
+/// so the next command finds the device e-stopped but not latched by its
+/// watchdog. No browser needed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn vine_estop_reaches_a_board_the_terminal_holds_and_ctrl_c_says_goodbye() {
+    let tmp = std::env::temp_dir().join(format!("vine-terminal-estop-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).unwrap();
+    let mut board = Kill(
+        Command::new(env!("CARGO_BIN_EXE_vine"))
+            .args(["sim-device", "--pty"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let pty = first_line(&mut board.0);
+    let device = format!("serial:{pty}");
+    let (mut term, _, ws) = terminal_with(&tmp.join("log.mcap"), &["--device", &device]);
+    let (mut sock, _) = tokio_tungstenite::connect_async(&ws).await.unwrap();
+    seen(&mut sock, "telemetry", |v| v["type"] == "telemetry" && v["state"] != "offline").await;
+    let o = vine(&["estop", "--device", &device]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && out.starts_with("emergency stop sent by"),
+        "{out} {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let said = seen(&mut sock, "the page told", |v| v["type"] == "error").await;
+    assert!(said["message"].as_str().unwrap().starts_with("emergency stop from `vine estop`"), "{said}");
+    seen(&mut sock, "e-stopped", |v| v["type"] == "telemetry" && v["state"] == "estopped").await;
+    drop(sock);
+    // Ctrl-C: the terminal stops the robot, says goodbye and exits 0.
+    let pid = term.0.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let end = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(s) = term.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < end, "the terminal did not exit within 10 s of Ctrl-C");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(status.success(), "{status}");
+    std::thread::sleep(Duration::from_millis(300));
+    let o = vine(&["status", "--device", &device]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && s.contains("state: EStopped; faults: none"),
+        "{s} {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(vine(&["estop", "--clear", "--device", &device]).status.success());
+    let s = String::from_utf8_lossy(&vine(&["status", "--device", &device]).stdout).to_string();
+    assert!(s.contains("state: Idle; faults: none"), "{s}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn unhomed_is_asked_of_the_simulated_robot_only() {
+    let o = vine(&["terminal", "--device", "serial:/dev/vine-none", "--unhomed", "--listen", "127.0.0.1:0"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("unhomed: only the simulated robot (--device sim)"), "{e}");
+    assert_eq!(e.trim().lines().count(), 1, "one line: {e}");
 }
