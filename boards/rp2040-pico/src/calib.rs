@@ -165,6 +165,8 @@ pub fn board_config() -> BoardConfig {
     board.main_sensor = sensor;
     board.locking_sensor = sensor;
     board.firmware = concat!("vine-pico ", env!("CARGO_PKG_VERSION"));
+    // The enables are strapped on: no reel can coast.
+    board.can_coast = false;
     board
 }
 

@@ -107,14 +107,18 @@ where
     (HBridge::new(pwm, dir, StrappedEnable), pins.enc_a, pins.enc_b)
 }
 
-/// Encode `out` onto the host pipe, a frame at a time, whole or not at all;
-/// a frame that does not fit is counted by the core (telemetry's
+/// Encode `out` onto the host pipe, a frame at a time, whole or not at all,
+/// each after a lone delimiter (a corrupted delimiter then costs one frame,
+/// not two); a frame that does not fit is counted by the core (telemetry's
 /// `dropped_frames`).
 fn send(out: &Outbox, fw: &mut Firmware) {
-    let mut buf = [0u8; MAX_DEVICE_FRAME];
+    let mut buf = [0u8; MAX_DEVICE_FRAME + 1];
     for frame in out {
-        let queued = match encode(frame, &mut buf) {
-            Ok(bytes) => link::queue_whole(bytes),
+        let queued = match encode(frame, &mut buf[1..]) {
+            Ok(bytes) => {
+                let n = bytes.len();
+                link::queue_whole(&buf[..n + 1])
+            }
             // Never for the protocol's messages in a MAX_DEVICE_FRAME.
             Err(_) => false,
         };

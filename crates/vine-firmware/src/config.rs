@@ -167,6 +167,10 @@ pub struct BoardConfig {
     /// The control step's period (us; 1000 = 1 kHz): a step more than half
     /// a period late is counted in `Stats::late_steps`.
     pub step_period_us: u32,
+    /// Whether the motor drivers can coast (an enable pin the board drives);
+    /// a board whose enables are strapped on always brakes at duty 0, and
+    /// refuses stop mode coast.
+    pub can_coast: bool,
     /// Firmware name and version for the handshake (cut to 24 bytes).
     pub firmware: &'static str,
 }
@@ -184,7 +188,7 @@ impl BoardConfig {
     /// tracking error; a pressure 5 kPa off its set point for 2 s latches
     /// `PRESSURE_TRACKING`; homing at 5 mm/s over at most 2 m, a stall of
     /// 0.3 s, at most 0.3 duty; unhomed jogs of at most 20 mm; reels not
-    /// homed at start; a 1 kHz step.
+    /// homed at start; a 1 kHz step; drivers that can coast.
     pub fn new(tendons: u8, locking_bodies: u8) -> Self {
         let sensor = SensorRange { min_pa: -5_000.0, max_pa: 500_000.0 };
         BoardConfig {
@@ -213,6 +217,7 @@ impl BoardConfig {
             unhomed_jog_max_m: 20e-3,
             homed_at_start: false,
             step_period_us: 1_000,
+            can_coast: true,
             firmware: concat!("vine-fw ", env!("CARGO_PKG_VERSION")),
         }
     }

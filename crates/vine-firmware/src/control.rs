@@ -117,6 +117,20 @@ pub fn next_setpoints(v: ReelView<'_>, l: &Limits, dt: f32) -> [f32; MAX_REELS] 
     out
 }
 
+/// Whether a reel holds its `target`: its set point and the reel itself
+/// each within `tol` of the target. (Not the reel within `tol` of a set
+/// point that is itself `tol` short: the two would stack, and a lagging
+/// reel would be taken as held up to twice the tolerance short.)
+///
+/// ```
+/// use vine_firmware::control::held;
+/// assert!(held(0.005, 0.0049, 0.0045, 1e-3));
+/// assert!(!held(0.005, 0.0041, 0.0036, 1e-3)); // 1.4 mm short
+/// ```
+pub fn held(target: f32, setpoint: f32, measured: f32, tol: f32) -> bool {
+    libm::fabsf(target - setpoint) <= tol && libm::fabsf(measured - target) <= tol
+}
+
 /// A reel's position loop (PI with rate feed-forward and anti-windup).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PositionLoop {

@@ -9,8 +9,8 @@ use crate::safety::{Goal, check_goal_homed, setpoints_ok, settle, tendon_floor, 
 use heapless::Vec;
 use vine_protocol::params::{DeviceParam, PARAMS_VERSION, ParamKey, ReelParam};
 use vine_protocol::{
-    Actuator, DeviceMsg, DeviceState, Frame, HelloAck, Home, HomeMode, HostMsg, Limits, MAX_REELS, NackReason,
-    PROTOCOL_VERSION, Reel, SCHEMA_HASH, Stats, Telemetry, Toward, faults,
+    Actuator, DeviceMsg, DeviceState, Frame, HelloAck, Home, HomeMode, HostMsg, Limits, MAX_REELS, MAX_RESENDS,
+    NackReason, PROTOCOL_VERSION, Reel, SCHEMA_HASH, Stats, Telemetry, Toward, faults,
 };
 
 /// Most device frames one call returns: `handle` returns at most two
@@ -94,6 +94,12 @@ pub struct Firmware {
     watchdog_armed: bool,
     /// The highest sequence number heard in this session.
     last_heard: u32,
+    /// Copies of it that fed the watchdog.
+    copies_fed: u32,
+    /// The session's number (its Hello's `session`) and first sequence
+    /// number.
+    session_id: u32,
+    session_seq: u32,
     last_valid_us: u64,
     last_step_us: Option<u64>,
     next_telemetry_us: Option<u64>,
@@ -116,6 +122,8 @@ pub struct Firmware {
     step_count: u32,
     /// A `SaveParams` (its number) the next step writes.
     pending_save: Option<u32>,
+    /// The last step saved the parameters (the core may have stalled).
+    saved_just_now: bool,
 }
 
 /// Filter constant of the measured reel rates (per step).
@@ -149,6 +157,9 @@ impl Firmware {
             pressure_commands: [PressureCommand::SetPa(0.0); 2],
             watchdog_armed: false,
             last_heard: 0,
+            copies_fed: 0,
+            session_id: 0,
+            session_seq: 0,
             last_valid_us: 0,
             last_step_us: None,
             next_telemetry_us: None,
@@ -163,6 +174,7 @@ impl Firmware {
             step_sum_us: 0,
             step_count: 0,
             pending_save: None,
+            saved_just_now: false,
         })
     }
 
@@ -282,7 +294,7 @@ impl Firmware {
         let mut out = Outbox::new();
         let seq = frame.seq;
         match frame.msg {
-            HostMsg::Hello { version, schema } => {
+            HostMsg::Hello { version, schema, session } => {
                 if version != PROTOCOL_VERSION {
                     self.end_session();
                     self.send(&mut out, DeviceMsg::Nack { seq, reason: NackReason::BadVersion });
@@ -290,7 +302,12 @@ impl Firmware {
                     self.end_session();
                     self.send(&mut out, DeviceMsg::Nack { seq, reason: NackReason::BadSchema });
                 } else {
-                    self.start_session(seq);
+                    // A copy of the session's own Hello (resent before its
+                    // answer arrived) is answered again; anything else
+                    // starts a session.
+                    if !(self.session && self.session_id == session && seq == self.session_seq) {
+                        self.start_session(seq, session);
+                    }
                     let ack = HelloAck {
                         version: PROTOCOL_VERSION,
                         schema: SCHEMA_HASH,
@@ -306,10 +323,16 @@ impl Firmware {
                 // A fresh frame (a number above any heard in the session)
                 // shows the host alive, applied or refused: a host whose
                 // commands are all refused (a reel at its travel) keeps the
-                // watchdog fed. A repeated or stale number (a copy, a link
-                // replaying old bytes) does not.
+                // watchdog fed. So do the host's resends of its latest frame
+                // (its answer was lost), up to the protocol's resends; an
+                // older number, or more copies (a link replaying a frame),
+                // do not.
                 if in_session && seq > self.last_heard {
                     self.last_heard = seq;
+                    self.copies_fed = 0;
+                    self.last_valid_us = now_us;
+                } else if in_session && seq == self.last_heard && self.copies_fed < MAX_RESENDS {
+                    self.copies_fed += 1;
                     self.last_valid_us = now_us;
                 }
                 if in_session && self.pending_save == Some(seq) {
@@ -319,7 +342,7 @@ impl Firmware {
                 match self.apply(seq, &msg, &mut out) {
                     Ok(Answer::Now) => {
                         if in_session {
-                            self.last_applied = seq;
+                            self.last_applied = self.last_applied.max(seq);
                             // A goodbye ends the session: nothing is armed.
                             self.watchdog_armed = !matches!(msg, HostMsg::Goodbye);
                         }
@@ -333,8 +356,11 @@ impl Firmware {
         out
     }
 
-    fn start_session(&mut self, seq: u32) {
+    fn start_session(&mut self, seq: u32, id: u32) {
         self.session = true;
+        self.copies_fed = 0;
+        self.session_id = id;
+        self.session_seq = seq;
         self.configured = false;
         self.last_applied = seq;
         self.last_heard = seq;
@@ -378,7 +404,9 @@ impl Firmware {
                 Err(NackReason::NotConfigured)
             };
         }
-        if seq <= self.last_applied {
+        // Reading a parameter changes nothing, so a copy of one (its answer
+        // was lost) is answered again rather than refused as a duplicate.
+        if seq <= self.last_applied && !matches!(msg, HostMsg::GetParam { .. }) {
             return Err(NackReason::Duplicate);
         }
         // What every state takes: proof of life, the end of the session,
@@ -702,6 +730,9 @@ impl Firmware {
         };
         self.last_step_us = Some(self.last_step_us.map_or(now_us, |t| t.max(now_us)));
         let dt = dt_us as f32 * 1e-6;
+        if core::mem::take(&mut self.saved_just_now) {
+            self.last_valid_us = self.last_valid_us.max(now_us);
+        }
 
         let found = self.read_reels(hw, dt)
             | self.read_pressures(hw)
@@ -717,7 +748,12 @@ impl Firmware {
         self.update_state();
 
         if let Some(seq) = self.pending_save.take() {
-            match self.save_params(hw) {
+            let result = self.save_params(hw);
+            // A board's flash erase stalls the core (up to about 400 ms):
+            // the host was not silent, the device was busy. The watchdog
+            // counts again from the next step.
+            self.saved_just_now = true;
+            match result {
                 Ok(()) => {
                     if self.session {
                         self.last_applied = self.last_applied.max(seq);
@@ -1037,9 +1073,7 @@ impl Firmware {
         }
         let tol = self.board.position_tolerance_m;
         let reels_there = (0..self.board.reels()).all(|i| {
-            self.valid[i]
-                && libm::fabsf(self.goal.reels[i] - self.setpoints[i]) <= tol
-                && libm::fabsf(self.measured[i] - self.setpoints[i]) <= tol
+            self.valid[i] && crate::control::held(self.goal.reels[i], self.setpoints[i], self.measured[i], tol)
         });
         let ptol = self.board.pressure_tolerance_pa;
         let pressures_there = self.pressure_commands.iter().zip(self.pressures).all(|(c, p)| match c {
@@ -1133,6 +1167,10 @@ impl Firmware {
     /// metre or encoder sign takes its position reference away.
     pub fn set_param(&mut self, key: ParamKey, value: f32) -> Result<(), NackReason> {
         if self.param(key).is_none() || !key.accepts(value) {
+            return Err(NackReason::BadParam);
+        }
+        if matches!(key, ParamKey::Reel { param: ReelParam::StopMode, .. }) && value == 0.0 && !self.board.can_coast {
+            // Its drivers' enables are strapped on: duty 0 always brakes.
             return Err(NackReason::BadParam);
         }
         if !self.at_rest() {

@@ -46,7 +46,7 @@
 //! };
 //! let mut fw = Firmware::new(BoardConfig::new(2, 2), hard).unwrap();
 //! let mut hw = Still;
-//! let hello = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } };
+//! let hello = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 1 } };
 //! let answer = fw.handle(hello, 0);
 //! assert!(matches!(answer[0].msg, DeviceMsg::HelloAck(_)));
 //! let mut telemetry = 0;
@@ -190,8 +190,12 @@
 //! - **Watchdog**: armed by the first frame applied after `Hello`, fed by
 //!   every fresh frame of the session (a number above every number heard
 //!   since `Hello`), applied or refused: a host whose commands are refused
-//!   is alive, while a repeated or stale number (a copy, a link replaying
-//!   old bytes) proves nothing. No fresh frame for `watchdog_timeout_us`
+//!   is alive; and by up to [`vine_protocol::MAX_RESENDS`] copies of the
+//!   latest frame (a host resending a command whose answer was lost), while
+//!   an older number or more copies (a link replaying old bytes) prove
+//!   nothing. A copy of the session's own `Hello` (same session number) is
+//!   answered again without starting over; a copy of a `GetParam` is
+//!   answered again (it changes nothing). No fresh frame for `watchdog_timeout_us`
 //!   (100 ms): `Fault` with `WATCHDOG` (motors stopped, main pressure below
 //!   P_g, locking pressure kept), latched until `ClearFault`. A `Goodbye`
 //!   disarms it.

@@ -48,7 +48,7 @@ fn hello_good_answers_hello_ack_and_ack() {
 #[test]
 fn hello_bad_version_is_refused_and_opens_no_session() {
     let mut r = Rigged::new();
-    let a = r.send(HostMsg::Hello { version: PROTOCOL_VERSION + 1, schema: SCHEMA_HASH });
+    let a = r.send(HostMsg::Hello { version: PROTOCOL_VERSION + 1, schema: SCHEMA_HASH, session: 9 });
     assert_eq!(nack(&a), Some(NackReason::BadVersion));
     assert!(!r.fw.in_session());
     assert_eq!(nack(&r.send(HostMsg::Configure(hard_limits()))), Some(NackReason::NotConfigured));
@@ -58,7 +58,7 @@ fn hello_bad_version_is_refused_and_opens_no_session() {
 #[test]
 fn hello_bad_schema_is_refused_and_ends_a_session() {
     let mut r = ready();
-    let a = r.send(HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH ^ 1 });
+    let a = r.send(HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH ^ 1, session: 9 });
     assert_eq!(nack(&a), Some(NackReason::BadSchema));
     assert!(!r.fw.in_session());
     let t = targets([0.0, 0.0], 0.01, [0.0, 0.0], 0.0, 0.0, false);
@@ -566,9 +566,11 @@ fn stale_frames_do_not_feed_the_watchdog() {
 }
 
 /// Fresh frames that are refused feed it (a controller whose jogs are all
-/// refused is alive); the same refused frame replayed does not.
+/// refused is alive), and so do the host's resends of its latest frame (its
+/// answer was lost), up to the protocol's resends: a link that replays a
+/// frame forever still trips it.
 #[test]
-fn fresh_refused_frames_feed_the_watchdog_and_replays_do_not() {
+fn fresh_refused_frames_and_a_hosts_resends_feed_the_watchdog_and_replays_do_not() {
     let mut r = ready();
     let out_of_travel = HostMsg::Jog(Jog { actuator: Actuator::Tendon(0), delta: 0.01 });
     for _ in 0..20 {
@@ -577,6 +579,11 @@ fn fresh_refused_frames_feed_the_watchdog_and_replays_do_not() {
     }
     assert_eq!(r.fw.faults(), 0, "refused fresh frames every 60 ms keep it quiet");
     let seq = r.seq - 1; // the last one sent
+    for _ in 0..vine_protocol::MAX_RESENDS {
+        r.steps(40);
+        assert!(nack(&r.send_seq(seq, out_of_travel.clone())).is_some());
+    }
+    assert_eq!(r.fw.faults(), 0, "a host's resends (40 ms apart) keep it quiet");
     for _ in 0..3 {
         r.steps(40);
         assert!(nack(&r.send_seq(seq, out_of_travel.clone())).is_some());

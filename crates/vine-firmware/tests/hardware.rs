@@ -147,7 +147,7 @@ fn rig_bundles_parts_and_the_core_drives_it() {
     };
     let board = BoardConfig { homed_at_start: true, ..BoardConfig::new(1, 1) };
     let mut fw = Firmware::new(board, hard).unwrap();
-    fw.handle(Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } }, 0);
+    fw.handle(Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 1 } }, 0);
     fw.handle(Frame { seq: 2, msg: HostMsg::Configure(hard) }, 0);
     let t = vine_protocol::Targets {
         tendons_m: heapless::Vec::from_slice(&[0.0]).unwrap(),

@@ -171,8 +171,8 @@ fn actuator() -> impl Strategy<Value = Actuator> {
 fn host_msg() -> impl Strategy<Value = HostMsg> {
     prop_oneof![
         1 => prop_oneof![
-            6 => Just(HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH }),
-            1 => (any::<u16>(), any::<u32>()).prop_map(|(version, schema)| HostMsg::Hello { version, schema }),
+            6 => Just(HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 1 }),
+            1 => (any::<u16>(), any::<u32>(), any::<u32>()).prop_map(|(version, schema, session)| HostMsg::Hello { version, schema, session }),
         ],
         2 => limits().prop_map(HostMsg::Configure),
         8 => targets().prop_map(HostMsg::SetTargets),
@@ -302,7 +302,7 @@ fn run(ops: Vec<Op>) -> Result<(), TestCaseError> {
     let mut session_last: Option<u32> = None;
     let mut host_grow = false;
     let mut all = vec![
-        Op::Send(Seq::Next, HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH }),
+        Op::Send(Seq::Next, HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 1 }),
         Op::Send(Seq::Next, HostMsg::Configure(hard_limits())),
     ];
     all.extend(ops);

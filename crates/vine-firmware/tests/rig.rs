@@ -366,3 +366,68 @@ fn a_frame_that_does_not_decode_is_refused_by_its_number() {
 fn all_homed_is_every_bit() {
     assert_eq!(ALL_HOMED, u16::MAX);
 }
+
+// ----- review findings ------------------------------------------------
+
+/// A Hello resent before its answer arrived (a slow link) used to start the
+/// session over, dropping the configuration the host had sent since.
+#[test]
+fn a_copy_of_the_sessions_hello_is_answered_without_starting_over() {
+    let mut r = Rigged::new();
+    let hello = vine_protocol::HostMsg::Hello {
+        version: vine_protocol::PROTOCOL_VERSION,
+        schema: vine_protocol::SCHEMA_HASH,
+        session: 4242,
+    };
+    let a = r.send_seq(1, hello.clone());
+    assert!(matches!(a.as_slice(), [DeviceMsg::HelloAck(_), DeviceMsg::Ack { seq: 1 }]), "{a:?}");
+    r.seq = 2;
+    assert!(is_ack(&r.send(HostMsg::Configure(hard_limits()))));
+    // The copy: answered again, the session (and its configuration) kept.
+    let a = r.send_seq(1, hello);
+    assert!(matches!(a.as_slice(), [DeviceMsg::HelloAck(_), DeviceMsg::Ack { seq: 1 }]), "{a:?}");
+    assert!(r.fw.configured(), "the copy started the session over");
+    assert!(is_ack(&main_to(&mut r, 0.1)));
+    // A new host's Hello (another session number) starts a new session.
+    let other = vine_protocol::HostMsg::Hello {
+        version: vine_protocol::PROTOCOL_VERSION,
+        schema: vine_protocol::SCHEMA_HASH,
+        session: 7,
+    };
+    r.send_seq(1, other);
+    assert!(!r.fw.configured());
+}
+
+/// A read whose answer was lost is answered again, not refused Duplicate.
+#[test]
+fn a_copy_of_a_parameter_read_is_answered_again() {
+    let mut r = ready_with(board());
+    let kp = ParamKey::Reel { reel: 0, param: ReelParam::Kp };
+    let seq = r.seq;
+    let first = r.send_seq(seq, HostMsg::GetParam { id: kp.id() });
+    let again = r.send_seq(seq, HostMsg::GetParam { id: kp.id() });
+    assert_eq!(first, again);
+    assert!(matches!(again.as_slice(), [DeviceMsg::Param { value, .. }, DeviceMsg::Ack { .. }] if *value == 200.0));
+}
+
+/// Holding means the reel is at its target: the two 1 mm tolerances (set
+/// point to target, reel to set point) stacked, so a lagging reel was
+/// reported held up to 2 mm short (a 5 mm jog on the emulated board was
+/// held at 3.69 mm).
+#[test]
+fn holding_means_the_reel_is_at_its_target() {
+    use vine_firmware::control::held;
+    let tol = 1e-3;
+    assert!(!held(0.005, 0.0041, 0.0037, tol), "3.7 mm of a 5 mm jog is not held");
+    assert!(held(0.005, 0.005, 0.0041, tol));
+    assert!(!held(0.005, 0.0035, 0.005, tol), "a set point 1.5 mm short is not there yet");
+}
+
+/// A board that cannot coast refuses stop mode coast.
+#[test]
+fn a_board_that_cannot_coast_refuses_coasting() {
+    let mut r = ready_with(BoardConfig { can_coast: false, ..board() });
+    let mode = ParamKey::Reel { reel: MAIN as u8, param: ReelParam::StopMode };
+    assert_eq!(nack(&r.send(HostMsg::SetParam { id: mode.id(), value: 0.0 })), Some(NackReason::BadParam));
+    assert!(is_ack(&r.send(HostMsg::SetParam { id: mode.id(), value: 1.0 })));
+}

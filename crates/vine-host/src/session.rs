@@ -21,14 +21,21 @@ use crate::log::{Recorder, now_ns};
 /// Send a heartbeat when nothing was sent for this long.
 pub const HEARTBEAT_EVERY: Duration = Duration::from_millis(25);
 
-/// Wait this long for an answer before sending a command again. The copies
-/// keep the watchdog fed meanwhile: no heartbeat goes out while a command
-/// waits, since a heartbeat's higher number would make the device refuse
-/// a copy of the waiting command as stale before it was ever applied.
-pub const RESEND_AFTER: Duration = Duration::from_millis(40);
+/// Wait this long for an answer before sending a command again (an answer
+/// takes a few milliseconds over USB). The copies keep the watchdog fed
+/// meanwhile (the device takes the protocol's resends of the latest frame
+/// as signs of life): no heartbeat goes out while a command waits, since a
+/// heartbeat's higher number would make the device refuse a copy of the
+/// waiting command as stale before it was ever applied. At 25 ms, three
+/// copies fit in the 100 ms watchdog after a lost frame.
+pub const RESEND_AFTER: Duration = Duration::from_millis(25);
 
-/// Send a command at most this many times (400 ms in all).
-pub const MAX_SENDS: u32 = 10;
+/// Send a command at most this many times (250 ms in all): the first and
+/// the protocol's resends.
+pub const MAX_SENDS: u32 = 1 + vine_protocol::MAX_RESENDS;
+
+/// How long a save of the device's parameters is waited for.
+pub const SAVE_WAIT: Duration = Duration::from_secs(2);
 
 /// Why a session stopped.
 #[derive(Debug, thiserror::Error)]
@@ -283,10 +290,15 @@ impl<L: Link> Session<L> {
         Ok(())
     }
 
+    /// Every frame goes out after a lone delimiter: a corrupted byte that
+    /// was the previous frame's delimiter would otherwise join the two into
+    /// one bad frame and lose this one too (an empty frame between two
+    /// delimiters is skipped).
     fn send_frame(&mut self, frame: &Frame<HostMsg>) -> Result<(), HostError> {
-        let mut out = [0u8; MAX_FRAME];
-        let bytes = encode(frame, &mut out).map_err(|e| std::io::Error::other(format!("encoding a frame: {e}")))?;
-        self.link.send(bytes)?;
+        let mut out = [0u8; MAX_FRAME + 1];
+        let n =
+            encode(frame, &mut out[1..]).map_err(|e| std::io::Error::other(format!("encoding a frame: {e}")))?.len();
+        self.link.send(&out[..n + 1])?;
         self.last_sent = self.link.now();
         if let Some(r) = &mut self.recorder {
             r.command(self.epoch_ns + link_now_ns(&self.link), frame)?;
@@ -348,13 +360,14 @@ impl<L: Link> Session<L> {
             }
             DeviceMsg::Ack { seq } => self.answers.push((seq, Ok(()))),
             DeviceMsg::Nack { seq, reason } => self.answers.push((seq, Err(reason))),
+            // Only `hello` sends a Hello; a HelloAck after it returned
+            // answers a copy it sent before the first answer came (the
+            // device answers a copy again without starting over). A device
+            // that restarts is seen by its clock going back.
             DeviceMsg::HelloAck(h) => {
-                if self.hello.is_some() && self.seq > 1 {
-                    // An answer to a Hello the host did not send again: the
-                    // device started over.
-                    self.reset = Some((self.last_time_us.unwrap_or(0), 0));
+                if self.hello.is_none() {
+                    self.hello = Some(h);
                 }
-                self.hello = Some(h);
             }
             DeviceMsg::Fault { flags } => self.faults |= flags,
             DeviceMsg::Param { id, value } => self.params.push((id, value)),
@@ -381,7 +394,10 @@ impl<L: Link> Session<L> {
         self.seq = 1;
         self.hello = None;
         self.ended = false;
-        let frame = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } };
+        let frame = Frame {
+            seq: 1,
+            msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: session_id() },
+        };
         let start = self.link.now();
         for _ in 0..MAX_SENDS {
             self.answers.clear();
@@ -415,19 +431,24 @@ impl<L: Link> Session<L> {
 
     /// Send `msg` and wait for its answer: `Ok` when applied.
     pub fn command(&mut self, msg: HostMsg) -> Result<(), HostError> {
+        self.command_sending(msg, MAX_SENDS)
+    }
+
+    /// [`Session::command`], sending it at most `sends` times.
+    fn command_sending(&mut self, msg: HostMsg, sends: u32) -> Result<(), HostError> {
         self.waiting = true;
-        let r = self.command_inner(msg);
+        let r = self.command_inner(msg, sends);
         self.waiting = false;
         r
     }
 
-    fn command_inner(&mut self, msg: HostMsg) -> Result<(), HostError> {
+    fn command_inner(&mut self, msg: HostMsg, sends: u32) -> Result<(), HostError> {
         self.seq += 1;
         let seq = self.seq;
         let what = command_name(&msg);
         let frame = Frame { seq, msg };
         let start = self.link.now();
-        for attempt in 0..MAX_SENDS {
+        for attempt in 0..sends {
             self.send_frame(&frame)?;
             let t = self.link.now();
             while self.link.now() < t + RESEND_AFTER {
@@ -472,15 +493,16 @@ impl<L: Link> Session<L> {
     }
 
     /// Read a device parameter (by its wire id).
+    /// (A copy of a read whose answer was lost is answered again by the
+    /// device, so a lossy link costs a resend, not the read.)
     pub fn get_param(&mut self, id: u16) -> Result<f32, HostError> {
         self.params.clear();
+        let start = self.link.now();
         self.command(HostMsg::GetParam { id })?;
-        self.params
-            .iter()
-            .rev()
-            .find(|(i, _)| *i == id)
-            .map(|&(_, v)| v)
-            .ok_or_else(|| HostError::NoAnswer { what: "the parameter's value".into(), waited_ms: 0 })
+        self.params.iter().rev().find(|(i, _)| *i == id).map(|&(_, v)| v).ok_or_else(|| HostError::NoAnswer {
+            what: "the parameter's value".into(),
+            waited_ms: (self.link.now() - start).as_millis() as u64,
+        })
     }
 
     /// Set a device parameter in its memory.
@@ -490,8 +512,12 @@ impl<L: Link> Session<L> {
 
     /// Store every parameter in the device's persistent storage (it answers
     /// once it has written and read them back).
+    ///
+    /// A board's flash erase stalls it for up to about 400 ms, so this waits
+    /// up to [`SAVE_WAIT`] (its copies feed the watchdog meanwhile).
     pub fn save_params(&mut self) -> Result<(), HostError> {
-        self.command(HostMsg::SaveParams)
+        let sends = (SAVE_WAIT.as_millis() / RESEND_AFTER.as_millis()) as u32;
+        self.command_sending(HostMsg::SaveParams, sends)
     }
 
     /// Give reel `reel` its position reference.
@@ -523,6 +549,18 @@ impl<L: Link> Session<L> {
         let f = Frame { seq: self.seq, msg: HostMsg::Stop };
         self.send_frame(&f)
     }
+}
+
+/// A number for a new session's Hello: never 0, and different for every
+/// handshake of this process and (by the clock and the process id) of any
+/// other host.
+fn session_id() -> u32 {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static COUNT: AtomicU32 = AtomicU32::new(0);
+    let n = COUNT.fetch_add(1, Ordering::Relaxed);
+    let t = now_ns();
+    let id = (t as u32) ^ ((t >> 32) as u32) ^ std::process::id().rotate_left(16) ^ n.wrapping_mul(0x9e37_79b9);
+    if id == 0 { 1 } else { id }
 }
 
 fn link_now_ns<L: Link>(link: &L) -> u64 {

@@ -104,6 +104,8 @@ fn a_plan_runs_through_a_lossy_link() {
     let link = Lossy { inner: SimLink::new(SimDevice::new(&r).unwrap()), rnd: rng(11), flip: 0.001, drop: 0.03 };
     let mut s = Session::new(link, None);
     let stop = AtomicBool::new(false);
+    // (Seed 11 corrupts a frame's delimiter, which once joined it to the
+    // next frame and lost both: the watchdog latched.)
     let report = run_plan(&mut s, &file, &r, scene.base, &Tolerance::default(), &stop, &mut |_| {}).unwrap();
     let plant = s.link().inner.device().plant();
     let tip = scene.base.compose(vine_model::tip_pose(&plant.arcs()));
@@ -276,7 +278,8 @@ fn a_host_and_a_firmware_of_different_schemas_refuse_each_other() {
     // The firmware refuses a host of another schema.
     let mut dev = SimDevice::new(&robot()).unwrap();
     let mut buf = [0u8; MAX_FRAME];
-    let hello = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH ^ 1 } };
+    let hello =
+        Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH ^ 1, session: 5 } };
     dev.receive(encode(&hello, &mut buf).unwrap());
     let out = dev.take_output();
     let mut d = FrameDecoder::<MAX_FRAME>::default();

@@ -293,7 +293,7 @@ fn recorder_logs() -> Vec<Vec<u8>> {
     let ms = 1_000_000u64;
     let write = |r: &mut Recorder, flushes: bool| {
         let cmds = [
-            HostMsg::Hello { version: 1, schema: 7 },
+            HostMsg::Hello { version: 1, schema: 7, session: 3 },
             HostMsg::Jog(Jog { actuator: Actuator::Main, delta: 0.01 }),
             HostMsg::Heartbeat,
             HostMsg::Stop,

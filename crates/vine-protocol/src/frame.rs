@@ -27,8 +27,10 @@
 //! delimiter, so one corrupted frame costs that frame only, and garbage
 //! followed by a delimiter costs nothing. A sender that cannot know what the
 //! line carried before it (a host that just opened the port, a device after
-//! reset) sends one `0x00` before its first frame. Consecutive delimiters
-//! are empty frames and are skipped silently.
+//! reset) sends one `0x00` before its first frame; vine's senders put one
+//! before every frame, so that a corrupted delimiter costs the frame it
+//! ended and not the next one too. Consecutive delimiters are empty frames
+//! and are skipped silently.
 
 use core::fmt;
 use core::marker::PhantomData;
@@ -67,8 +69,8 @@ const LIMITS: usize = 2 + 10 * F32;
 const TARGETS: usize = (LEN + MAX_TENDONS * F32) + F32 + (LEN + MAX_LOCKING * F32) + 2 * F32 + 1;
 /// `Jog`: the actuator (tag and an u8 index) and an f32.
 const JOG: usize = TAG + 1 + F32;
-/// `HostMsg::Hello`: u16 and u32.
-const HELLO: usize = U16 + U32;
+/// `HostMsg::Hello`: u16 and two u32.
+const HELLO: usize = U16 + 2 * U32;
 /// `Home`: the reel (u8), the mode's tag, its direction's tag and an f32.
 const HOME: usize = 1 + TAG + TAG + F32;
 /// `SetParam` / `DeviceMsg::Param`: u16 and f32.

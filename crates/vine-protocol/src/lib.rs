@@ -57,7 +57,7 @@
 //! // Host: a Hello and a Stop, sent as one burst after a lone delimiter.
 //! let mut wire = [0u8; 1 + 2 * MAX_HOST_FRAME];
 //! let mut n = 1;
-//! let hello = HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH };
+//! let hello = HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 1 };
 //! for frame in [Frame { seq: 1, msg: hello }, Frame { seq: 2, msg: HostMsg::Stop }] {
 //!     n += encode(&frame, &mut wire[n..]).unwrap().len();
 //! }

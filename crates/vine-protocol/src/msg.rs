@@ -16,6 +16,12 @@ use serde::{Deserialize, Serialize};
 /// The version of these definitions; a change of meaning bumps it.
 pub const PROTOCOL_VERSION: u16 = 2;
 
+/// How many times a host sends a frame again when its answer does not come
+/// (every 40 ms): a device takes up to this many copies of the latest
+/// frame as signs of a live host (they feed its watchdog), and no more, so a
+/// link that replays a frame forever still trips it.
+pub const MAX_RESENDS: u32 = 9;
+
 /// Most tendons a robot may have.
 pub const MAX_TENDONS: usize = 4;
 
@@ -30,7 +36,7 @@ pub const MAX_REELS: usize = MAX_TENDONS + 1 + MAX_LOCKING;
 /// it is).
 pub const SCHEMA: &str = "vine-protocol 2;\
 Frame{seq:u32,msg:T};\
-HostMsg{Hello{version:u16,schema:u32},Configure(Limits),SetTargets(Targets),Jog(Jog),Stop,EStop,ClearFault,Heartbeat,\
+HostMsg{Hello{version:u16,schema:u32,session:u32},Configure(Limits),SetTargets(Targets),Jog(Jog),Stop,EStop,ClearFault,Heartbeat,\
 Goodbye,Home(Home),GetParam{id:u16},SetParam{id:u16,value:f32},SaveParams};\
 DeviceMsg{HelloAck(HelloAck),Telemetry(Telemetry),Ack{seq:u32},Nack{seq:u32,reason:NackReason},Fault{flags:u16},\
 Param{id:u16,value:f32}};\
@@ -84,6 +90,11 @@ pub enum HostMsg {
         version: u16,
         /// The host's [`SCHEMA_HASH`].
         schema: u32,
+        /// A number the host draws for this session (a new one for every
+        /// handshake): a `Hello` of the session in progress is a copy (the
+        /// host resent it before the answer came), answered again without
+        /// starting the session over.
+        session: u32,
     },
     /// The robot's limits for this session. The device keeps, for each, the
     /// tighter of these and its own hard limits; nothing moves before it.

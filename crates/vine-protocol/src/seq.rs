@@ -17,7 +17,7 @@
 //! use vine_protocol::{Frame, HostMsg, SeqGuard, PROTOCOL_VERSION, SCHEMA_HASH};
 //!
 //! let mut guard = SeqGuard::new();
-//! let hello = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } };
+//! let hello = Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 1 } };
 //! let stop = Frame { seq: 2, msg: HostMsg::Stop };
 //!
 //! assert!(guard.check(&stop).is_err()); // no session yet
@@ -139,7 +139,7 @@ mod tests {
     use crate::msg::{PROTOCOL_VERSION, SCHEMA_HASH};
 
     fn hello(seq: u32) -> Frame<HostMsg> {
-        Frame { seq, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } }
+        Frame { seq, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 1 } }
     }
 
     fn stop(seq: u32) -> Frame<HostMsg> {

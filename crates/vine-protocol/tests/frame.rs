@@ -50,8 +50,8 @@ fn every_device_message_round_trips() {
 /// the handshake refuses mismatched builds), bump `PROTOCOL_VERSION` if the
 /// meaning changed, then update these constants and `SCHEMA_HASH_LITERAL`.
 const GOLDEN_HOST: [&str; 13] = [
-    // Hello { version: 2, schema: SCHEMA_HASH }
-    "02010a02bee7f54785420aa800",
+    // Hello { version: 2, schema: SCHEMA_HASH, session: 0x12345678 }
+    "0201100292e58fba03f8acd19101ba5f29ba00",
     // Configure(limits)
     "050201020201011a3fcdcc4cbd9a99193f9a99193f0ad7233ccdcc4c3d0ad7233c0428204704c4064708409c463c344c0400",
     // SetTargets
@@ -80,7 +80,7 @@ const GOLDEN_HOST: [&str; 13] = [
 
 const GOLDEN_DEVICE: [&str; 6] = [
     // HelloAck
-    "02011602bee7f5470d76696e652d667720302e312e30020201011a3fcdcc4cbd9a99193f9a99193f0ad7233ccdcc4c3d0ad7233c0428204704c4064708409c4667a302b800",
+    "0201170292e58fba030d76696e652d667720302e312e30020201011a3fcdcc4cbd9a99193f9a99193f0ad7233ccdcc4c3d0ad7233c0428204704c4064708409c46209db80500",
     // Telemetry with five reels
     "0b020187ad4b050ad723bc010101090ad7a3bc6f1283ba010b803e6f12033bcdcccc3d01010105cdcccc3d01010101045cda460528c3460109031f9c03b4010201052b835f2700",
     // Ack { seq: 3 }
@@ -95,7 +95,7 @@ const GOLDEN_DEVICE: [&str; 6] = [
 
 /// `SCHEMA_HASH` as it is now: an edit of `SCHEMA` fails here, so that the
 /// golden bytes above are looked at in the same change.
-const SCHEMA_HASH_LITERAL: u32 = 0x08fd_73be;
+const SCHEMA_HASH_LITERAL: u32 = 0x3743_f292;
 
 #[test]
 fn golden_bytes() {
@@ -472,7 +472,7 @@ fn any_actuator() -> impl Strategy<Value = Actuator> {
 
 fn any_host() -> impl Strategy<Value = Frame<HostMsg>> {
     let msg = prop_oneof![
-        any::<(u16, u32)>().prop_map(|(version, schema)| HostMsg::Hello { version, schema }),
+        any::<(u16, u32, u32)>().prop_map(|(version, schema, session)| HostMsg::Hello { version, schema, session }),
         any_limits().prop_map(HostMsg::Configure),
         (
             proptest::collection::vec(any_f32(), 0..=MAX_TENDONS),

@@ -271,10 +271,13 @@ impl SimDevice {
         }
     }
 
+    /// Each frame after a lone delimiter, as the board sends them (a
+    /// corrupted delimiter then costs one frame, not two).
     fn emit<'a>(&mut self, frames: impl Iterator<Item = &'a vine_protocol::Frame<vine_protocol::DeviceMsg>>) {
         let mut buf = [0u8; MAX_FRAME];
         for f in frames {
             if let Ok(bytes) = encode(f, &mut buf) {
+                self.out.push(vine_protocol::frame::DELIMITER);
                 self.out.extend_from_slice(bytes);
             }
         }

@@ -239,9 +239,8 @@ pub struct SimDeviceArgs {
     #[arg(long, default_value = "ucsb2021")]
     pub robot: String,
     /// Device time per wall time (1 = real time; at most 2, so that a host's
-    /// heartbeats (every 25 ms) and the resend of a waiting command (after
-    /// 40 ms) stay inside the 100 ms watchdog in device time: at 3x a resend
-    /// comes 120 ms of device time late and the watchdog latches).
+    /// heartbeats and the resends of a waiting command (every 25 ms of the
+    /// host's time) stay well inside the 100 ms watchdog in device time).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
     /// Keep the device's parameters in this file (its flash), loaded at

@@ -334,7 +334,10 @@ impl Rigged {
 
 /// A good `Hello`.
 pub fn hello() -> HostMsg {
-    HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH }
+    // A new session each time, as a host draws one per handshake.
+    static SESSION: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(1);
+    let session = SESSION.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session }
 }
 
 /// Targets of the test robot.

@@ -31,7 +31,7 @@ pub fn vec<T: Copy, const N: usize>(items: &[T]) -> Vec<T, N> {
 /// One canonical instance of every host message, in variant order.
 pub fn host_canonical() -> [Frame<HostMsg>; 13] {
     [
-        Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH } },
+        Frame { seq: 1, msg: HostMsg::Hello { version: PROTOCOL_VERSION, schema: SCHEMA_HASH, session: 0x1234_5678 } },
         Frame { seq: 2, msg: HostMsg::Configure(limits()) },
         Frame {
             seq: 3,
@@ -146,7 +146,7 @@ pub fn host_max() -> std::vec::Vec<Frame<HostMsg>> {
         grow: true,
     };
     let mut out = vec![
-        Frame { seq, msg: HostMsg::Hello { version: u16::MAX, schema: u32::MAX } },
+        Frame { seq, msg: HostMsg::Hello { version: u16::MAX, schema: u32::MAX, session: u32::MAX } },
         Frame { seq, msg: HostMsg::Configure(limits()) },
         Frame { seq, msg: HostMsg::SetTargets(full) },
         Frame { seq, msg: HostMsg::Stop },
