@@ -141,7 +141,7 @@ fn vine_estop_reaches_a_device_a_run_holds() {
         .unwrap();
     std::thread::sleep(Duration::from_secs(2));
     let out = ok(&dir, &["estop", "--device", &d]);
-    assert!(out.contains("sent by the run holding"), "{out}");
+    assert!(out.contains("sent by the host holding"), "{out}");
     let start = Instant::now();
     while run.try_wait().unwrap().is_none() {
         assert!(start.elapsed() < Duration::from_secs(10), "the run went on after the e-stop");

@@ -397,8 +397,8 @@ pub fn estop(a: EstopArgs) -> Result<()> {
         && vine_host::control::request_estop(&path)?
     {
         println!(
-            "emergency stop sent by the run holding serial:{}: every motor off, both pressures vented \
-             (clear with `vine estop --clear` once that run has ended)",
+            "emergency stop sent by the host holding serial:{} (a run or a terminal): every motor off, both pressures \
+             vented (clear it on the terminal's page, or with `vine estop --clear` once that host has ended)",
             Clean(&path)
         );
         return Ok(());
